@@ -1,0 +1,51 @@
+# integroute — one target per stage; `make demo` and `make test` set everything up themselves.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.integroute-installed
+SCENARIO ?= data/scenarios/helsinki.toml
+STAGES := city scene nodes sky atlas lte integrity route report
+# Optional overrides for route/report: START=lat,lon TARGET=lat,lon DEPART=ISO-8601
+OVERRIDES := $(if $(START),--set trip.start=$(START)) $(if $(TARGET),--set trip.target=$(TARGET)) \
+             $(if $(DEPART),--set trip.departure_utc=$(DEPART))
+
+.PHONY: setup syslibs test lint bench demo clean $(STAGES)
+
+setup: syslibs $(STAMP)
+
+# Open3D needs libusb-1.0 at import time.
+syslibs:
+	@if ! ldconfig -p | grep -q 'libusb-1.0.so.0'; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    echo "installing system library libusb-1.0-0 (needed by Open3D)"; \
+	    (apt-get install -y -q libusb-1.0-0 >/dev/null 2>&1 || \
+	     (apt-get update -q >/dev/null && apt-get install -y -q libusb-1.0-0 >/dev/null)); \
+	  else \
+	    echo "error: Open3D needs the system library libusb-1.0-0; install it (e.g. 'sudo apt-get install libusb-1.0-0')" >&2; exit 1; \
+	  fi; \
+	fi
+
+$(STAMP): pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[dev]'
+	@touch $(STAMP)
+
+test: setup
+	$(PY) -m pytest -q -rs
+
+lint: setup
+	$(VENV)/bin/ruff check .
+
+bench: setup
+	$(PY) -m bench
+
+$(STAGES): setup
+	$(PY) -m pipeline run $@ --scenario $(SCENARIO) $(OVERRIDES)
+
+demo: setup
+	$(PY) -m pipeline demo --scenario data/scenarios/helsinki.toml $(OVERRIDES)
+
+clean:
+	rm -rf cache reports

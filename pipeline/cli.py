@@ -1,0 +1,50 @@
+"""Command line: ``python -m pipeline run STAGE --scenario FILE [--set key=value ...]``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from pipeline.config import ConfigError, load_config
+from pipeline.runner import Runner
+from pipeline.steps import STEPS, USER_ERRORS
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m pipeline", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+    for name, help_ in (("run", "run one stage and whatever it needs"),
+                        ("demo", "run every stage and print the route table")):
+        s = sub.add_parser(name, help=help_)
+        if name == "run":
+            s.add_argument("stage", choices=list(STEPS))
+        s.add_argument("--scenario", required=True, help="scenario TOML file")
+        s.add_argument("--set", dest="overrides", action="append", default=[],
+                       metavar="KEY=VALUE", help="override a setting, e.g. trip.speed_kmh=30")
+        s.add_argument("--scheduler", default=None,
+                       help="address of a dask.distributed scheduler (default: local threads)")
+        s.add_argument("--cache", default="cache", help="artifact cache folder")
+        s.add_argument("--debug", action="store_true", help="show tracebacks")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        cfg = load_config(args.scenario, args.overrides)
+        runner = Runner(cfg, args.cache, args.scheduler)
+        t0 = time.perf_counter()
+        target = args.stage if args.command == "run" else list(STEPS)[-1]
+        reports = runner.run(target)
+        ran = [r.stage for r in reports if r.status == "ran"]
+        print(f"done in {time.perf_counter() - t0:.1f} s: ran {', '.join(ran) or 'nothing'}; "
+              f"reused {', '.join(r.stage for r in reports if r.status == 'reused') or 'nothing'}")
+        if args.command == "demo":
+            STEPS[target].present(runner)
+    except (ConfigError, *USER_ERRORS) as exc:
+        if args.debug:
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0

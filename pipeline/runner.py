@@ -1,0 +1,102 @@
+"""Run a stage and whatever it needs that the cache does not already hold."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from pipeline.cache import Cache, cache_key, file_sha256
+from pipeline.config import Config
+from pipeline.steps import STEPS, Context, as_jsonable
+
+
+@dataclass
+class StageReport:
+    stage: str
+    key: str
+    status: str  # "ran" | "reused"
+    seconds: float
+    summary: dict
+    path: Path
+
+    def line(self) -> str:
+        text = STEPS[self.stage].describe(self.summary) if self.summary else ""
+        return (f"{self.stage:<10} {self.status:<7} {self.seconds:7.1f} s  {self.key}  "
+                f"{text}")
+
+
+def plan(target: str) -> list[str]:
+    """The stages ``target`` needs, upstream first (depth-first topological order)."""
+    if target not in STEPS:
+        raise KeyError(f"unknown stage {target!r} (known: {', '.join(STEPS)})")
+    order: list[str] = []
+
+    def visit(name: str) -> None:
+        for up in STEPS[name].upstream:
+            visit(up)
+        if name not in order:
+            order.append(name)
+
+    visit(target)
+    return order
+
+
+def stage_keys(cfg: Config, stages: list[str]) -> dict[str, str]:
+    """Cache key of every stage of a plan (config-only: nothing needs to run to know them)."""
+    keys: dict[str, str] = {}
+    for name in stages:
+        step = STEPS[name]
+        config = {s: cfg.section(s) for s in step.sections}
+        inputs = {k: file_sha256(p) for k, p in step.inputs(cfg).items()}
+        keys[name] = cache_key(name, config, {u: keys[u] for u in step.upstream},
+                               step.code_version(), inputs)
+    return keys
+
+
+class Runner:
+    """Builds artifacts on demand, reusing verified cache entries."""
+
+    def __init__(self, cfg: Config, cache_root: str | Path = "cache",
+                 scheduler: str | None = None, echo=print):
+        self.cfg = cfg
+        self.cache = Cache(cache_root)
+        self.scheduler = scheduler
+        self.echo = echo
+        self._loaded: dict[str, object] = {}
+        self.reports: dict[str, StageReport] = {}
+
+    def run(self, target: str) -> list[StageReport]:
+        stages = plan(target)
+        keys = stage_keys(self.cfg, stages)
+        for name in stages:
+            self._ensure(name, keys)
+        return [self.reports[s] for s in stages]
+
+    def _ensure(self, name: str, keys: dict[str, str]) -> None:
+        if name in self.reports:
+            return
+        step, key = STEPS[name], keys[name]
+        t0 = time.perf_counter()
+        entry = self.cache.get(name, key)
+        status = "reused"
+        if entry is None:
+            status = "ran"
+            out = self.cache.begin(name, key, resume=step.resumable)
+            loaders = {u: (lambda u=u: self.artifact(u, keys)) for u in step.upstream}
+            for u in step.upstream:  # upstream first, so its summary line prints first
+                self._ensure(u, keys)
+            summary = step.build(Context(self.cfg, out, loaders, self.scheduler))
+            entry = self.cache.commit(name, key, {"summary": as_jsonable(summary)})
+        report = StageReport(name, key, status, time.perf_counter() - t0,
+                             entry.manifest.get("summary", {}), entry.path)
+        self.reports[name] = report
+        self.echo(report.line())
+
+    def artifact(self, name: str, keys: dict[str, str] | None = None):
+        """The loaded artifact of a stage (built first if needed)."""
+        if name not in self._loaded:
+            if name not in self.reports:
+                self._ensure(name, keys or stage_keys(self.cfg, plan(name)))
+            self._loaded[name] = STEPS[name].load(self.reports[name].path)
+        return self._loaded[name]

@@ -1,0 +1,194 @@
+"""The 3D scene: building footprints extruded into a closed triangle mesh over a ground plane.
+
+Every triangle carries the id of its building (-1 for the ground), its kind (:data:`KINDS`) and
+its outward unit normal. The mesh persists as a binary little-endian PLY (float64 vertices,
+faces with ``building_id`` and ``kind`` properties, readable by Open3D, MeshLab and Blender)
+plus an ``.npz`` sidecar with the per-triangle attributes; :attr:`Scene.raycasting` is the
+Open3D ``RaycastingScene`` (Embree BVH, float32) built on first use.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import shapely
+
+KINDS = {"ground": 0, "wall": 1, "roof": 2, "floor": 3}
+GROUND, WALL, ROOF, FLOOR = (KINDS[k] for k in ("ground", "wall", "roof", "floor"))
+
+_FACE_DTYPE = np.dtype([("n", "u1"), ("v", "<i4", (3,)), ("building_id", "<i4"), ("kind", "u1")])
+
+
+@dataclass
+class Scene:
+    """A triangle mesh with per-triangle attributes, in ENU metres.
+
+    Attributes
+    ----------
+    vertices_m : float64[V, 3]
+    triangles : int32[T, 3]       vertex indices, counter-clockwise seen from outside
+    building_id : int32[T]        -1 for the ground
+    kind : uint8[T]               :data:`KINDS`
+    normal : float64[T, 3]        outward unit normals
+    """
+
+    vertices_m: np.ndarray
+    triangles: np.ndarray
+    building_id: np.ndarray
+    kind: np.ndarray
+    normal: np.ndarray
+    _raycasting: object = field(default=None, repr=False, compare=False)
+
+    @property
+    def n_triangles(self) -> int:
+        return len(self.triangles)
+
+    @property
+    def raycasting(self):
+        """The ``open3d.t.geometry.RaycastingScene`` of this mesh (built once, lazily)."""
+        if self._raycasting is None:
+            import open3d as o3d
+
+            rc = o3d.t.geometry.RaycastingScene()
+            rc.add_triangles(
+                o3d.core.Tensor(self.vertices_m.astype(np.float32)),
+                o3d.core.Tensor(self.triangles.astype(np.uint32)))
+            self._raycasting = rc
+        return self._raycasting
+
+    def save(self, ply_path: Path, sidecar_path: Path) -> None:
+        """Write the mesh as binary PLY and the per-triangle attributes as ``.npz``."""
+        header = (
+            "ply\nformat binary_little_endian 1.0\ncomment integroute scene, ENU metres\n"
+            f"element vertex {len(self.vertices_m)}\n"
+            "property double x\nproperty double y\nproperty double z\n"
+            f"element face {self.n_triangles}\n"
+            "property list uchar int vertex_indices\nproperty int building_id\n"
+            "property uchar kind\nend_header\n"
+        ).encode("ascii")
+        faces = np.empty(self.n_triangles, dtype=_FACE_DTYPE)
+        faces["n"], faces["v"] = 3, self.triangles
+        faces["building_id"], faces["kind"] = self.building_id, self.kind
+        with open(ply_path, "wb") as fh:
+            fh.write(header)
+            fh.write(np.ascontiguousarray(self.vertices_m, dtype="<f8").tobytes())
+            fh.write(faces.tobytes())
+        np.savez(sidecar_path, building_id=self.building_id, kind=self.kind, normal=self.normal)
+
+    @classmethod
+    def load(cls, ply_path: Path, sidecar_path: Path) -> Scene:
+        """Read a scene written by :meth:`save`; ValueError if PLY and sidecar disagree."""
+        raw = Path(ply_path).read_bytes()
+        end = raw.index(b"end_header\n") + len(b"end_header\n")
+        header = raw[:end].decode("ascii").splitlines()
+        n_v = int(next(h for h in header if h.startswith("element vertex")).split()[-1])
+        n_f = int(next(h for h in header if h.startswith("element face")).split()[-1])
+        verts = np.frombuffer(raw, dtype="<f8", count=3 * n_v, offset=end).reshape(n_v, 3)
+        faces = np.frombuffer(raw, dtype=_FACE_DTYPE, count=n_f, offset=end + 24 * n_v)
+        side = np.load(sidecar_path)
+        if len(side["kind"]) != n_f:
+            raise ValueError(f"{sidecar_path}: {len(side['kind'])} triangles, {ply_path}: {n_f}")
+        return cls(verts.copy(), faces["v"].astype(np.int32), side["building_id"],
+                   side["kind"], side["normal"])
+
+
+def _ring_walls(ring: np.ndarray, base_m: float, top_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Wall triangles [2k, 3, 3] and outward normals [2k, 3] of one closed ring [k+1, 2].
+
+    Rings are oriented so that the solid lies on their left (exterior CCW, holes CW, as
+    :func:`shapely.orient_polygons` gives); the outward normal is then (dy, −dx).
+    """
+    p, q = ring[:-1], ring[1:]
+    d = q - p
+    length = np.hypot(d[:, 0], d[:, 1])
+    keep = length > 0
+    p, q, d, length = p[keep], q[keep], d[keep], length[keep]
+    zb = np.full(len(p), base_m)
+    zt = np.full(len(p), top_m)
+    p0, q0 = np.column_stack([p, zb]), np.column_stack([q, zb])
+    p1, q1 = np.column_stack([p, zt]), np.column_stack([q, zt])
+    tris = np.concatenate([np.stack([p0, q0, q1], 1), np.stack([p0, q1, p1], 1)])
+    n = np.column_stack([d[:, 1] / length, -d[:, 0] / length, np.zeros(len(p))])
+    return tris, np.concatenate([n, n])
+
+
+def _cap_triangles(polygon: shapely.Polygon) -> np.ndarray:
+    """Triangles [k, 3, 2] covering a polygon with holes (GEOS constrained Delaunay), CCW."""
+    tri = shapely.get_parts(shapely.constrained_delaunay_triangles(polygon))
+    xy = shapely.get_coordinates(shapely.get_exterior_ring(tri)).reshape(len(tri), 4, 2)[:, :3]
+    cross = ((xy[:, 1, 0] - xy[:, 0, 0]) * (xy[:, 2, 1] - xy[:, 0, 1])
+             - (xy[:, 1, 1] - xy[:, 0, 1]) * (xy[:, 2, 0] - xy[:, 0, 0]))
+    xy[cross < 0] = xy[cross < 0][:, ::-1]
+    return xy[np.abs(cross) > 0]
+
+
+def building_triangles(polygon: shapely.Polygon, base_m: float, top_m: float):
+    """Closed prism of one footprint: (triangles [T, 3, 3], normals [T, 3], kinds [T])."""
+    polygon = shapely.orient_polygons(shapely.remove_repeated_points(polygon))
+    walls, wall_n = [], []
+    for ring in [polygon.exterior, *polygon.interiors]:
+        t, n = _ring_walls(np.asarray(ring.coords)[:, :2], base_m, top_m)
+        walls.append(t)
+        wall_n.append(n)
+    cap = _cap_triangles(polygon)
+    roof = np.concatenate([cap, np.full((*cap.shape[:2], 1), top_m)], axis=2)
+    floor = np.concatenate([cap[:, ::-1], np.full((*cap.shape[:2], 1), base_m)], axis=2)
+    tris = np.concatenate([*walls, roof, floor])
+    normals = np.concatenate([*wall_n, np.tile([0.0, 0.0, 1.0], (len(cap), 1)),
+                              np.tile([0.0, 0.0, -1.0], (len(cap), 1))])
+    kinds = np.concatenate([np.full(sum(len(w) for w in walls), WALL, np.uint8),
+                            np.full(len(cap), ROOF, np.uint8), np.full(len(cap), FLOOR, np.uint8)])
+    return tris, normals, kinds
+
+
+def scene_from_footprints(
+    polygons_enu: list[shapely.Polygon],
+    heights_m,
+    ground_margin_m: float = 500.0,
+    base_m=None,
+    building_ids=None,
+) -> Scene:
+    """Extrude footprints into a closed mesh over a ground plane at z = 0.
+
+    Parameters
+    ----------
+    polygons_enu : footprints in ENU metres (holes allowed; invalid ones are an error).
+    heights_m : top height above ground per footprint [B].
+    ground_margin_m : the ground covers the footprints' bounding box plus this margin.
+    base_m : bottom height per footprint [B] (default 0: on the ground).
+    building_ids : id per footprint [B] stored on its triangles (default 0..B-1).
+    """
+    heights = np.asarray(heights_m, dtype=float)
+    base = np.zeros(len(polygons_enu)) if base_m is None else np.asarray(base_m, dtype=float)
+    ids = np.arange(len(polygons_enu)) if building_ids is None else np.asarray(building_ids)
+    if not (len(heights) == len(base) == len(ids) == len(polygons_enu)):
+        raise ValueError("polygons_enu, heights_m, base_m and building_ids differ in length")
+    tris, normals, kinds, bids = [], [], [], []
+    for i, poly in enumerate(polygons_enu):
+        if not isinstance(poly, shapely.Polygon) or not poly.is_valid or poly.is_empty:
+            raise ValueError(f"footprint {i} is not a valid Polygon: "
+                             f"{shapely.is_valid_reason(poly)}")
+        if heights[i] <= base[i]:
+            raise ValueError(f"footprint {i}: height {heights[i]} m is not above its base")
+        t, n, k = building_triangles(poly, base[i], heights[i])
+        tris.append(t)
+        normals.append(n)
+        kinds.append(k)
+        bids.append(np.full(len(t), ids[i], np.int32))
+    bounds = (np.array(shapely.total_bounds(polygons_enu)) if polygons_enu
+              else np.zeros(4))
+    x0, y0 = bounds[:2] - ground_margin_m
+    x1, y1 = bounds[2:] + ground_margin_m
+    ground = np.array([[[x0, y0, 0], [x1, y0, 0], [x1, y1, 0]],
+                       [[x0, y0, 0], [x1, y1, 0], [x0, y1, 0]]], dtype=float)
+    tris.append(ground)
+    normals.append(np.tile([0.0, 0.0, 1.0], (2, 1)))
+    kinds.append(np.full(2, GROUND, np.uint8))
+    bids.append(np.full(2, -1, np.int32))
+    all_tris = np.concatenate(tris)
+    vertices, inverse = np.unique(all_tris.reshape(-1, 3), axis=0, return_inverse=True)
+    return Scene(vertices_m=vertices, triangles=inverse.reshape(-1, 3).astype(np.int32),
+                 building_id=np.concatenate(bids), kind=np.concatenate(kinds),
+                 normal=np.concatenate(normals))
