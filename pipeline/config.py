@@ -8,6 +8,7 @@ dotted key. Defaults follow the seed paper's Table 1 (Lee, Seo & Kassas 2020) an
 from __future__ import annotations
 
 import dataclasses
+import datetime
 import tomllib
 import types
 import typing
@@ -136,7 +137,7 @@ class Config:
         return p if p.is_absolute() else (self.base_dir / p)
 
 
-SECTIONS = {f.name: f.type for f in dataclasses.fields(Config) if f.name not in ("base_dir", "path")}
+SECTIONS = [f.name for f in dataclasses.fields(Config) if f.name not in ("base_dir", "path")]
 
 
 def _section_class(name: str):
@@ -174,6 +175,8 @@ def _coerce(value, hint, where: str):
             raise ConfigError(f"{where}: expected an integer, got {value!r}")
         return value
     if hint is str:
+        if isinstance(value, datetime.datetime | datetime.date):  # TOML datetimes, --set too
+            value = value.isoformat().replace("+00:00", "Z")
         if not isinstance(value, str):
             raise ConfigError(f"{where}: expected a string, got {value!r}")
         return value

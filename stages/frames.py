@@ -33,7 +33,7 @@ def geodetic_to_ecef(lat_deg, lon_deg, h_m=0.0) -> np.ndarray:
 
 
 def ecef_to_geodetic(xyz_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(lat_deg, lon_deg, h_m) of ECEF points [..., 3]; Bowring's method, two iterations (< 1 mm)."""
+    """(lat_deg, lon_deg, h_m) of ECEF points [..., 3]; Bowring iteration (< 1 mm)."""
     xyz = np.asarray(xyz_m, dtype=float)
     x, y, z = xyz[..., 0], xyz[..., 1], xyz[..., 2]
     lon = np.arctan2(y, x)

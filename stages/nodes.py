@@ -79,7 +79,8 @@ def resample_graph(
         fwd = (index_of[u], index_of[v]) <= (index_of[v], index_of[u])
         line = geom if fwd else geom.reverse()
         a, b = (u, v) if fwd else (v, u)
-        ckey = (a, b, np.round(shapely.get_coordinates(line), 3).tobytes())
+        shape = np.round(shapely.get_coordinates(line.simplify(0.0)), 2)  # collinear points out
+        ckey = (a, b, shape.tobytes())
         if ckey not in canonical:
             n_seg = max(1, int(round(line.length / spacing_m)))
             offsets = line.length * np.arange(1, n_seg) / n_seg

@@ -1,0 +1,65 @@
+import json
+import subprocess
+import sys
+
+from pipeline.cache import Cache
+from pipeline.config import load_config
+from pipeline.runner import Runner
+from tests.conftest import ROOT
+
+HELSINKI = ROOT / "data/scenarios/helsinki.toml"
+
+
+def _runner(tmp_path, lines):
+    return Runner(load_config(HELSINKI), tmp_path / "cache", echo=lines.append)
+
+
+def test_reuse_and_flipped_byte_rebuild(tmp_path):
+    lines: list[str] = []
+    first = _runner(tmp_path, lines).run("nodes")
+    assert [r.status for r in first] == ["ran", "ran"]
+    second = _runner(tmp_path, lines).run("nodes")
+    assert [r.status for r in second] == ["reused", "reused"]
+    # flip one byte of the cached building table: the entry is detected and rebuilt
+    city_dir = second[0].path
+    f = city_dir / "buildings.parquet"
+    data = bytearray(f.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    f.write_bytes(bytes(data))
+    ok, reason = Cache(tmp_path / "cache").verify("city", second[0].key)
+    assert not ok and "buildings.parquet checksum mismatch" in reason
+    third = _runner(tmp_path, lines).run("nodes")
+    assert [r.status for r in third] == ["ran", "reused"]
+    assert third[0].key == first[0].key
+    assert (city_dir / "buildings.parquet").read_bytes() != bytes(data)
+
+
+def test_partial_entry_is_never_read(tmp_path):
+    lines: list[str] = []
+    r = _runner(tmp_path, lines).run("city")[0]
+    manifest = r.path / "manifest.json"
+    manifest.unlink()  # an entry without its manifest counts as partial
+    again = _runner(tmp_path, lines).run("city")[0]
+    assert again.status == "ran" and json.loads(manifest.read_text())["key"] == r.key
+
+
+def test_key_follows_config():
+    cfg_a = load_config(HELSINKI)
+    cfg_b = load_config(HELSINKI, ["roads.node_spacing_m=20"])
+    from pipeline.runner import stage_keys
+
+    ka, kb = stage_keys(cfg_a, ["city", "nodes"]), stage_keys(cfg_b, ["city", "nodes"])
+    assert ka["city"] == kb["city"] and ka["nodes"] != kb["nodes"]
+
+
+def test_cli_summary_and_errors(tmp_path):
+    cmd = [sys.executable, "-m", "pipeline", "run", "scene", "--scenario", str(HELSINKI),
+           "--cache", str(tmp_path / "c")]
+    out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=True).stdout
+    assert "city       ran" in out and "scene      ran" in out
+    out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=True).stdout
+    assert "ran nothing; reused city, scene" in out
+    bad = subprocess.run(cmd + ["--set", "roads.bogus=1"], capture_output=True, text=True,
+                         cwd=ROOT)
+    assert bad.returncode == 2 and "roads.bogus: unknown key" in bad.stderr
+    assert "Traceback" not in bad.stderr

@@ -1,0 +1,53 @@
+import pytest
+
+from pipeline.config import ConfigError, load_config
+
+HELSINKI = "data/scenarios/helsinki.toml"
+
+
+def _write(tmp_path, text):
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    return p
+
+
+def test_defaults_follow_seed_table_1(tmp_path):
+    cfg = load_config(_write(tmp_path, ""))
+    i, r = cfg.integrity, cfg.route
+    assert (i.b_int_m, i.p_hmi, i.p_f, i.max_faults) == (0.5, 0.01, 2e-4, 3)
+    assert (r.fault_max, r.hal_m) == (0.15, 40.0)
+    assert cfg.trip.speed_kmh == 40.0
+    assert cfg.roads.node_spacing_m == pytest.approx(40 / 3.6, abs=0.02)
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("[roads]\nnode_spacin_m = 5\n", r"s.toml: roads.node_spacin_m: unknown key"),
+    ("[road]\nnode_spacing_m = 5\n", r"unknown section \[road\]"),
+    ("[roads]\nnode_spacing_m = 'far'\n", r"roads.node_spacing_m: expected a number"),
+    ("[integrity]\nmax_faults = 2.5\n", r"integrity.max_faults: expected an integer"),
+    ("[integrity]\nmax_faults = 7\n", r"integrity.max_faults: 7 is above the maximum 3"),
+    ("[route]\nhal_m = -1\n", r"route.hal_m: -1.0 is below the minimum"),
+    ("[integrity]\nmethod = 'raim'\n", r"integrity.method: 'raim' is not one of mhss, araim-add"),
+    ("[trip]\nstart = [60.1]\n", r"trip.start: expected 2 numbers"),
+    ("roads = 3\n", r"roads must be a \[section\]"),
+    ("[roads\n", r"not valid TOML"),
+])
+def test_bad_values_name_file_and_key(tmp_path, text, message):
+    with pytest.raises(ConfigError, match=message):
+        load_config(_write(tmp_path, text))
+
+
+def test_overrides():
+    cfg = load_config(HELSINKI, ["trip.speed_kmh=30", "trip.start=60.165,24.94",
+                                 "route.candidates=2", "trip.departure_utc=2020-12-01T17:00:00Z"])
+    assert cfg.trip.speed_kmh == 30.0 and cfg.trip.start == (60.165, 24.94)
+    assert cfg.route.candidates == 2 and cfg.trip.departure_utc == "2020-12-01T17:00:00Z"
+    with pytest.raises(ConfigError, match="trip.sped_kmh: unknown key"):
+        load_config(HELSINKI, ["trip.sped_kmh=30"])
+    with pytest.raises(ConfigError, match="expected section.key=value"):
+        load_config(HELSINKI, ["speed=30"])
+
+
+def test_missing_file():
+    with pytest.raises(ConfigError, match="no such scenario file"):
+        load_config("data/scenarios/nowhere.toml")
