@@ -42,12 +42,19 @@ def plan(target: str) -> list[str]:
     return order
 
 
+def _setting(cfg: Config, name: str):
+    """A whole section ("trip") or one of its settings ("trip.departure_utc")."""
+    section, _, key = name.partition(".")
+    values = cfg.section(section)
+    return values[key] if key else values
+
+
 def stage_keys(cfg: Config, stages: list[str]) -> dict[str, str]:
     """Cache key of every stage of a plan (config-only: nothing needs to run to know them)."""
     keys: dict[str, str] = {}
     for name in stages:
         step = STEPS[name]
-        config = {s: cfg.section(s) for s in step.sections}
+        config = {s: _setting(cfg, s) for s in step.sections}
         inputs = {k: file_sha256(p) for k, p in step.inputs(cfg).items()}
         keys[name] = cache_key(name, config, {u: keys[u] for u in step.upstream},
                                step.code_version(), inputs)

@@ -21,6 +21,7 @@ from pipeline.config import Config, ConfigError
 from stages import city as city_mod
 from stages import nodes as nodes_mod
 from stages import scene as scene_mod
+from stages import sky as sky_mod
 from stages.frames import EnuFrame
 
 STAGES_DIR = Path(city_mod.__file__).parent
@@ -156,9 +157,50 @@ def load_nodes(d: Path) -> nodes_mod.RoadNodes:
                                pd.read_parquet(d / "edge_samples.parquet"))
 
 
+# --------------------------------------------------------------------------- sky
+
+def ephemeris_source(cfg: Config) -> Path:
+    if not cfg.gps.ephemeris:
+        raise ConfigError(f"{cfg.path}: gps.ephemeris is not set")
+    p = cfg.resolve(cfg.gps.ephemeris)
+    if not p.is_file():
+        raise ConfigError(f"{cfg.path}: gps.ephemeris: no such file {p}")
+    return p
+
+
+def _build_sky(ctx: Context) -> dict:
+    import zarr
+
+    g, t = ctx.cfg.gps, ctx.cfg.trip
+    eph = sky_mod.load_ephemeris(ephemeris_source(ctx.cfg))
+    sky = sky_mod.sky_window(eph, ctx.upstream("city").frame, t.departure_utc, t.window_s,
+                             g.epoch_step_s, g.el_mask_deg)
+    root = zarr.open_group(ctx.out_dir / "sky.zarr", mode="w")
+    root.attrs.update({"ids": sky.ids, "source": eph.source, "skipped": eph.skipped,
+                       "el_mask_deg": g.el_mask_deg, "departure_utc": t.departure_utc})
+    root.create_array("times_utc_ns", data=sky.times_utc.astype(np.int64))
+    for name in ("xyz_m", "az_deg", "el_deg", "usable"):
+        root.create_array(name, data=getattr(sky, name))
+    sky_mod.plot_sky(sky, ctx.out_dir / "sky.png",
+                     f"GPS sky over the area centre, {str(sky.times_utc[0])[:19]} UTC "
+                     f"+{t.window_s:.0f} s")
+    n_use = sky.usable.sum(axis=1)
+    return {"epochs": len(sky.times_utc), "satellites": len(sky.ids),
+            "usable_min": int(n_use.min()), "usable_max": int(n_use.max()),
+            "skipped": sum(eph.skipped.values())}
+
+
+def load_sky(d: Path) -> sky_mod.Sky:
+    import zarr
+
+    root = zarr.open_group(d / "sky.zarr", mode="r")
+    return sky_mod.Sky(root["times_utc_ns"][:].astype("datetime64[ns]"), root.attrs["ids"],
+                       *(root[n][:] for n in ("xyz_m", "az_deg", "el_deg", "usable")))
+
+
 # --------------------------------------------------------------------------- registry
 
-USER_ERRORS: tuple[type[Exception], ...] = (city_mod.CityError,)
+USER_ERRORS: tuple[type[Exception], ...] = (city_mod.CityError, sky_mod.EphemerisError)
 
 STEPS: dict[str, Step] = {s.name: s for s in [
     Step("city", (), ("area", "buildings"), ("city", "frames"), _build_city, load_city,
@@ -168,6 +210,10 @@ STEPS: dict[str, Step] = {s.name: s for s in [
     Step("nodes", ("city",), ("roads",), ("nodes",), _build_nodes, load_nodes,
          describe=lambda s: f"{s['nodes']} nodes, {s['in_building']} inside a footprint "
                             f"(flagged)"),
+    Step("sky", ("city",), ("gps", "trip.departure_utc", "trip.window_s"), ("sky", "frames"), _build_sky, load_sky,
+         inputs=lambda cfg: {"ephemeris": ephemeris_source(cfg)},
+         describe=lambda s: f"{s['satellites']} satellites × {s['epochs']} epochs, "
+                            f"{s['usable_min']}–{s['usable_max']} above the mask"),
 ]}
 
 

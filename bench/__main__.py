@@ -1,0 +1,15 @@
+import importlib
+import json
+import sys
+
+from bench.common import write
+
+ALL = ["foundation", "sky"]
+
+names = sys.argv[1:] or ALL
+for name in names:
+    if name not in ALL:
+        sys.exit(f"unknown benchmark {name!r} (known: {', '.join(ALL)})")
+    result = importlib.import_module(f"bench.{name}").run()
+    path = write(name, result)
+    print(f"{path}: {json.dumps(result)}")
