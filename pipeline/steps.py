@@ -210,7 +210,8 @@ STEPS: dict[str, Step] = {s.name: s for s in [
     Step("nodes", ("city",), ("roads",), ("nodes",), _build_nodes, load_nodes,
          describe=lambda s: f"{s['nodes']} nodes, {s['in_building']} inside a footprint "
                             f"(flagged)"),
-    Step("sky", ("city",), ("gps", "trip.departure_utc", "trip.window_s"), ("sky", "frames"), _build_sky, load_sky,
+    Step("sky", ("city",), ("gps", "trip.departure_utc", "trip.window_s"), ("sky", "frames"),
+         _build_sky, load_sky,
          inputs=lambda cfg: {"ephemeris": ephemeris_source(cfg)},
          describe=lambda s: f"{s['satellites']} satellites × {s['epochs']} epochs, "
                             f"{s['usable_min']}–{s['usable_max']} above the mask"),

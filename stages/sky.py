@@ -257,7 +257,8 @@ def _kepler_from_lists(path, prns, toe, fit, healthy, elems, skipped) -> KeplerE
         source=str(path), ids=ids, skipped=skipped,
         prn_index=np.array([index[p] for p in prns], dtype=np.int64),
         toe_gps_s=np.array(toe, dtype=float), fit_s=np.array(fit, dtype=float),
-        healthy=np.array(healthy, dtype=bool), elements=np.array(elems, dtype=float).reshape(-1, 16))
+        healthy=np.array(healthy, dtype=bool),
+        elements=np.array(elems, dtype=float).reshape(-1, 16))
 
 
 # lines per record by system in RINEX 3 (RINEX 3.04 Table A4 onwards)

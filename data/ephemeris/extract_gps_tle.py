@@ -16,7 +16,7 @@ for line in (share / "TLE_GNSS_SATNO.txt").read_text().splitlines():
         prn_of[f[1].rstrip("U")] = f[0]
 lines = (share / "TLE_20201201txt.txt").read_text().splitlines()
 out = []
-for name, l1, l2 in zip(lines, lines[1:], lines[2:]):
+for name, l1, l2 in zip(lines, lines[1:], lines[2:], strict=False):
     if l1.startswith("1 ") and l2.startswith("2 ") and l1[2:7].strip() in prn_of:
         prn = prn_of[l1[2:7].strip()]
         out.append((prn, f"GPS {prn} ({name[2:].strip()})", l1, l2))
