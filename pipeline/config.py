@@ -40,7 +40,8 @@ class AreaSection:
 @dataclass(frozen=True)
 class BuildingsSection:
     level_height_m: float = _opt(3.0, 1.0, 10.0, doc="storey height (DESIGN.md §3)")
-    default_levels: float = _opt(3.0, 1.0, 100.0, doc="levels of an untagged building")
+    default_levels: float | None = _opt(None, 1.0, 100.0, doc="levels of an untagged "
+                                        "building; unset: median tagged levels of the file")
     min_area_m2: float = _opt(2.0, 0.0, 1e4, doc="smaller footprints are slivers, dropped")
 
 

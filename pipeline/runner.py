@@ -93,7 +93,8 @@ class Runner:
             loaders = {u: (lambda u=u: self.artifact(u, keys)) for u in step.upstream}
             for u in step.upstream:  # upstream first, so its summary line prints first
                 self._ensure(u, keys)
-            summary = step.build(Context(self.cfg, out, loaders, self.scheduler))
+            paths = {u: self.reports[u].path for u in step.upstream}
+            summary = step.build(Context(self.cfg, out, loaders, paths, self.scheduler))
             entry = self.cache.commit(name, key, {"summary": as_jsonable(summary)})
         report = StageReport(name, key, status, time.perf_counter() - t0,
                              entry.manifest.get("summary", {}), entry.path)

@@ -18,6 +18,8 @@ import numpy as np
 import pandas as pd
 
 from pipeline.config import Config, ConfigError
+from pipeline.parallel import map_chunks, worker_cached
+from stages import atlas as atlas_mod
 from stages import city as city_mod
 from stages import nodes as nodes_mod
 from stages import scene as scene_mod
@@ -34,6 +36,7 @@ class Context:
     cfg: Config
     out_dir: Path
     loaders: dict[str, Callable[[], object]]
+    paths: dict[str, Path] = field(default_factory=dict)
     scheduler: str | None = None
 
     def upstream(self, name: str):
@@ -119,7 +122,8 @@ def _describe_city(s: dict) -> str:
                       ("height_tag", "levels", "type_default", "default"))
     drops = ", ".join(f"{s[k]} {k}" for k in ("repaired_invalid", "dropped_not_polygon",
                                              "dropped_sliver", "dropped_no_height") if s.get(k))
-    return (f"{s['buildings']} buildings (height rules: {rules}; {drops or 'nothing dropped'}), "
+    return (f"{s['buildings']} buildings (height rules: {rules}, default "
+            f"{s['default_levels_used']:g} levels; {drops or 'nothing dropped'}), "
             f"{s['road_nodes']} road nodes, {s['road_edges']} edges, {s['drivable_km']} km")
 
 
@@ -198,6 +202,116 @@ def load_sky(d: Path) -> sky_mod.Sky:
                        *(root[n][:] for n in ("xyz_m", "az_deg", "el_deg", "usable")))
 
 
+# --------------------------------------------------------------------------- atlas
+
+def _warm_scene(d: Path) -> scene_mod.Scene:
+    """A scene loaded from its artifact with its BVH built (so worker threads only query it)."""
+    scene = load_scene(d)
+    scene.raycasting.test_occlusions(atlas_mod._rays(np.zeros((1, 3)), np.ones((1, 3))))
+    return scene
+
+
+def _node_positions(d: Path) -> np.ndarray:
+    return load_nodes(d).enu_m
+
+
+def open_chunked_group(path: Path, arrays: dict, attrs: dict):
+    """Open a resumable zarr group, or (re)create it when absent or built for other settings.
+
+    ``arrays``: name → (shape, chunks, dtype, fill_value). Returns (group, fresh).
+    """
+    import zarr
+
+    try:
+        root = zarr.open_group(path, mode="r+")
+        if dict(root.attrs).get("build") == attrs["build"] and all(n in root for n in arrays):
+            return root, False
+    except (FileNotFoundError, ValueError, KeyError, zarr.errors.BaseZarrError):
+        pass
+    root = zarr.open_group(path, mode="w")
+    root.attrs.update(attrs)
+    for name, (shape, chunks, dtype, fill) in arrays.items():
+        root.create_array(name, shape=shape, chunks=chunks, dtype=dtype, fill_value=fill)
+    return root, True
+
+
+def run_resumable_chunks(ctx: Context, name: str, n_items: int, chunk: int, fn, args, desc):
+    """Run ``fn(i0, i1, *args)`` over item chunks not yet marked done; markers under name.done/."""
+    done_dir = ctx.out_dir / f"{name}.done"
+    done_dir.mkdir(exist_ok=True)
+    todo = [(i0, min(i0 + chunk, n_items)) for i0 in range(0, n_items, chunk)
+            if not (done_dir / f"{i0:09d}").exists()]
+    results = map_chunks(fn, [(i0, i1, str(done_dir), *args) for i0, i1 in todo],
+                         ctx.scheduler, desc=desc)
+    return len(todo), -(-n_items // chunk) - len(todo), results
+
+
+def _atlas_chunk(i0: int, i1: int, done_dir: str, zarr_path: str, scene_dir: str,
+                 nodes_dir: str, grid: tuple) -> dict:
+    import time
+
+    import zarr
+
+    t0 = time.perf_counter()
+    scene = worker_cached(("scene", scene_dir), lambda: _warm_scene(Path(scene_dir)))
+    nodes = worker_cached(("nodes", nodes_dir), lambda: _node_positions(Path(nodes_dir)))
+    los, exc, loss, rays = atlas_mod.compute_chunk(scene, nodes[i0:i1],
+                                                   atlas_mod.SkyGrid(*grid))
+    root = zarr.open_group(zarr_path, mode="r+")
+    root["los"][i0:i1] = los
+    root["nlos_excess_m"][i0:i1] = exc
+    root["reflection_loss_db"][i0:i1] = loss
+    (Path(done_dir) / f"{i0:09d}").touch()
+    return {**rays, "seconds": time.perf_counter() - t0}
+
+
+def _build_atlas(ctx: Context) -> dict:
+    import time
+
+    a = ctx.cfg.atlas
+    grid = atlas_mod.SkyGrid(a.az_step_deg, a.el_step_deg, ctx.cfg.gps.el_mask_deg)
+    n_nodes = len(load_nodes(ctx.paths["nodes"]).nodes)
+    shape, chunks = (n_nodes, *grid.shape), (a.chunk_nodes, *grid.shape)
+    zpath = ctx.out_dir / "atlas.zarr"
+    attrs = {"build": {"grid": [grid.az_step_deg, grid.el_step_deg, grid.el_mask_deg],
+                       "nodes": n_nodes, "chunk_nodes": a.chunk_nodes},
+             "az_deg": grid.az_deg.tolist(), "el_deg": grid.el_deg.tolist(),
+             "provenance": "integroute atlas: Open3D ray casting, far-field single reflection "
+                           "(stages/atlas.py)", "reflection_material": "concrete ITU-R P.2040"}
+    _, fresh = open_chunked_group(zpath, {
+        "los": (shape, chunks, "bool", False),
+        "nlos_excess_m": (shape, chunks, "float32", float("nan")),
+        "reflection_loss_db": (shape, chunks, "float32", float("nan"))}, attrs)
+    if fresh and (ctx.out_dir / "atlas.done").exists():
+        import shutil
+
+        shutil.rmtree(ctx.out_dir / "atlas.done")
+    t0 = time.perf_counter()
+    ran, resumed, res = run_resumable_chunks(
+        ctx, "atlas", n_nodes, a.chunk_nodes, _atlas_chunk,
+        (str(zpath), str(ctx.paths["scene"]), str(ctx.paths["nodes"]),
+         (grid.az_step_deg, grid.el_step_deg, grid.el_mask_deg)), "atlas")
+    seconds = time.perf_counter() - t0
+    rays = sum(r["primary"] + r["validation"] + r["sky_leg"] for r in res)
+    size = sum(f.stat().st_size for f in zpath.rglob("*") if f.is_file())
+    atlas = load_atlas(ctx.out_dir)
+    los = atlas.los[:]
+    refl = np.isfinite(atlas.nlos_excess_m[:])
+    return {"nodes": n_nodes, "cells": int(np.prod(grid.shape)), "chunks_ran": ran,
+            "chunks_reused": resumed, "seconds": round(seconds, 2), "rays": int(rays),
+            "rays_per_s": round(rays / max(seconds, 1e-9)), "los_fraction": float(los.mean()),
+            "reflected_only_fraction": float((refl & ~los).mean()),
+            "size_mb": round(size / 1e6, 2), "bytes_per_node": round(size / max(n_nodes, 1))}
+
+
+def load_atlas(d: Path) -> atlas_mod.Atlas:
+    import zarr
+
+    root = zarr.open_group(d / "atlas.zarr", mode="r")
+    grid = atlas_mod.SkyGrid(*root.attrs["build"]["grid"])
+    return atlas_mod.Atlas(grid, root["los"], root["nlos_excess_m"], root["reflection_loss_db"])
+
+
 # --------------------------------------------------------------------------- registry
 
 USER_ERRORS: tuple[type[Exception], ...] = (city_mod.CityError, sky_mod.EphemerisError)
@@ -215,6 +329,13 @@ STEPS: dict[str, Step] = {s.name: s for s in [
          inputs=lambda cfg: {"ephemeris": ephemeris_source(cfg)},
          describe=lambda s: f"{s['satellites']} satellites × {s['epochs']} epochs, "
                             f"{s['usable_min']}–{s['usable_max']} above the mask"),
+    Step("atlas", ("scene", "nodes"), ("atlas", "gps.el_mask_deg"), ("atlas", "materials"),
+         _build_atlas, load_atlas, resumable=True,
+         describe=lambda s: f"{s['nodes']} nodes × {s['cells']} cells, {s['rays']:,} rays "
+                            f"({s['rays_per_s']:,.0f}/s), LOS {s['los_fraction']:.1%}, "
+                            f"reflection only {s['reflected_only_fraction']:.1%}, "
+                            f"{s['size_mb']} MB ({s['bytes_per_node']:,} B/node); "
+                            f"chunks {s['chunks_ran']} ran, {s['chunks_reused']} resumed"),
 ]}
 
 

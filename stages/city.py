@@ -10,7 +10,9 @@ Building height rules, in order (DESIGN.md §3 "city"); the rule that applied is
 ``levels``         ``building:levels`` × level height (3.0 m) + roof (``roof:height`` or
                    ``roof:levels`` × level height, else 0)
 ``type_default``   a default number of levels by building type (:data:`TYPE_DEFAULT_LEVELS`)
-``default``        the global default number of levels
+``default``        the default number of levels: given, or (``None``) the median
+                   ``building:levels`` of the file's tagged buildings — the local building
+                   stock is the best guess for its untagged neighbours (3 if < 10 are tagged)
 
 The base of the extrusion is ``min_height`` (or ``building:min_level`` × level height), else 0;
 a default height is added on top of the base ("min_height-aware").
@@ -124,7 +126,7 @@ def _parse_levels(value) -> float | None:
 def building_heights(
     tags: pd.DataFrame,
     level_height_m: float = LEVEL_HEIGHT_M,
-    default_levels: float = DEFAULT_LEVELS,
+    default_levels: float | None = DEFAULT_LEVELS,
 ) -> pd.DataFrame:
     """Top height, base height and rule name per building, from its OSM tags.
 
@@ -150,6 +152,9 @@ def building_heights(
     base = base.fillna(0.0).astype(float)
     kind = col("building").fillna("yes").astype(str)
     type_levels = kind.map(TYPE_DEFAULT_LEVELS)
+    if default_levels is None:
+        tagged = levels.dropna()
+        default_levels = float(tagged.median()) if len(tagged) >= 10 else DEFAULT_LEVELS
 
     out = pd.DataFrame(index=tags.index)
     out["height_source"] = np.select(
@@ -159,6 +164,7 @@ def building_heights(
     from_default = base + type_levels.fillna(default_levels) * level_height_m
     out["height_m"] = height.fillna(from_levels).fillna(from_default).astype(float)
     out["base_m"] = base
+    out.attrs["default_levels"] = default_levels
     return out
 
 
@@ -323,7 +329,7 @@ def build_city(
     path: str | Path,
     center_latlon: tuple[float, float] | None = None,
     level_height_m: float = LEVEL_HEIGHT_M,
-    default_levels: float = DEFAULT_LEVELS,
+    default_levels: float | None = DEFAULT_LEVELS,
     min_area_m2: float = MIN_AREA_M2,
 ) -> City:
     """Read an OSM file into a :class:`City` in a local ENU map.
@@ -332,7 +338,8 @@ def build_city(
     ----------
     path : .osm.pbf, .osm or .osm.bz2 file (format recognised by content).
     center_latlon : origin of the ENU frame; default the centre of the road graph's bounds.
-    level_height_m, default_levels, min_area_m2 : height rule and cleaning parameters.
+    level_height_m, default_levels, min_area_m2 : height rule and cleaning parameters
+        (``default_levels=None``: the median tagged ``building:levels`` of the file).
 
     Raises
     ------
@@ -372,6 +379,7 @@ def build_city(
     counts.update({f"height_{k}": int(v) for k, v in
                    buildings["height_source"].value_counts().items()})
     counts["buildings"] = len(buildings)
+    counts["default_levels_used"] = heights.attrs["default_levels"]
     graph = project_graph(graph, frame)
     counts["road_edges"] = graph.number_of_edges()
     counts["road_nodes"] = graph.number_of_nodes()

@@ -170,3 +170,13 @@ def test_shared_osm_files_load(name):
     assert city.buildings.geometry.is_valid.all()
     if "singapore" in name:  # real high-rise tags: 207 m is the tallest tagged height
         assert city.buildings["height_m"].max() == pytest.approx(207.0)
+
+
+def test_default_levels_from_the_files_tagged_buildings():
+    levels = [str(x) for x in (2, 4, 4, 5, 5, 5, 6, 6, 7, 8)] + [None, None]
+    tags = pd.DataFrame({"building:levels": levels, "building": ["yes"] * 12})
+    h = building_heights(tags, level_height_m=3.0, default_levels=None)
+    assert h.attrs["default_levels"] == 5.0  # median of the ten tagged values
+    np.testing.assert_allclose(h["height_m"][-2:], [15.0, 15.0])
+    few = building_heights(tags.iloc[8:], level_height_m=3.0, default_levels=None)
+    assert few.attrs["default_levels"] == 3.0  # fewer than 10 tagged: the global default

@@ -1,0 +1,44 @@
+"""Building materials: ITU-R P.2040 permittivity and Fresnel reflection coefficients.
+
+ITU-R P.2040-1 (2015) Table 3, concrete: ε_r' = a·f^b with a = 5.24, b = 0; σ = c·f^d S/m with
+c = 0.0462, d = 0.7822 (f in GHz, valid 1–100 GHz); complex relative permittivity
+η = ε_r' − j·17.98·σ/f (eq. 9b).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+CONCRETE = {"a": 5.24, "b": 0.0, "c": 0.0462, "d": 0.7822}  # ITU-R P.2040-1 Table 3
+
+
+def relative_permittivity(frequency_hz: float, material: dict = CONCRETE) -> complex:
+    """Complex relative permittivity η = ε' − j 17.98 σ / f_GHz (ITU-R P.2040-1 eqs. 9a, 9b)."""
+    f_ghz = frequency_hz / 1e9
+    eps_real = material["a"] * f_ghz ** material["b"]
+    sigma_s_m = material["c"] * f_ghz ** material["d"]
+    return complex(eps_real, -17.98 * sigma_s_m / f_ghz)
+
+
+def fresnel_coefficients(cos_incidence, eta: complex) -> tuple[np.ndarray, np.ndarray]:
+    """(Γ_TE, Γ_TM) amplitude reflection coefficients at incidence cos θ (ITU-R P.2040 eqs. 31).
+
+    TE (perpendicular, E normal to the plane of incidence): (cos θ − √(η − sin²θ)) /
+    (cos θ + √(η − sin²θ)); TM (parallel): (η cos θ − √(η − sin²θ)) / (η cos θ + √(η − sin²θ)).
+    At normal incidence Γ_TE = (1 − √η)/(1 + √η); both tend to −1 at grazing incidence.
+    """
+    c = np.asarray(cos_incidence, dtype=float)
+    root = np.sqrt(eta - (1.0 - c**2) + 0j)
+    te = (c - root) / (c + root)
+    tm = (eta * c - root) / (eta * c + root)
+    return te, tm
+
+
+def reflection_loss_db(cos_incidence, frequency_hz: float, material: dict = CONCRETE):
+    """Power loss (dB, ≥ 0) of one specular reflection of a circularly polarised wave.
+
+    The reflected power fraction of a circular wave, co- plus cross-polar, is the mean of the
+    TE and TM power coefficients: (|Γ_TE|² + |Γ_TM|²) / 2.
+    """
+    te, tm = fresnel_coefficients(cos_incidence, relative_permittivity(frequency_hz, material))
+    return -10.0 * np.log10(0.5 * (np.abs(te) ** 2 + np.abs(tm) ** 2))
