@@ -21,15 +21,20 @@ with the smallest excess path: the earliest reflected arrival.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from stages.frames import F_L1_HZ, azel_from_enu, unit_from_azel
+from stages.frames import F_L1_HZ, unit_from_azel
 from stages.materials import reflection_loss_db
 from stages.scene import WALL, Scene
 
 _SURFACE_OFFSET_M = 0.01  # lift ray origins off a surface against self-hits (float32 Embree)
+# L1 concrete reflection loss tabulated over cos(incidence); linear interpolation < 0.01 dB
+_COS_TABLE = np.linspace(0.0, 1.0, 2001)
+_L1_LOSS_TABLE_DB = reflection_loss_db(_COS_TABLE, F_L1_HZ)
 
 
 @dataclass(frozen=True)
@@ -110,61 +115,165 @@ class Atlas:
 
 
 def _rays(origins: np.ndarray, directions: np.ndarray):
+    """Open3D ray tensor [R, 6] (float32 origin, direction), sharing one fresh buffer."""
     import open3d as o3d
 
-    return o3d.core.Tensor(np.hstack([origins, directions]).astype(np.float32))
+    rays = np.empty((len(origins), 6), dtype=np.float32)
+    rays[:, :3] = origins
+    rays[:, 3:] = directions
+    return o3d.core.Tensor.from_numpy(rays)
 
 
-def compute_chunk(scene: Scene, nodes_enu_m: np.ndarray, grid: SkyGrid):
-    """Atlas arrays (los [K, E, A], excess [K, E, A], loss [K, E, A]) and ray counts of K nodes."""
+_BUFFERS = threading.local()
+
+
+def primary_rays(nodes_enu_m: np.ndarray, grid: SkyGrid):
+    """Rays [K·C, 6] from each of K nodes toward every cell centre (node-major).
+
+    The buffer is kept per thread and grid, directions written once: the next chunk only
+    rewrites the origins (a fresh 50 MB buffer per chunk costs more in page faults than the
+    ray casting of its LOS rays). Valid until the same thread's next call.
+    """
+    import open3d as o3d
+
+    k = len(nodes_enu_m)
+    key = (grid, k)
+    if getattr(_BUFFERS, "key", None) != key:
+        buf = np.empty((k, int(np.prod(grid.shape)), 6), dtype=np.float32)
+        buf[:, :, 3:] = grid.directions()[None]
+        _BUFFERS.key, _BUFFERS.buf = key, buf
+    buf = _BUFFERS.buf
+    buf[:, :, :3] = np.asarray(nodes_enu_m, dtype=np.float32)[:, None, :]
+    return o3d.core.Tensor.from_numpy(buf.reshape(-1, 6))
+
+
+def wall_planes(scene: Scene) -> dict:
+    """Per triangle: outward-normal azimuth ``az_deg`` and plane ``n_x``, ``n_y``, ``offset_m``
+    (a point p lies on the plane where p·n = offset). Walls are vertical by construction
+    (extruded footprints); ValueError otherwise."""
+    walls = scene.kind == WALL
+    if walls.any() and np.abs(scene.normal[walls, 2]).max() > 1e-9:
+        raise ValueError("atlas reflections assume vertical walls (n_z = 0)")
+    n = scene.normal
+    return {"az_deg": (np.degrees(np.arctan2(n[:, 0], n[:, 1])) % 360.0),
+            "n_x": n[:, 0].copy(), "n_y": n[:, 1].copy(),
+            "offset_m": (scene.vertices_m[scene.triangles[:, 0]] * n).sum(axis=1)}
+
+
+@numba.njit(cache=True)
+def _candidates_kernel(t_hit, prim, kind, wall_az, n_x, n_y, offset, nodes, dirs, az_deg,
+                       az_step, n_az, wall_kind, lift_m):  # pragma: no cover (compiled)
+    """One fused pass over the primary hits; see :func:`specular_candidates`."""
+    c = dirs.shape[0]
+    size = t_hit.size
+    node, cell = np.empty(size, np.int64), np.empty(size, np.int64)
+    tri = np.empty(size, np.int64)
+    un, t_c = np.empty(size, np.float64), np.empty(size, np.float64)
+    to_wall, to_sky = np.empty((size, 6), np.float32), np.empty((size, 6), np.float32)
+    m = 0
+    for r in range(size):
+        if not np.isfinite(t_hit[r]) or kind[prim[r]] != wall_kind:
+            continue
+        k, cv, p = r // c, r % c, prim[r]
+        az_u = (2.0 * wall_az[p] + 180.0 - az_deg[cv % n_az]) % 360.0
+        cu = (cv // n_az) * n_az + int(np.floor(az_u / az_step)) % n_az
+        dot = dirs[cu, 0] * n_x[p] + dirs[cu, 1] * n_y[p]
+        dist = nodes[k, 0] * n_x[p] + nodes[k, 1] * n_y[p] - offset[p]
+        if dot <= 1e-6 or dist <= 0.0:
+            continue
+        t = dist / dot
+        vx, vy, vz = dirs[cu, 0] - 2 * dot * n_x[p], dirs[cu, 1] - 2 * dot * n_y[p], dirs[cu, 2]
+        node[m], cell[m], tri[m], un[m], t_c[m] = k, cu, p, dot, t
+        to_wall[m, 0], to_wall[m, 1], to_wall[m, 2] = nodes[k, 0], nodes[k, 1], nodes[k, 2]
+        to_wall[m, 3], to_wall[m, 4], to_wall[m, 5] = vx, vy, vz
+        to_sky[m, 0] = nodes[k, 0] + t * vx + lift_m * n_x[p]
+        to_sky[m, 1] = nodes[k, 1] + t * vy + lift_m * n_y[p]
+        to_sky[m, 2] = nodes[k, 2] + t * vz
+        to_sky[m, 3], to_sky[m, 4], to_sky[m, 5] = dirs[cu, 0], dirs[cu, 1], dirs[cu, 2]
+        m += 1
+    return node[:m], cell[:m], tri[:m], un[:m], t_c[:m], to_wall[:m], to_sky[:m]
+
+
+def specular_candidates(scene: Scene, nodes_enu_m: np.ndarray, grid: SkyGrid, hit,
+                        planes: dict | None = None) -> dict:
+    """Reflection candidates from the primary hits: one per primary ray that hit a wall.
+
+    A vertical wall mirrors azimuth only, ``az_u = 2 α_n + 180° − az_v``, and keeps the
+    elevation row, so the satellite cell follows without trigonometry. Returns arrays over
+    candidates: ``node``, ``cell`` (flat sky cell of the satellite), ``tri`` (the wall
+    triangle), ``un`` (u_c·n), ``t_c`` (range to the specular point), ``d`` (node–plane
+    distance), and the validation rays ``to_wall`` (node → specular point) and ``to_sky``
+    (specular point → satellite), float32 [M, 6]. Rare duplicates (two rays mirrored into one
+    cell off one wall) only repeat a validation.
+    """
+    planes = wall_planes(scene) if planes is None else planes
+    out = _candidates_kernel(
+        hit["t_hit"].numpy(), hit["primitive_ids"].numpy(), scene.kind, planes["az_deg"],
+        planes["n_x"], planes["n_y"], planes["offset_m"], np.asarray(nodes_enu_m, float),
+        grid.directions(), grid.az_deg, grid.az_step_deg, grid.shape[1], WALL,
+        _SURFACE_OFFSET_M)
+    cand = dict(zip(("node", "cell", "tri", "un", "t_c", "to_wall", "to_sky"), out,
+                    strict=True))
+    cand["d"] = cand["t_c"] * cand["un"]
+    return cand
+
+
+def validation_rays(cand: dict):
+    """Open3D tensors of the candidates' (node → specular point, specular point → sky) rays."""
+    import open3d as o3d
+
+    return (o3d.core.Tensor.from_numpy(cand["to_wall"]),
+            o3d.core.Tensor.from_numpy(cand["to_sky"]))
+
+
+@numba.njit(cache=True)
+def _earliest_kernel(flat, value, t_c, tri, t2, p2, blocked, normal,
+                     winner):  # pragma: no cover (compiled)
+    """Per cell, the valid candidate with the smallest excess (−1: none). Valid: the ray toward
+    the specular point hits the candidate's wall plane at t_c, and the sky leg is clear."""
+    for j in range(flat.size):
+        if blocked[j] or not np.isfinite(t2[j]) or abs(t2[j] - t_c[j]) >= 1e-3 * t_c[j] + 0.02:
+            continue
+        a, b = normal[p2[j]], normal[tri[j]]
+        if a[0] * b[0] + a[1] * b[1] + a[2] * b[2] <= 0.999:
+            continue
+        f = flat[j]
+        if winner[f] < 0 or value[j] < value[winner[f]]:
+            winner[f] = j
+
+
+def compute_chunk(scene: Scene, nodes_enu_m: np.ndarray, grid: SkyGrid,
+                  planes: dict | None = None):
+    """Atlas arrays (los [K, E, A], excess [K, E, A], loss [K, E, A]) and ray counts of K nodes.
+
+    ``planes``: :func:`wall_planes` of the scene, when the caller keeps it between chunks.
+    """
     rc = scene.raycasting
+    planes = wall_planes(scene) if planes is None else planes
     nodes = np.asarray(nodes_enu_m, dtype=float).reshape(-1, 3)
-    dirs = grid.directions()
-    k, c = len(nodes), len(dirs)
+    k, c = len(nodes), int(np.prod(grid.shape))
     # 1. one ray per node and cell centre: LOS, and the first wall in every direction
-    hit = rc.cast_rays(_rays(np.repeat(nodes, c, axis=0), np.tile(dirs, (k, 1))))
-    t_hit = hit["t_hit"].numpy()
-    los = np.isinf(t_hit)
-    prim = np.where(los, 0, hit["primitive_ids"].numpy().astype(np.int64))
-    cand = np.flatnonzero(~los & (scene.kind[prim] == WALL))
-    node, tri = cand // c, prim[cand]
-    n = scene.normal[tri]
-    v = dirs[cand % c]
-    facing = (v * n).sum(axis=1) < 0
-    node, tri, n, v = node[facing], tri[facing], n[facing], v[facing]
-    # 2. mirror into the sky and snap to the cell centre; solve the specular path exactly
-    u = v - 2.0 * (v * n).sum(axis=1, keepdims=True) * n
-    i_el, i_az, inside = grid.cell_of(*azel_from_enu(u))
-    cell = i_el * grid.shape[1] + i_az
-    u_c = dirs[cell]
-    un = (u_c * n).sum(axis=1)
-    d = ((nodes[node] - scene.vertices_m[scene.triangles[tri, 0]]) * n).sum(axis=1)
-    ok = inside & (un > 1e-6) & (d > 0)
-    key = np.unique(np.column_stack([node, cell, np.round(d * 1e3), np.round(n[:, :2] * 1e4)])[ok],
-                    axis=0, return_index=True)[1]
-    sel = np.flatnonzero(ok)[key]
-    node, tri, n, u_c, un, d, cell = (a[sel] for a in (node, tri, n, u_c, un, d, cell))
-    v_c = u_c - 2.0 * un[:, None] * n
-    t_c = d / un
+    hit = rc.cast_rays(primary_rays(nodes, grid))
+    los = np.isinf(hit["t_hit"].numpy())
+    # 2. mirror into the sky and solve each candidate's specular path exactly
+    cand = specular_candidates(scene, nodes, grid, hit, planes)
     # 3. validate: the node sees this wall at the specular point, which sees the satellite
-    hit2 = rc.cast_rays(_rays(nodes[node], v_c))
-    t2 = hit2["t_hit"].numpy()
-    p2 = np.where(np.isinf(t2), 0, hit2["primitive_ids"].numpy().astype(np.int64))
-    on_wall = (np.abs(t2 - t_c) < 1e-3 * t_c + 0.02) & ((scene.normal[p2] * n).sum(1) > 0.999)
-    spec = nodes[node] + t_c[:, None] * v_c + _SURFACE_OFFSET_M * n
-    blocked = rc.test_occlusions(_rays(spec, u_c)).numpy().astype(bool)
-    good = on_wall & ~blocked
-    excess = np.full(k * c, np.inf)
-    flat = node[good] * c + cell[good]
-    np.minimum.at(excess, flat, 2.0 * d[good] * un[good])
-    loss = np.full(k * c, np.nan)
-    best = excess[flat] == 2.0 * d[good] * un[good]
-    loss[flat[best]] = reflection_loss_db(un[good][best], F_L1_HZ)
-    excess[np.isinf(excess)] = np.nan
+    to_wall, to_sky = validation_rays(cand)
+    hit2 = rc.cast_rays(to_wall)
+    blocked = rc.test_occlusions(to_sky).numpy().astype(bool)
+    # 4. per cell the earliest valid reflection
+    flat, value = cand["node"] * c + cand["cell"], 2.0 * cand["d"] * cand["un"]
+    winner = np.full(k * c, -1, dtype=np.int64)
+    _earliest_kernel(flat, value, cand["t_c"], cand["tri"], hit2["t_hit"].numpy(),
+                     hit2["primitive_ids"].numpy(), blocked, scene.normal, winner)
+    cells = np.flatnonzero(winner >= 0)
+    excess = np.full(k * c, np.nan, dtype=np.float32)
+    loss = np.full(k * c, np.nan, dtype=np.float32)
+    excess[cells] = value[winner[cells]]
+    loss[cells] = np.interp(cand["un"][winner[cells]], _COS_TABLE, _L1_LOSS_TABLE_DB)
     shape = (k, *grid.shape)
-    rays = {"primary": k * c, "validation": len(sel), "sky_leg": len(sel)}
-    return (los.reshape(shape), excess.astype(np.float32).reshape(shape),
-            loss.astype(np.float32).reshape(shape), rays)
+    rays = {"primary": k * c, "validation": len(flat), "sky_leg": len(flat)}
+    return los.reshape(shape), excess.reshape(shape), loss.reshape(shape), rays
 
 
 def compute(scene: Scene, nodes_enu_m: np.ndarray, az_step_deg: float = 1.0,
@@ -173,7 +282,8 @@ def compute(scene: Scene, nodes_enu_m: np.ndarray, az_step_deg: float = 1.0,
     """In-memory atlas of N nodes [N, 3] (ENU m, antenna height included); see module doc."""
     grid = SkyGrid(az_step_deg, el_step_deg, el_mask_deg)
     nodes = np.asarray(nodes_enu_m, dtype=float).reshape(-1, 3)
-    parts = [compute_chunk(scene, nodes[i:i + chunk_nodes], grid)
+    planes = wall_planes(scene)
+    parts = [compute_chunk(scene, nodes[i:i + chunk_nodes], grid, planes)
              for i in range(0, len(nodes), chunk_nodes)] or [
         (np.zeros((0, *grid.shape), bool), *[np.zeros((0, *grid.shape), np.float32)] * 2, {})]
     return Atlas(grid, *(np.concatenate([p[j] for p in parts]) for j in range(3)))

@@ -1,0 +1,171 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import shapely
+
+from stages.atlas import SkyGrid, compute
+from stages.scene import scene_from_footprints
+from tests.conftest import ROOT
+
+RX_M = 1.5
+
+
+def _grid_mesh(atlas):
+    return np.meshgrid(atlas.el_deg, atlas.az_deg, indexing="ij")
+
+
+def _boundary_el(los_column: np.ndarray, el_deg: np.ndarray) -> float:
+    """Lowest elevation from which the column is LOS all the way up."""
+    blocked = np.flatnonzero(~los_column)
+    return el_deg[blocked.max() + 1] if len(blocked) else el_deg[0]
+
+
+def test_single_wall_los_and_excess():
+    d, h, half_len = 20.0, 30.0, 300.0  # wall face at x = d, rising h above the antenna
+    scene = scene_from_footprints([shapely.box(d, -half_len, d + 1, half_len)], [h + RX_M])
+    atlas = compute(scene, np.array([[0.0, 0.0, RX_M]]))
+    el, az = _grid_mesh(atlas)
+    step = atlas.grid.el_step_deg
+    for i_az in np.flatnonzero(np.abs(atlas.az_deg - 90) < 40):
+        daz = np.radians(atlas.az_deg[i_az] - 90)
+        expect = np.degrees(np.arctan(h * np.cos(daz) / d))  # distance to the wall d / cos Δaz
+        got = _boundary_el(atlas.los[0, :, i_az], atlas.el_deg)
+        assert abs(got - expect) <= step, (atlas.az_deg[i_az], got, expect)
+    # excess 2 d cos el cos Δaz, Δaz from the wall's outward normal (west, 270°)
+    daz = np.radians(az - 270.0)
+    expect = 2 * d * np.cos(np.radians(el)) * np.cos(daz)
+    # the specular point: height above the antenna d tan el / cos Δaz, along-wall d tan Δaz
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = d * np.tan(np.radians(el)) / np.cos(daz)
+        y = np.abs(d * np.tan(daz))
+    on_wall = (np.cos(daz) > 0) & (z < h - 0.5) & (y < half_len - 1)
+    off_wall = (np.cos(daz) <= 0) | (z > h + 0.5) | (y > half_len + 1)
+    got = atlas.nlos_excess_m[0]
+    assert np.all(np.isfinite(got[on_wall])) and np.all(np.isnan(got[off_wall]))
+    np.testing.assert_allclose(got[on_wall], expect[on_wall], atol=0.1)
+    assert np.all(atlas.reflection_loss_db[0][on_wall] > 0)
+
+
+@pytest.mark.parametrize("offset", [0.0, 3.0])
+def test_street_canyon(offset):
+    w, h = 20.0, 18.0  # street width and wall height above the antenna
+    walls = [shapely.box(-w / 2 - 10, -500, -w / 2, 500), shapely.box(w / 2, -500, w / 2 + 10, 500)]
+    scene = scene_from_footprints(walls, [h + RX_M] * 2)
+    atlas = compute(scene, np.array([[offset, 0.0, RX_M]]))
+    step = atlas.grid.el_step_deg
+    east = np.argmin(np.abs(atlas.az_deg - 90.5))
+    west = np.argmin(np.abs(atlas.az_deg - 270.5))
+    for i_az, dist in ((east, w / 2 - offset), (west, w / 2 + offset)):
+        expect = np.degrees(np.arctan(h / dist))
+        assert abs(_boundary_el(atlas.los[0, :, i_az], atlas.el_deg) - expect) <= step
+    # along the street the sky is open down to the mask
+    north = np.argmin(np.abs(atlas.az_deg - 0.5))
+    assert atlas.los[0, :, north].all()
+
+
+def test_courtyard_sees_no_outside_walls():
+    yard = shapely.Polygon(shapely.box(-40, -40, 40, 40).exterior.coords,
+                           [shapely.box(-15, -15, 15, 15).exterior.coords])
+    # outside buildings no taller than the yard's walls: hidden from the yard floor
+    outside = [shapely.box(60, -40, 80, 40), shapely.box(-40, 60, 40, 70)]
+    node = np.array([[3.0, -2.0, RX_M]])
+    alone = compute(scene_from_footprints([yard], [20.0]), node)
+    crowded = compute(scene_from_footprints([yard, *outside], [20.0, 20.0, 15.0]), node)
+    np.testing.assert_array_equal(alone.los, crowded.los)
+    np.testing.assert_array_equal(alone.nlos_excess_m, crowded.nlos_excess_m)
+    assert np.isfinite(alone.nlos_excess_m).any()  # the inner walls do reflect
+    # an excess can't exceed twice the farthest inner-wall distance (~ 18 m from this node)
+    assert np.nanmax(alone.nlos_excess_m) <= 2 * np.hypot(18, 17)
+
+
+def test_empty_scene_is_all_sky():
+    atlas = compute(scene_from_footprints([], []), np.array([[0.0, 0.0, RX_M], [50, 50, RX_M]]))
+    assert atlas.los.all() and np.isnan(atlas.nlos_excess_m).all()
+    assert atlas.los.shape == (2, 85, 360)
+
+
+def test_lookup_nearest_cell():
+    scene = scene_from_footprints([shapely.box(20, -300, 21, 300)], [31.5])
+    atlas = compute(scene, np.array([[0.0, 0.0, RX_M], [0.0, 50.0, RX_M]]))
+    rng = np.random.default_rng(3)
+    az, el = rng.uniform(0, 360, (2, 50)), rng.uniform(5, 90, (2, 50))
+    los, exc = atlas.lookup(np.array([[0], [1]]), az, el)
+    i_el = np.minimum(((el - 5) // 1).astype(int), 84)
+    i_az = (az // 1).astype(int)
+    np.testing.assert_array_equal(los, atlas.los[np.array([[0], [1]]), i_el, i_az])
+    np.testing.assert_array_equal(exc, atlas.nlos_excess_m[np.array([[0], [1]]), i_el, i_az])
+    los, exc = atlas.lookup(0, np.array([10.0]), np.array([2.0]))  # below the mask
+    assert not los[0] and np.isnan(exc[0])
+
+
+def test_grid_definition():
+    g = SkyGrid(2.0, 3.0, 10.0)
+    assert g.shape == (27, 180) and g.el_deg[0] == 11.5 and g.el_deg[-1] == 89.5
+
+
+def _skyline_los(city, node_xy: np.ndarray, grid: SkyGrid, reach_m: float = 2000.0):
+    """2.5D reference: LOS at (az, el) iff el is above every building top along that azimuth."""
+    polys = list(city.buildings.geometry)
+    tops = city.buildings["height_m"].to_numpy() - RX_M
+    tree = shapely.STRtree(polys)
+    az = np.radians(grid.az_deg)
+    out = []
+    for x, y in node_xy:
+        ends = np.column_stack([x + reach_m * np.sin(az), y + reach_m * np.cos(az)])
+        rays = shapely.linestrings([[[x, y], [ex, ey]] for ex, ey in ends])
+        ray_i, poly_j = tree.query(rays, predicate="intersects")
+        dist = shapely.distance(shapely.Point(x, y),
+                                shapely.intersection(rays[ray_i], np.array(polys)[poly_j]))
+        el = np.degrees(np.arctan2(tops[poly_j], np.maximum(dist, 1e-3)))
+        sky = np.full(len(az), -90.0)
+        np.maximum.at(sky, ray_i, el)
+        out.append(grid.el_deg[:, None] > sky[None, :])
+    return np.array(out)
+
+
+def test_helsinki_los_agrees_with_2p5d_skyline(helsinki_city, helsinki_scene, helsinki_nodes):
+    nodes = helsinki_nodes.nodes.query("not in_building").iloc[::16]
+    enu = nodes[["e_m", "n_m", "up_m"]].to_numpy()
+    atlas = compute(helsinki_scene, enu)
+    ref = _skyline_los(helsinki_city, enu[:, :2], atlas.grid)
+    agree = (atlas.los == ref).mean()
+    print(f"Helsinki LOS vs 2.5D skyline: {agree:.4%} of {ref.size:,} cells, {len(enu)} nodes")
+    assert agree >= 0.99
+
+
+def _atlas_cli(cache, *extra):
+    return [sys.executable, "-m", "pipeline", "run", "atlas", "--scenario",
+            str(ROOT / "data/scenarios/helsinki.toml"), "--cache", str(cache),
+            "--set", "atlas.az_step_deg=2", "--set", "atlas.el_step_deg=2",
+            "--set", "atlas.chunk_nodes=8", *extra]
+
+
+def test_killed_build_resumes_bit_for_bit(tmp_path):
+    whole = subprocess.run(_atlas_cli(tmp_path / "a"), cwd=ROOT, capture_output=True, text=True)
+    assert whole.returncode == 0, whole.stderr
+    proc = subprocess.Popen(_atlas_cli(tmp_path / "b"), cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 300
+    done = []
+    while time.time() < deadline and proc.poll() is None:
+        done = list((tmp_path / "b/atlas").glob(".partial-*/atlas.done/*"))
+        if len(done) >= 20:
+            break
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert 20 <= len(done) < 201, "the build was not interrupted part-way"
+    resumed = subprocess.run(_atlas_cli(tmp_path / "b"), cwd=ROOT, capture_output=True,
+                             text=True)
+    assert resumed.returncode == 0, resumed.stderr
+    reused = int(resumed.stdout.split(" resumed")[0].rsplit(", ", 1)[1].split()[0])
+    assert reused >= 20
+    ma = json.loads(next((tmp_path / "a/atlas").glob("*/manifest.json")).read_text())
+    mb = json.loads(next((tmp_path / "b/atlas").glob("*/manifest.json")).read_text())
+    assert ma["key"] == mb["key"] and ma["files"] == mb["files"]
