@@ -21,6 +21,7 @@ from pipeline.config import Config, ConfigError
 from pipeline.parallel import map_chunks, worker_cached
 from stages import atlas as atlas_mod
 from stages import city as city_mod
+from stages import lte as lte_mod
 from stages import nodes as nodes_mod
 from stages import scene as scene_mod
 from stages import sky as sky_mod
@@ -312,9 +313,141 @@ def load_atlas(d: Path) -> atlas_mod.Atlas:
     return atlas_mod.Atlas(grid, root["los"], root["nlos_excess_m"], root["reflection_loss_db"])
 
 
+# --------------------------------------------------------------------------- lte
+
+MAX_PATHS = 24  # path slots per node × base station (strongest kept, then by delay)
+
+
+def base_station_source(cfg: Config) -> Path:
+    if not cfg.lte.base_stations:
+        raise ConfigError(f"{cfg.path}: lte.base_stations is not set")
+    p = cfg.resolve(cfg.lte.base_stations)
+    if not p.is_file():
+        raise ConfigError(f"{cfg.path}: lte.base_stations: no such file {p}")
+    return p
+
+
+def _lte_chunk(i0: int, i1: int, done_dir: str, zarr_path: str, scene_dir: str,
+               nodes_dir: str, tx_enu: np.ndarray, tx_power_dbm: np.ndarray,
+               frequency_hz: np.ndarray, lte: dict) -> dict:
+    import zarr
+
+    scene = worker_cached(("scene", scene_dir), lambda: _warm_scene(Path(scene_dir)))
+    quads = worker_cached(("quads", scene_dir), lambda: lte_mod.WallQuads.from_scene(scene))
+    rx = worker_cached(("nodes", nodes_dir), lambda: _node_positions(Path(nodes_dir)))[i0:i1]
+    seen = lte_mod.walls_seen_from_points(scene, quads, rx)
+    k, b, p = i1 - i0, len(tx_enu), MAX_PATHS
+    delay = np.full((k, b, p), np.nan)
+    gain = np.zeros((k, b, p), np.complex64)
+    n_paths = np.zeros((k, b), np.int16)
+    for j in range(b):
+        in_range = np.linalg.norm(rx[:, :2] - tx_enu[j, :2], axis=1) <= lte["max_range_m"]
+        paths = lte_mod.propagation_paths(
+            scene, tx_enu[j], rx, frequency_hz[j], lte["max_reflections"],
+            lte["path_loss_threshold_db"], lte["rays"], quads, seen)
+        for r, path in enumerate(paths):
+            if not in_range[r] or len(path.delay_s) == 0:
+                continue
+            keep = np.sort(np.argsort(-np.abs(path.gain))[:p])  # strongest p, by delay
+            n_paths[r, j] = len(keep)
+            delay[r, j, :len(keep)] = path.delay_s[keep]
+            gain[r, j, :len(keep)] = path.gain[keep]
+    received = n_paths > 0
+    geometric = np.linalg.norm(rx[:, None, :] - tx_enu[None, :, :], axis=2)
+    first_excess = np.where(received, lte_mod.C_M_S * delay[:, :, 0] - geometric, np.nan)
+    bias = np.full((k, b), np.nan)
+    if received.any():
+        bias[received] = first_excess[received] + lte_mod.discriminator_bias_m(
+            delay[received], gain[received])
+    total = (np.abs(gain.astype(np.complex128)) ** 2).sum(-1)
+    power = np.full((k, b), np.nan)
+    power[received] = 10 * np.log10(total[received]) + np.broadcast_to(tx_power_dbm, (k, b))[
+        received]
+    root = zarr.open_group(zarr_path, mode="r+")
+    for name, arr in (("received", received), ("first_excess_m", first_excess),
+                      ("bias_m", bias), ("power_dbm", power), ("n_paths", n_paths),
+                      ("path_delay_s", delay), ("path_gain", gain)):
+        root[name][i0:i1] = arr
+    (Path(done_dir) / f"{i0:09d}").touch()
+    return {"pairs": k * b, "paths": int(n_paths.sum())}
+
+
+def _build_lte(ctx: Context) -> dict:
+    import time
+
+    lc = ctx.cfg.lte
+    frame = ctx.upstream("city").frame
+    bs = lte_mod.read_base_stations(base_station_source(ctx.cfg), lc.default_height_m,
+                                    lc.tx_power_dbm, lc.frequency_hz)
+    enu = frame.geodetic_to_enu(bs.lat_deg, bs.lon_deg, 0.0).reshape(-1, 3)
+    near = np.hypot(enu[:, 0], enu[:, 1]) <= lc.max_range_m
+    bs, enu = bs.subset(near), enu[near]
+    if not bs.ids:
+        raise lte_mod.BaseStationError(f"{base_station_source(ctx.cfg)}: no base station "
+                                       f"within lte.max_range_m = {lc.max_range_m} m of the area")
+    enu[:, 2] = bs.height_m
+    n_nodes = len(load_nodes(ctx.paths["nodes"]).nodes)
+    b, p, c = len(bs.ids), MAX_PATHS, lc.chunk_nodes
+    zpath = ctx.out_dir / "lte.zarr"
+    attrs = {"build": {"nodes": n_nodes, "bs": bs.ids, "chunk": c},
+             "bs_ids": bs.ids, "bs_enu_m": enu.tolist(), "bs_lat_deg": bs.lat_deg.tolist(),
+             "bs_lon_deg": bs.lon_deg.tolist(), "tx_power_dbm": bs.tx_power_dbm.tolist(),
+             "frequency_hz": bs.frequency_hz.tolist(), "read_counts": bs.counts}
+    _, fresh = open_chunked_group(zpath, {
+        "received": ((n_nodes, b), (c, b), "bool", False),
+        "first_excess_m": ((n_nodes, b), (c, b), "float64", float("nan")),
+        "bias_m": ((n_nodes, b), (c, b), "float64", float("nan")),
+        "power_dbm": ((n_nodes, b), (c, b), "float64", float("nan")),
+        "n_paths": ((n_nodes, b), (c, b), "int16", 0),
+        "path_delay_s": ((n_nodes, b, p), (c, b, p), "float64", float("nan")),
+        "path_gain": ((n_nodes, b, p), (c, b, p), "complex64", 0j)}, attrs)
+    if fresh and (ctx.out_dir / "lte.done").exists():
+        import shutil
+
+        shutil.rmtree(ctx.out_dir / "lte.done")
+    t0 = time.perf_counter()
+    ran, resumed, res = run_resumable_chunks(
+        ctx, "lte", n_nodes, c, _lte_chunk,
+        (str(zpath), str(ctx.paths["scene"]), str(ctx.paths["nodes"]), enu, bs.tx_power_dbm,
+         bs.frequency_hz, ctx.cfg.section("lte")), "lte")
+    seconds = time.perf_counter() - t0
+    lte = load_lte(ctx.out_dir)
+    rec = lte.received
+    return {"base_stations": b, "nodes": n_nodes, "chunks_ran": ran, "chunks_reused": resumed,
+            "seconds": round(seconds, 2),
+            "pairs_per_s": round(sum(r["pairs"] for r in res) / max(seconds, 1e-9), 1),
+            "received_fraction": float(rec.mean()),
+            "median_paths": float(np.median(lte.n_paths[rec])) if rec.any() else 0.0,
+            "median_abs_bias_m": float(np.nanmedian(np.abs(lte.bias_m))) if rec.any() else 0.0}
+
+
+@dataclass
+class LteArtifact:
+    """Per node × base station arrays of the lte stage (numpy, loaded whole)."""
+
+    bs_ids: list
+    bs_enu_m: np.ndarray
+    received: np.ndarray
+    first_excess_m: np.ndarray
+    bias_m: np.ndarray
+    power_dbm: np.ndarray
+    n_paths: np.ndarray
+    zarr_path: Path
+
+
+def load_lte(d: Path) -> LteArtifact:
+    import zarr
+
+    root = zarr.open_group(d / "lte.zarr", mode="r")
+    return LteArtifact(root.attrs["bs_ids"], np.array(root.attrs["bs_enu_m"]),
+                       *(root[n][:] for n in ("received", "first_excess_m", "bias_m",
+                                              "power_dbm", "n_paths")), d / "lte.zarr")
+
+
 # --------------------------------------------------------------------------- registry
 
-USER_ERRORS: tuple[type[Exception], ...] = (city_mod.CityError, sky_mod.EphemerisError)
+USER_ERRORS: tuple[type[Exception], ...] = (city_mod.CityError, sky_mod.EphemerisError,
+                                            lte_mod.BaseStationError)
 
 STEPS: dict[str, Step] = {s.name: s for s in [
     Step("city", (), ("area", "buildings"), ("city", "frames"), _build_city, load_city,
@@ -336,6 +469,13 @@ STEPS: dict[str, Step] = {s.name: s for s in [
                             f"reflection only {s['reflected_only_fraction']:.1%}, "
                             f"{s['size_mb']} MB ({s['bytes_per_node']:,} B/node); "
                             f"chunks {s['chunks_ran']} ran, {s['chunks_reused']} resumed"),
+    Step("lte", ("city", "scene", "nodes"), ("lte",), ("lte", "materials"), _build_lte,
+         load_lte, resumable=True, inputs=lambda cfg: {"base_stations": base_station_source(cfg)},
+         describe=lambda s: f"{s['base_stations']} base stations × {s['nodes']} nodes "
+                            f"({s['pairs_per_s']:,.0f} pairs/s), received "
+                            f"{s['received_fraction']:.1%}, median {s['median_paths']:g} paths, "
+                            f"median |bias| {s['median_abs_bias_m']:.2f} m; chunks "
+                            f"{s['chunks_ran']} ran, {s['chunks_reused']} resumed"),
 ]}
 
 
