@@ -1,0 +1,218 @@
+import numpy as np
+import pytest
+import shapely
+
+from stages.frames import C_M_S
+from stages.lte import (
+    T_S_S,
+    BaseStationError,
+    discriminator,
+    discriminator_bias_m,
+    free_space_gain,
+    propagation_paths,
+    read_base_stations,
+    sigma_lte_m,
+)
+from stages.materials import fresnel_coefficients, relative_permittivity
+from stages.scene import scene_from_footprints
+from tests.conftest import ROOT, shared_file
+
+F_HZ = 2.1e9
+RX = np.array([[0.0, 50.0, 1.5], [5.0, 80.0, 1.5], [-10.0, 150.0, 1.5]])
+TX = np.array([-100.0, -200.0, 30.0])
+WALL_X = 20.0
+
+
+def _on_wall_paths(paths):
+    return [p for p in paths if (p.kind == 2).any()]
+
+
+def test_one_wall_matches_the_image_method():
+    scene = scene_from_footprints([shapely.box(WALL_X, -300, WALL_X + 1, 300)], [40.0])
+    paths = propagation_paths(scene, TX, RX, F_HZ)
+    image = TX.copy()
+    image[0] = 2 * WALL_X - TX[0]
+    for r, p in enumerate(paths):
+        assert p.kind[0] == 0  # direct path first
+        np.testing.assert_allclose(p.delay_s[0] * C_M_S, np.linalg.norm(RX[r] - TX), rtol=1e-12)
+        wall = p.kind == 2
+        assert wall.sum() == 1
+        np.testing.assert_allclose(p.delay_s[wall] * C_M_S, np.linalg.norm(RX[r] - image),
+                                   rtol=1e-12)
+        q = p.bounce_m[wall][0, 0]
+        assert q[0] == pytest.approx(WALL_X, abs=1e-9) and 0 <= q[2] <= 40.0
+        # the specular point is where the segment to the image crosses the wall plane
+        s = (WALL_X - RX[r, 0]) / (image[0] - RX[r, 0])
+        np.testing.assert_allclose(q, RX[r] + s * (image - RX[r]), atol=1e-9)
+        ground = p.kind == 1
+        img_g = TX * [1, 1, -1]
+        np.testing.assert_allclose(p.delay_s[ground] * C_M_S, np.linalg.norm(RX[r] - img_g))
+
+
+def test_canyon_second_order_is_the_double_image():
+    walls = [shapely.box(-21, -500, -20, 500), shapely.box(20, -500, 21, 500)]
+    scene = scene_from_footprints(walls, [40.0, 40.0])
+    tx, rx = np.array([0.0, -150.0, 20.0]), np.array([[5.0, 100.0, 1.5]])
+    p = propagation_paths(scene, tx, rx, F_HZ)[0]
+    two = p.delay_s[p.kind == 3] * C_M_S
+    # east then west: image in x = 20 then in x = -20; and the other order
+    t1 = tx.copy()
+    t1[0] = 40 - tx[0]
+    t2 = t1.copy()
+    t2[0] = -40 - t1[0]
+    u1 = tx.copy()
+    u1[0] = -40 - tx[0]
+    u2 = u1.copy()
+    u2[0] = 40 - u1[0]
+    expect = sorted([np.linalg.norm(rx[0] - t2), np.linalg.norm(rx[0] - u2)])
+    np.testing.assert_allclose(sorted(two), expect, rtol=1e-12)
+
+
+def test_blocked_direct_path_gives_positive_excess():
+    # a building between tx and rx blocks the direct ray; the wall east still reflects
+    blocker = shapely.box(-60, -80, -30, -60)
+    scene = scene_from_footprints([shapely.box(WALL_X, -300, WALL_X + 1, 300), blocker],
+                                  [40.0, 50.0])
+    rx = np.array([[-40.0, 0.0, 1.5]])
+    tx = np.array([-50.0, -150.0, 25.0])
+    p = propagation_paths(scene, tx, rx, F_HZ)[0]
+    assert (p.kind != 0).all() and len(p.delay_s) >= 1
+    assert p.delay_s[0] * C_M_S - np.linalg.norm(rx[0] - tx) > 1.0
+
+
+def test_free_space_and_fresnel():
+    assert 20 * np.log10(free_space_gain(1000.0, 2.1e9)) == pytest.approx(-98.9, abs=0.05)
+    eta = relative_permittivity(F_HZ)
+    te, tm = fresnel_coefficients(np.array([1.0, 1e-6]), eta)
+    np.testing.assert_allclose(te[0], (1 - np.sqrt(eta)) / (1 + np.sqrt(eta)))
+    np.testing.assert_allclose(-tm[0], te[0])  # TM has the opposite sign convention at normal
+    assert abs(te[1] + 1) < 1e-5 and abs(tm[1] + 1) < 1e-5
+    # ITU-R P.2040 concrete at 2.1 GHz: ε' = 5.24, σ = 0.0462·2.1^0.7822 S/m
+    assert eta.real == pytest.approx(5.24)
+    assert -eta.imag == pytest.approx(17.98 * 0.0462 * 2.1**0.7822 / 2.1)
+
+
+def _d_direct(e, tau, alpha):
+    """D(e) summed term by term over b = 0..199 (no closed form), e [M]."""
+    b = np.arange(200)
+    x = np.asarray(e)[:, None]
+    early = sum(a * np.exp(-2j * np.pi * b / 200 * (t + x - 0.5))
+                for a, t in zip(alpha, tau, strict=True))
+    late = sum(a * np.exp(-2j * np.pi * b / 200 * (t + x + 0.5))
+               for a, t in zip(alpha, tau, strict=True))
+    return np.abs(early.sum(1)) ** 2 - np.abs(late.sum(1)) ** 2
+
+
+def _scan_root_ts(tau, alpha):
+    """Independent reference: dense scans of D(e) (1e-4 T_s, then 1e-8 T_s inside the cell)
+    for the stable root (− to + crossing) nearest 0."""
+    e = np.arange(-1.5, 1.5, 1e-4)
+    d = _d_direct(e, tau, alpha)
+    up = np.flatnonzero((d[:-1] < 0) & (d[1:] >= 0))
+    k = up[np.argmin(np.abs(e[up]))]
+    fine = e[k] + np.arange(0, 1e-4 + 1e-9, 1e-8)
+    return fine[np.argmax(_d_direct(fine, tau, alpha) >= 0)]
+
+
+def test_single_path_has_no_bias():
+    assert discriminator_bias_m(np.array([1e-6]), np.array([0.3 + 0.1j]))[()] == pytest.approx(
+        0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize(("tau_ts", "alpha"), [(0.2, 0.5), (0.2, -0.5), (0.6, 0.5),
+                                                (0.9, 0.7j), (0.35, -0.3)])
+def test_one_echo_bias_equals_dense_scan(tau_ts, alpha):
+    got = discriminator_bias_m(np.array([0.0, tau_ts * T_S_S]), np.array([1.0, alpha]))
+    ref = -C_M_S * T_S_S * _scan_root_ts([0.0, tau_ts], [1.0, alpha])
+    assert abs(got - ref) < 1e-4 + C_M_S * T_S_S * 1e-6
+
+
+def test_bias_signs_and_reach():
+    delays = np.array([0.0, 0.2]) * T_S_S
+    in_phase = discriminator_bias_m(delays, np.array([1.0, 0.5]))
+    anti = discriminator_bias_m(delays, np.array([1.0, -0.5]))
+    assert in_phase == pytest.approx(0.61, abs=0.01) and in_phase > 0 and anti < 0
+    # design value: e* ≈ −0.063 T_s for that echo
+    assert -in_phase / (C_M_S * T_S_S) == pytest.approx(-0.063, abs=0.001)
+    for a in (0.5, -0.5):
+        def bias(t, a=a):
+            return discriminator_bias_m(np.array([0.0, t * T_S_S]), np.array([1.0, a]))
+
+        main = np.abs([bias(t) for t in np.arange(0.05, 1.5, 0.05)]).max()
+        far = np.abs([bias(t) for t in np.arange(1.5, 3.5, 0.05)]).max()
+        assert far < 0.5 * main  # beyond the correlator's reach: sidelobes only
+        # an echo at 1.5 T_s (or 2.5) sits on correlator nulls (x = ±1, ±2): no bias at all
+        assert abs(bias(1.5)) < 1e-6 and abs(bias(2.5)) < 1e-6
+
+
+def test_discriminator_is_odd_for_one_path():
+    e = np.linspace(-0.4, 0.4, 9)
+    d = discriminator(e, np.array([0.0]), np.array([1.0]))
+    np.testing.assert_allclose(d, -d[::-1], atol=1e-6)
+    assert np.all(np.diff(d) > 0)
+
+
+def test_multipath_error_envelope_plot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    taus = np.linspace(0.0, 2.5, 126)
+    d = np.stack([np.zeros_like(taus), taus * T_S_S], axis=1)
+    env = {s: discriminator_bias_m(d, np.column_stack([np.ones_like(taus), s * 0.5 *
+                                                       np.ones_like(taus)]))
+           for s in (1, -1)}
+    short = (taus > 0) & (taus <= 0.3)
+    assert np.all(env[1][short] > 0) and np.all(env[-1][short] < 0)
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot(taus, env[1], label="in-phase echo (α = +0.5)")
+    ax.plot(taus, env[-1], label="anti-phase echo (α = −0.5)")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_xlabel("echo delay τ / T_s")
+    ax.set_ylabel("range bias −c·T_s·e* (m)")
+    ax.set_title("LTE early-minus-late power discriminator: multipath error envelope\n"
+                 "B = 200 subcarriers, ξ = 0.5, T_s = 1/(15 kHz·2048)", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(ROOT / "docs/lte_multipath_envelope.png", dpi=110)
+    plt.close(fig)
+
+
+def test_sigma_model():
+    s = sigma_lte_m(np.array([20.0, 40.0, 80.0]))
+    assert s[0] > s[1] > s[2] and s[2] == pytest.approx(1.0, abs=1e-3)  # the floor
+
+
+def test_project_csv_and_bad_rows(tmp_path):
+    p = tmp_path / "bs.csv"
+    p.write_text("# a comment\nid,lat,lon,height_m,tx_power_dbm,frequency_hz\n"
+                 "a,60.17,24.94,30,46,2.1e9\nb,95.0,24.94,30,46,2.1e9\nc,x,y,30,46,2.1e9\n")
+    bs = read_base_stations(p)
+    assert bs.ids == ["a"] and bs.counts["bad_rows"] == [4, 5]
+    p.write_text("foo,bar\n1,2\n")
+    with pytest.raises(BaseStationError, match="unknown header"):
+        read_base_stations(p)
+
+
+def test_demo_sample_layout():
+    bs = read_base_stations(ROOT / "data/cells/helsinki_sample.csv")
+    assert len(bs.ids) == 4 and all(i.startswith("sample-") for i in bs.ids)
+
+
+def test_opencellid_sample_parses():
+    path = shared_file("cells/opencellid-diff-2022-09-10-sample-nonUS.csv")
+    bs = read_base_stations(path, default_height_m=25.0)
+    assert bs.counts["lte_rows"] > 9000 and 0 < bs.counts["sites"] <= bs.counts["lte_rows"]
+    # one city: Tokyo's 23 wards (MCC 440 rows), bounding box 35.5–35.85 N, 139.55–139.95 E
+    tokyo = (bs.lat_deg > 35.5) & (bs.lat_deg < 35.85) & (bs.lon_deg > 139.55) & (
+        bs.lon_deg < 139.95)
+    lines = path.read_text().splitlines()[1:]
+    rows = [ln.split(",") for ln in lines]
+    lte_tokyo = [r for r in rows if r[0] == "LTE" and 35.5 < float(r[7]) < 35.85
+                 and 139.55 < float(r[6]) < 139.95]
+    sites = {(round(float(r[7]), 5), round(float(r[6]), 5)) for r in lte_tokyo}
+    assert tokyo.sum() == len(sites) > 50
+    print(f"OpenCelliD sample: {bs.counts['lte_rows']} LTE rows, {bs.counts['sites']} sites; "
+          f"Tokyo: {len(lte_tokyo)} LTE rows, {tokyo.sum()} sites")
+    assert np.all(bs.height_m == 25.0)
