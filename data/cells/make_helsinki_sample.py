@@ -28,6 +28,6 @@ for k, (sx, sy) in enumerate([(1, 1), (-1, 1), (-1, -1), (1, -1)]):
     lon, lat = city.frame.map_lonlat(out[0], out[1])
     rows.append(f"sample-{k + 1},{lat:.7f},{lon:.7f},{b['height_m'].iloc[i] + 3.0:.1f},46.0,2.1e9")
 dest = Path(__file__).with_name("helsinki_sample.csv")
-dest.write_text("# SAMPLE base-station layout for the Helsinki demo, not real sites: see README.md\n"
+dest.write_text("# SAMPLE base-station layout (not real sites): see README.md\n"
                 "id,lat,lon,height_m,tx_power_dbm,frequency_hz\n" + "\n".join(rows) + "\n")
 print(dest.read_text())
