@@ -1,0 +1,165 @@
+import json
+
+import numpy as np
+import pytest
+
+from stages.mhss import IntegrityParams, araim_baseline_pl, fault_modes, geometry_rows, solve
+from tests.conftest import SHARED_DATA
+from tests.mhss_reference import mhss_reference
+
+
+def _random_epoch(rng, n):
+    G = geometry_rows(rng.uniform(0, 360, n), rng.uniform(5, 85, n))
+    sigma = rng.uniform(0.5, 5.0, n)
+    bias = np.where(rng.random(n) < 0.25, rng.uniform(0, 60, n), 0.0)
+    valid = rng.random(n) < 0.85
+    return G, sigma, bias, valid
+
+
+def test_fast_path_equals_brute_force_on_random_geometries():
+    rng = np.random.default_rng(42)
+    n_slots = 16
+    cases = [_random_epoch(rng, rng.integers(5, n_slots + 1)) for _ in range(260)]
+    # one padded batch: every epoch in n_slots slots, absent ones masked out
+    G = np.zeros((len(cases), n_slots, 4))
+    sig, bias = np.ones((len(cases), n_slots)), np.zeros((len(cases), n_slots))
+    valid = np.zeros((len(cases), n_slots), bool)
+    for i, (g, s, b, v) in enumerate(cases):
+        G[i, :len(s)], sig[i, :len(s)], bias[i, :len(s)], valid[i, :len(s)] = g, s, b, v
+    res = solve(G, sig, bias, valid)
+    n_faulty = n_relaxed = 0
+    for i, (g, s, b, v) in enumerate(cases):
+        hpl, pl, fault, n_modes, ok, cond = mhss_reference(g, s, b, v)
+        assert res.available[i] == ok and res.n_modes[i] == n_modes
+        if ok:
+            # 1e-9, or the float64 limit cond(Mᵢ)·1e-15 of a near-singular subset geometry
+            rtol = max(1e-9, cond * 1e-15)
+            n_relaxed += rtol > 1e-9
+            np.testing.assert_allclose(res.hpl_m[i], hpl, rtol=rtol)
+            np.testing.assert_allclose(res.pl_m[i], pl, rtol=rtol)
+        else:
+            assert np.isinf(res.hpl_m[i])
+        assert res.fault[i] == fault
+        n_faulty += fault
+    assert 20 < n_faulty < 220  # the sample exercises both verdicts
+    assert sum(res.available) - n_relaxed >= 200  # at least 200 compared at 1e-9
+    print(f"MHSS fast vs brute force: {len(cases)} epochs, {n_faulty} faulty, {n_relaxed} "
+          "compared at cond·1e-15 > 1e-9")
+
+
+def _good_geometry(n=10, seed=1):
+    rng = np.random.default_rng(seed)
+    az = np.linspace(0, 360, n, endpoint=False) + rng.uniform(0, 20, n)
+    el = np.tile([15.0, 40.0, 70.0], n)[:n]
+    return geometry_rows(az, el), np.full(n, 1.0)
+
+
+def test_bias_verdicts():
+    G, s = _good_geometry()
+    assert not solve(G, s, np.zeros(10)).fault
+    big = np.zeros(10)
+    big[3] = 80.0
+    assert solve(G, s, big).fault
+    small = np.zeros(10)
+    small[3] = 0.5
+    assert not solve(G, s, small).fault
+
+
+def test_adding_a_measurement_never_increases_sigma0():
+    G, s = _good_geometry(12)
+    p = IntegrityParams()
+    for n in range(6, 12):
+        sig0 = [np.sqrt(np.linalg.inv(G[:m].T @ np.diag(1 / s[:m] ** 2) @ G[:m])[0, 0])
+                for m in (n, n + 1)]
+        assert sig0[1] <= sig0[0] + 1e-12
+    # but PL0 = K_MD0 σ0 + ... can grow: K_MD0 rises with N_maxsub (more modes to protect)
+    r6, r7 = solve(G[:6], s[:6], np.zeros(6), params=p), solve(G[:7], s[:7], np.zeros(7))
+    assert r7.n_modes > r6.n_modes
+    from scipy.stats import norm
+
+    k6, k7 = (norm.isf(p.p_hmi / (4 * (r.n_modes + 1))) for r in (r6, r7))
+    assert k7 > k6
+
+
+def test_permutation_changes_nothing():
+    rng = np.random.default_rng(7)
+    G, s, b, v = _random_epoch(rng, 12)
+    perm = rng.permutation(12)
+    a, c = solve(G, s, b, v), solve(G[perm], s[perm], b[perm], v[perm])
+    np.testing.assert_allclose(a.hpl_m, c.hpl_m, rtol=1e-12)
+    assert a.fault == c.fault and a.n_modes == c.n_modes
+
+
+def test_unavailable_and_clamp_are_reported():
+    G, s = _good_geometry(10)
+    r4 = solve(G[:4], s[:4], np.zeros(4))
+    assert not r4.available and np.isinf(r4.hpl_m)
+    singular = np.tile(G[:1], (6, 1))  # six copies of one line of sight
+    assert not solve(singular, np.ones(6), np.zeros(6)).available
+    # 5 measurements: only the 5 single-exclusion modes solve; 12.5/6 > 0.5 → clamp
+    r5 = solve(G[:5], s[:5], np.zeros(5))
+    assert r5.available and r5.n_modes == 5 and r5.kmd_clamped
+    r12 = solve(G, s, np.zeros(10))
+    assert r12.n_modes == 10 + 45 + 120 and not r12.kmd_clamped
+
+
+def test_mode_enumeration():
+    m = fault_modes(12, 3)
+    assert len(m) == 298 and len({tuple(r) for r in m}) == 298
+
+
+# WG-C ARAIM ADD v3.0 Appendix D example (also Blanch et al., ION GNSS 2012): 5 GPS + 5 Galileo
+# line-of-sight rows [−e_E, −e_N, −e_U], C_int and C_acc diagonals (m²), σ_URA 0.75 m,
+# σ_URE 0.5 m, b_nom 0.5 m, P_sat 1e-5, P_const 1e-4, LPV-200 allocation. Expected HPL 14.5 m,
+# VPL 19.2 m.
+ADD_G = np.array([
+    [0.0225, 0.9951, -0.0966], [0.6750, -0.6900, -0.2612], [0.0723, -0.6601, -0.7477],
+    [-0.9398, 0.2553, -0.2269], [-0.5907, -0.7539, -0.2877], [-0.3236, -0.0354, -0.9455],
+    [-0.6748, 0.4356, -0.5957], [0.0938, -0.7004, -0.7075], [0.5571, 0.3088, -0.7709],
+    [0.6622, 0.6958, -0.2780]])
+ADD_C_INT = np.array([3.8865, 1.4377, 0.8604, 1.6383, 1.3229, 0.8434, 0.8963, 0.8669, 0.8573,
+                      1.3616])
+ADD_C_ACC = np.array([3.5740, 1.1252, 0.5479, 1.3258, 1.0104, 0.5309, 0.5838, 0.5544, 0.5448,
+                      1.0491])
+ADD_CONST = np.array(["GPS"] * 5 + ["GAL"] * 5)
+
+
+def _add_example():
+    return araim_baseline_pl(ADD_G, ADD_CONST, ADD_C_INT, ADD_C_ACC, np.full(10, 0.5),
+                             np.full(10, 1e-5), {"GPS": 1e-4, "GAL": 1e-4},
+                             p_hmi_vert=9.8e-8, p_hmi_hor=2e-9, p_fa_vert=3.9e-6,
+                             p_fa_hor=9e-8, p_thres=8e-8)
+
+
+def test_araim_add_appendix_d():
+    r = _add_example()
+    assert r["n_modes"] == 12  # 10 satellites + 2 constellations
+    assert r["hpl"] == pytest.approx(14.5, abs=0.15)
+    assert r["vpl"] == pytest.approx(19.2, abs=0.15)
+    assert r["k_fa"][2] == pytest.approx(5.1083, abs=1e-4)
+    gps_out = next(m for m in r["modes"] if m["excluded"] == [0, 1, 2, 3, 4])
+    assert gps_out["sigma"][2] == pytest.approx(2.576, abs=1e-3)
+    assert gps_out["sigma_ss"][2] == pytest.approx(1.5307, abs=1e-4)
+    assert gps_out["b"][2] == pytest.approx(2.8935, abs=1e-4)
+
+
+def test_araim_add_matches_the_shared_pinned_file():
+    p = SHARED_DATA / "araim_add_v3_appD.json"
+    if not p.is_file():
+        pytest.skip("shared ARAIM example absent")
+    d = json.loads(p.read_text())
+    np.testing.assert_allclose(np.array(d["G_enu"]), ADD_G)
+    np.testing.assert_allclose(d["C_int_diag_m2"], ADD_C_INT)
+    r = _add_example()
+    assert abs(r["hpl"] - d["expected"]["hpl_m"]) < 0.15
+    assert abs(r["vpl"] - d["expected"]["vpl_m"]) < 0.15
+
+
+def test_araim_method_through_solve():
+    G, s = _good_geometry(10)
+    r = solve(G, s, np.zeros(10), params=IntegrityParams(method="araim-add"))
+    # p_f = 2e-4 per measurement: P(≥ 2 faults) = 1.8e-6 > P_thres, P(≥ 3) ≈ 1e-9: pairs too
+    assert r.available and np.isfinite(r.hpl_m) and r.n_modes == 10 + 45
+    direct = araim_baseline_pl(G[:, :3], np.zeros(10), s**2, s**2, np.full(10, 0.5),
+                               np.full(10, 2e-4), {}, 0.0, 0.01, 0.0, 9e-8, 8e-8)
+    assert r.hpl_m == pytest.approx(direct["hpl"], rel=1e-12)
