@@ -22,6 +22,7 @@ from pipeline.parallel import map_chunks, worker_cached
 from stages import atlas as atlas_mod
 from stages import city as city_mod
 from stages import lte as lte_mod
+from stages import mhss as mhss_mod
 from stages import nodes as nodes_mod
 from stages import scene as scene_mod
 from stages import sky as sky_mod
@@ -444,6 +445,107 @@ def load_lte(d: Path) -> LteArtifact:
                                               "power_dbm", "n_paths")), d / "lte.zarr")
 
 
+# --------------------------------------------------------------------------- integrity
+
+def integrity_params(cfg: Config) -> mhss_mod.IntegrityParams:
+    i = cfg.integrity
+    return mhss_mod.IntegrityParams(i.b_int_m, i.p_hmi, i.p_f, i.p_fa_hor, i.max_faults,
+                                    i.method)
+
+
+def _integrity_chunk(i0: int, i1: int, done_dir: str, zarr_path: str, atlas_dir: str,
+                     lte_dir: str, nodes_dir: str, sky: tuple, params, sigma_ura_m: float
+                     ) -> dict:
+    import zarr
+
+    az, el, usable = sky
+    full = load_atlas(Path(atlas_dir))
+    part = atlas_mod.Atlas(full.grid, full.los[i0:i1], full.nlos_excess_m[i0:i1],
+                           full.reflection_loss_db[i0:i1])
+    lte = zarr.open_group(Path(lte_dir) / "lte.zarr", mode="r")
+    received = lte["received"][i0:i1]
+    power = lte["power_dbm"][i0:i1]
+    sigma_lte = np.where(received, lte_mod.sigma_lte_m(lte_mod.cn0_dbhz(
+        np.nan_to_num(power, nan=-200.0))), np.nan)
+    nodes = worker_cached(("nodes", nodes_dir), lambda: _node_positions(Path(nodes_dir)))
+    m = mhss_mod.build_measurements(
+        part, np.arange(i1 - i0), az, el, usable, sigma_ura_m, nodes[i0:i1],
+        np.array(lte.attrs["bs_enu_m"]).reshape(-1, 3), received, lte["bias_m"][i0:i1],
+        sigma_lte)
+    r = mhss_mod.solve(m.G, m.sigma_m, m.bias_m, m.valid, params)
+    root = zarr.open_group(zarr_path, mode="r+")
+    for name, arr in (("hpl_m", r.hpl_m), ("fault", r.fault), ("available", r.available),
+                      ("n_modes", r.n_modes), ("kmd_clamped", r.kmd_clamped),
+                      ("n_gps", m.n_gps), ("n_lte", m.n_lte)):
+        root[name][i0:i1] = arr
+    (Path(done_dir) / f"{i0:09d}").touch()
+    return {"node_epochs": int(r.hpl_m.size)}
+
+
+def _build_integrity(ctx: Context) -> dict:
+    import time
+
+    sky = ctx.upstream("sky")
+    n_nodes = len(load_nodes(ctx.paths["nodes"]).nodes)
+    t, c = len(sky.times_utc), ctx.cfg.integrity.chunk_nodes
+    zpath = ctx.out_dir / "integrity.zarr"
+    arrays = {"hpl_m": "float64", "fault": "bool", "available": "bool", "n_modes": "int32",
+              "kmd_clamped": "bool", "n_gps": "int16", "n_lte": "int16"}
+    fills = {"float64": float("nan"), "bool": False, "int32": 0, "int16": 0}
+    attrs = {"build": {"nodes": n_nodes, "epochs": t, "chunk": c},
+             "times_utc_ns": sky.times_utc.astype(np.int64).tolist(),
+             "params": ctx.cfg.section("integrity")}
+    _, fresh = open_chunked_group(zpath, {k: ((n_nodes, t), (c, t), v, fills[v])
+                                          for k, v in arrays.items()}, attrs)
+    if fresh and (ctx.out_dir / "integrity.done").exists():
+        import shutil
+
+        shutil.rmtree(ctx.out_dir / "integrity.done")
+    t0 = time.perf_counter()
+    ran, resumed, res = run_resumable_chunks(
+        ctx, "integrity", n_nodes, c, _integrity_chunk,
+        (str(zpath), str(ctx.paths["atlas"]), str(ctx.paths["lte"]), str(ctx.paths["nodes"]),
+         (sky.az_deg, sky.el_deg, sky.usable), integrity_params(ctx.cfg),
+         ctx.cfg.gps.sigma_ura_m), "integrity")
+    seconds = time.perf_counter() - t0
+    out = load_integrity(ctx.out_dir)
+    ok = out.available
+    hpl = out.hpl_m[ok]
+    return {"nodes": n_nodes, "epochs": t, "node_epochs": n_nodes * t,
+            "seconds": round(seconds, 2), "chunks_ran": ran, "chunks_reused": resumed,
+            "node_epochs_per_s": round(sum(r["node_epochs"] for r in res) / max(seconds, 1e-9)),
+            "available_fraction": float(ok.mean()), "fault_fraction": float(out.fault.mean()),
+            "hpl_median_m": float(np.median(hpl)) if hpl.size else float("nan"),
+            "hpl_p95_m": float(np.percentile(hpl, 95)) if hpl.size else float("nan"),
+            "kmd_clamped_fraction": float(out.kmd_clamped.mean()),
+            "median_n_gps": float(np.median(out.n_gps)), "median_n_lte": float(
+                np.median(out.n_lte))}
+
+
+@dataclass
+class IntegrityArtifact:
+    """Per node × epoch: ``hpl_m``, ``fault``, ``available``, ``n_modes``, ``kmd_clamped``,
+    ``n_gps``, ``n_lte`` [N, T]; ``times_utc`` [T]."""
+
+    times_utc: np.ndarray
+    hpl_m: np.ndarray
+    fault: np.ndarray
+    available: np.ndarray
+    n_modes: np.ndarray
+    kmd_clamped: np.ndarray
+    n_gps: np.ndarray
+    n_lte: np.ndarray
+
+
+def load_integrity(d: Path) -> IntegrityArtifact:
+    import zarr
+
+    root = zarr.open_group(d / "integrity.zarr", mode="r")
+    return IntegrityArtifact(np.array(root.attrs["times_utc_ns"]).astype("datetime64[ns]"),
+                             *(root[n][:] for n in ("hpl_m", "fault", "available", "n_modes",
+                                                    "kmd_clamped", "n_gps", "n_lte")))
+
+
 # --------------------------------------------------------------------------- registry
 
 USER_ERRORS: tuple[type[Exception], ...] = (city_mod.CityError, sky_mod.EphemerisError,
@@ -476,6 +578,13 @@ STEPS: dict[str, Step] = {s.name: s for s in [
                             f"{s['received_fraction']:.1%}, median {s['median_paths']:g} paths, "
                             f"median |bias| {s['median_abs_bias_m']:.2f} m; chunks "
                             f"{s['chunks_ran']} ran, {s['chunks_reused']} resumed"),
+    Step("integrity", ("atlas", "lte", "sky", "nodes"), ("integrity", "gps.sigma_ura_m"),
+         ("mhss",), _build_integrity, load_integrity, resumable=True,
+         describe=lambda s: f"{s['node_epochs']:,} node-epochs ({s['node_epochs_per_s']:,}/s), "
+                            f"available {s['available_fraction']:.1%}, faulty "
+                            f"{s['fault_fraction']:.1%}, HPL median {s['hpl_median_m']:.1f} m, "
+                            f"p95 {s['hpl_p95_m']:.1f} m; median {s['median_n_gps']:g} GPS + "
+                            f"{s['median_n_lte']:g} LTE"),
 ]}
 
 

@@ -34,6 +34,66 @@ from scipy.stats import norm
 SOLVABLE_TOL = 1e-9  # det(I − H_EE) below this: the subset geometry is singular
 
 
+# --------------------------------------------------------------------------- measurements
+
+def sigma_gps_m(el_deg, sigma_ura_m: float = 1.0) -> np.ndarray:
+    """GPS range σ (m): √(σ_URA² + σ_tropo² + σ_MP² + σ_noise²) (WG-C ADD v3.0 / RTCA DO-229
+    airborne L1 model; no ionospheric term: the seed assumes iono/tropo corrected):
+    σ_tropo = 0.12·1.001/√(0.002001 + sin² el), σ_MP = 0.13 + 0.53 e^(−el/10°),
+    σ_noise = 0.15 + 0.43 e^(−el/6.9°)."""
+    el = np.asarray(el_deg, dtype=float)
+    tropo = 0.12 * 1.001 / np.sqrt(0.002001 + np.sin(np.radians(el)) ** 2)
+    mp = 0.13 + 0.53 * np.exp(-el / 10.0)
+    noise = 0.15 + 0.43 * np.exp(-el / 6.9)
+    return np.sqrt(sigma_ura_m**2 + tropo**2 + mp**2 + noise**2)
+
+
+@dataclass
+class Measurements:
+    """One batch of node × epoch measurement sets, GPS slots first then LTE slots:
+    ``G`` [K, T, n, 4], ``sigma_m``, ``bias_m`` [K, T, n], ``valid`` [K, T, n], ``n_gps``,
+    ``n_lte`` [K, T]."""
+
+    G: np.ndarray
+    sigma_m: np.ndarray
+    bias_m: np.ndarray
+    valid: np.ndarray
+    n_gps: np.ndarray
+    n_lte: np.ndarray
+
+
+def build_measurements(atlas, node_idx: np.ndarray, sat_az_deg: np.ndarray,
+                       sat_el_deg: np.ndarray, sat_usable: np.ndarray, sigma_ura_m: float,
+                       nodes_enu_m: np.ndarray, bs_enu_m: np.ndarray, lte_received: np.ndarray,
+                       lte_bias_m: np.ndarray, lte_sigma_m: np.ndarray) -> Measurements:
+    """The seed's measurement model at K nodes over T epochs.
+
+    GPS (sky [T, S] seen from the area centre, the atlas looked up per node): LOS → bias 0;
+    blocked with a reflection → received with bias = its excess path; blocked, none → absent.
+    LTE (``lte_*`` [K, B]): received base stations with their predicted bias and σ; the line
+    of sight direction is the geometric one from the node to the antenna.
+    """
+    k, (t, s) = len(node_idx), sat_az_deg.shape
+    los, excess = atlas.lookup(node_idx[:, None, None], sat_az_deg[None], sat_el_deg[None])
+    usable = sat_usable[None] & (los | np.isfinite(excess))
+    g_gps = np.broadcast_to(geometry_rows(sat_az_deg, sat_el_deg)[None], (k, t, s, 4))
+    sig_gps = np.broadcast_to(sigma_gps_m(sat_el_deg, sigma_ura_m)[None], (k, t, s))
+    bias_gps = np.where(los, 0.0, np.nan_to_num(excess))
+    d = bs_enu_m[None, :, :] - nodes_enu_m[:, None, :]  # [K, B, 3]
+    az = np.degrees(np.arctan2(d[..., 0], d[..., 1])) % 360
+    el = np.degrees(np.arctan2(d[..., 2], np.hypot(d[..., 0], d[..., 1])))
+    b = bs_enu_m.shape[0]
+    g_lte = np.broadcast_to(geometry_rows(az, el)[:, None], (k, t, b, 4))
+    rep = (k, t, b)
+    return Measurements(
+        G=np.concatenate([g_gps, g_lte], axis=2),
+        sigma_m=np.concatenate([sig_gps, np.broadcast_to(lte_sigma_m[:, None], rep)], axis=2),
+        bias_m=np.concatenate([bias_gps, np.broadcast_to(np.nan_to_num(lte_bias_m)[:, None],
+                                                         rep)], axis=2),
+        valid=np.concatenate([usable, np.broadcast_to(lte_received[:, None], rep)], axis=2),
+        n_gps=usable.sum(-1), n_lte=np.broadcast_to(lte_received.sum(-1)[:, None], (k, t)))
+
+
 @dataclass(frozen=True)
 class IntegrityParams:
     """MHSS settings; defaults are the seed's Table 1 and the WG-C ADD v3.0 P_FA allocation."""
