@@ -36,8 +36,8 @@ def run() -> dict:
         solve(G[:10], s[:10], b[:10])  # compile / load the cached kernels
         fast = best_of(lambda G=G, s=s, b=b: solve(G, s, b), 3)
         k = 30
-        ref = best_of(lambda G=G, s=s, b=b: [mhss_reference(G[i], s[i], b[i], np.ones(n, bool))
-                                             for i in range(k)], 1)
+        ref = best_of(lambda G=G, s=s, b=b, n=n, k=k: [
+            mhss_reference(G[i], s[i], b[i], np.ones(n, bool)) for i in range(k)], 1)
         out["by_n"][str(n)] = {
             "modes": int(solve(G[:1], s[:1], b[:1]).n_modes[0]),
             "fast_node_epochs_per_s": round(len(G) / fast),
