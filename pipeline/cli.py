@@ -40,8 +40,8 @@ def main(argv: list[str] | None = None) -> int:
         ran = [r.stage for r in reports if r.status == "ran"]
         print(f"done in {time.perf_counter() - t0:.1f} s: ran {', '.join(ran) or 'nothing'}; "
               f"reused {', '.join(r.stage for r in reports if r.status == 'reused') or 'nothing'}")
-        if args.command == "demo":
-            STEPS[target].present(runner)
+        if args.command == "demo" or args.stage == "report":
+            STEPS["report"].present(runner)
     except (ConfigError, *USER_ERRORS) as exc:
         if args.debug:
             raise

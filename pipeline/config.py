@@ -110,6 +110,9 @@ class RouteSection:
     fault_max: float = _opt(0.15, 0.0, 1.0, doc="seed Table 1")
     hal_m: float = _opt(40.0, 0.1, 1e4, doc="seed Table 1")
     candidates: int = _opt(4, 1, 100, doc="seed: 4 candidate paths")
+    max_detour: float = _opt(2.0, 1.0, 100.0, doc="longest path / shortest path (not in the "
+                             "seed, whose 4 candidates were near-shortest): bounds the search")
+    max_labels: int = _opt(300000, 1000, 100000000, doc="search work bound")
 
 
 @dataclass(frozen=True)

@@ -94,7 +94,10 @@ class Runner:
             for u in step.upstream:  # upstream first, so its summary line prints first
                 self._ensure(u, keys)
             paths = {u: self.reports[u].path for u in step.upstream}
-            summary = step.build(Context(self.cfg, out, loaders, paths, self.scheduler))
+            history = {s: {"key": r.key, "status": r.status, "seconds": round(r.seconds, 3)}
+                       for s, r in self.reports.items()}
+            summary = step.build(Context(self.cfg, out, loaders, paths, self.scheduler,
+                                         history))
             entry = self.cache.commit(name, key, {"summary": as_jsonable(summary)})
         report = StageReport(name, key, status, time.perf_counter() - t0,
                              entry.manifest.get("summary", {}), entry.path)

@@ -23,6 +23,8 @@ from stages import atlas as atlas_mod
 from stages import city as city_mod
 from stages import lte as lte_mod
 from stages import mhss as mhss_mod
+from stages import report as report_mod
+from stages import route as route_mod
 from stages import nodes as nodes_mod
 from stages import scene as scene_mod
 from stages import sky as sky_mod
@@ -40,6 +42,7 @@ class Context:
     loaders: dict[str, Callable[[], object]]
     paths: dict[str, Path] = field(default_factory=dict)
     scheduler: str | None = None
+    history: dict = field(default_factory=dict)  # stage → key, status, seconds of this run
 
     def upstream(self, name: str):
         return self.loaders[name]()
@@ -546,10 +549,213 @@ def load_integrity(d: Path) -> IntegrityArtifact:
                                                     "kmd_clamped", "n_gps", "n_lte")))
 
 
+# --------------------------------------------------------------------------- route
+
+def snap_to_intersection(cfg: Config, city, rn, name: str) -> tuple[int, float]:
+    """(graph node, snap distance m) nearest the trip's ``start``/``target`` lat/lon."""
+    latlon = getattr(cfg.trip, name)
+    if latlon is None:
+        raise ConfigError(f"{cfg.path}: trip.{name} is not set (lat, lon)")
+    e, n = city.frame.map_en(latlon[1], latlon[0])
+    inter = rn.nodes[rn.nodes["kind"] == "intersection"]
+    x0, x1 = inter["e_m"].min(), inter["e_m"].max()
+    y0, y1 = inter["n_m"].min(), inter["n_m"].max()
+    margin = cfg.trip.snap_max_m
+    if not (x0 - margin <= e <= x1 + margin and y0 - margin <= n <= y1 + margin):
+        lo_lon, lo_lat = city.frame.map_lonlat(x0, y0)
+        hi_lon, hi_lat = city.frame.map_lonlat(x1, y1)
+        raise route_mod.RouteError(
+            f"trip.{name} {latlon[0]:.6f}, {latlon[1]:.6f} is outside the map (roads span "
+            f"lat {lo_lat:.5f}..{hi_lat:.5f}, lon {lo_lon:.5f}..{hi_lon:.5f})")
+    d = np.hypot(inter["e_m"] - e, inter["n_m"] - n)
+    best = int(np.argmin(d.to_numpy()))
+    if d.iloc[best] > margin:
+        raise route_mod.RouteError(f"trip.{name} {latlon[0]:.6f}, {latlon[1]:.6f} is "
+                                   f"{d.iloc[best]:.0f} m from the nearest road node "
+                                   f"(trip.snap_max_m = {margin} m)")
+    return int(inter["osm_node"].iloc[best]), float(d.iloc[best])
+
+
+def timed_samples(rn, integrity, step_s: float, speed_mps: float):
+    """``(u, v, key, t_s) -> (dist_m, hpl_m, fault)`` from the integrity artifact: each node's
+    HPL and fault at the epoch nearest its own arrival time (DESIGN.md §4 callable form)."""
+    es = rn.edge_samples
+    groups = {k: (g["node_id"].to_numpy(), g["dist_m"].to_numpy())
+              for k, g in es.groupby(["u", "v", "key"], sort=False)}
+    n_epochs = integrity.hpl_m.shape[1]
+
+    def at(u, v, k, t_s):
+        ids, dist = groups[(u, v, k)]
+        t = t_s + np.cumsum(dist) / speed_mps
+        epoch = np.clip(np.rint(t / step_s).astype(int), 0, n_epochs - 1)
+        return dist, integrity.hpl_m[ids, epoch], integrity.fault[ids, epoch].astype(float)
+
+    return at
+
+
+def _build_route(ctx: Context) -> dict:
+    import json
+
+    cfg, r = ctx.cfg, ctx.cfg.route
+    city, rn, integ = ctx.upstream("city"), ctx.upstream("nodes"), ctx.upstream("integrity")
+    src, src_d = snap_to_intersection(cfg, city, rn, "start")
+    dst, dst_d = snap_to_intersection(cfg, city, rn, "target")
+    speed = cfg.trip.speed_kmh / 3.6
+    samples = timed_samples(rn, integ, cfg.gps.epoch_step_s, speed)
+    shortest = route_mod.k_shortest_paths(city.graph, src, dst, r.candidates)
+    limit = r.max_detour * sum(city.graph.edges[e]["length"] for e in shortest[0])
+    optimum = route_mod.best_path(city.graph, src, dst, samples, r.fault_max, r.hal_m, speed,
+                                  r.max_labels, limit)
+    candidates = []
+    for i, edges in enumerate(shortest):
+        c = route_mod.evaluate_path(city.graph, edges, samples, r.fault_max, r.hal_m, speed)
+        candidates.append({"name": f"path {i + 1}" + (" (shortest)" if i == 0 else ""),
+                           "shortest": i == 0, **c.summary()})
+    out = {"scenario": cfg.scenario.name, "departure_utc": cfg.trip.departure_utc,
+           "start": {"latlon": list(cfg.trip.start), "node": src, "snap_m": round(src_d, 1)},
+           "target": {"latlon": list(cfg.trip.target), "node": dst, "snap_m": round(dst_d, 1)},
+           "constraints": {"fault_max": r.fault_max, "hal_m": r.hal_m,
+                           "max_distance_m": limit},
+           "speed_kmh": cfg.trip.speed_kmh, "optimal": optimum.summary(),
+           "candidates": candidates}
+    (ctx.out_dir / "route.json").write_text(json.dumps(out, indent=1))
+    return {"feasible": optimum.feasible, "cost": optimum.cost, "distance_m": optimum.distance_m,
+            "labels": optimum.labels, "candidates": len(candidates),
+            "candidates_feasible": sum(c["feasible"] for c in candidates),
+            "shortest_distance_m": candidates[0]["distance_m"] if candidates else float("nan")}
+
+
+def load_route(d: Path) -> dict:
+    import json
+
+    return json.loads((d / "route.json").read_text())
+
+
+# --------------------------------------------------------------------------- report
+
+REPORT_FILES = ("route.json", "table.md", "table.csv", "paths.geojson", "report.html",
+                "profiles.png", "map.png", "sky.png", "run.json")
+
+
+def _report_paths(route: dict) -> list[dict]:
+    """The paths the report shows: candidates, then the optimum or, when none is feasible,
+    the best path under each constraint alone."""
+    paths = [dict(c) for c in route["candidates"]]
+    if route["optimal"]["feasible"]:
+        paths.append({"name": "optimal", **route["optimal"]})
+    else:
+        diag = route["optimal"]["diagnosis"]
+        for key, name in (("hal_only", "best under HAL only"),
+                          ("fault_only", "best under fault ratio only")):
+            if "edges" in diag.get(key, {}):
+                paths.append({"name": name, **diag[key]})
+        paths.append({"name": "optimal (none feasible)", **{k: route["optimal"][k] for k in (
+            "distance_m", "mean_hpl_m", "max_hpl_m", "fault_ratio", "cost", "feasible")}})
+    return paths
+
+
+def _versions() -> dict:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for pkg in ("integroute", "numpy", "scipy", "open3d-cpu", "zarr", "dask", "distributed",
+                "osmnx", "networkx", "pyrosm", "shapely", "numba", "sgp4", "plotly"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def _build_report(ctx: Context) -> dict:
+    import json
+
+    cfg = ctx.cfg
+    route, city, rn = ctx.upstream("route"), ctx.upstream("city"), ctx.upstream("nodes")
+    integ, lte, sky = ctx.upstream("integrity"), ctx.upstream("lte"), ctx.upstream("sky")
+    speed = cfg.trip.speed_kmh / 3.6
+    samples = timed_samples(rn, integ, cfg.gps.epoch_step_s, speed)
+    seq = {k: g["node_id"].to_numpy() for k, g in rn.edge_samples.groupby(["u", "v", "key"])}
+    start_id = int(np.flatnonzero(rn.nodes["osm_node"].to_numpy(dtype=float)
+                                  == route["start"]["node"])[0])
+    paths = _report_paths(route)
+    profiles, xy, lonlat = {}, {}, {}
+    for p in paths:
+        if not p.get("edges"):
+            continue
+        edges = [tuple(e) for e in p["edges"]]
+        r = route_mod.evaluate_path(city.graph, edges, samples, cfg.route.fault_max,
+                                    cfg.route.hal_m, speed)
+        ids = np.concatenate([[start_id], *[seq[e] for e in edges]])
+        profiles[p["name"]] = (r.dist_m, r.hpl_m, r.fault)
+        xy[p["name"]] = rn.nodes[["e_m", "n_m"]].to_numpy()[ids]
+        lonlat[p["name"]] = rn.nodes[["lon_deg", "lat_deg"]].to_numpy()[ids]
+    out = ctx.out_dir
+    (out / "route.json").write_text(json.dumps(route, indent=1))
+    rows = report_mod.table_rows(paths)
+    report_mod.write_table(rows, out / "table.md", out / "table.csv")
+    report_mod.paths_geojson(paths, lonlat, out / "paths.geojson")
+    report_mod.plot_profiles(profiles, cfg.route.hal_m, out / "profiles.png")
+    footprints = list(city.buildings.geometry)
+    report_mod.plot_map(footprints, xy, {k: v[1] for k, v in profiles.items()},
+                        lte.bs_enu_m[:, :2], cfg.route.hal_m, out / "map.png")
+    atlas_mod.plot_node_sky(ctx.upstream("atlas"), start_id, out / "sky.png",
+                            (sky.ids, sky.az_deg, sky.el_deg),
+                            f"sky at the start node {start_id}, {cfg.trip.departure_utc} + "
+                            f"{cfg.trip.window_s:.0f} s (tracks: GPS satellites)")
+    opt = route["optimal"]
+    verdict = (f"optimal path: {opt['distance_m']:.0f} m, cost {opt['cost']:.4g} m², fault "
+               f"ratio {opt['fault_ratio']:.3f}, max HPL {opt['max_hpl_m']:.1f} m"
+               if opt["feasible"] else
+               "no path satisfies the constraints; binding: "
+               + " and ".join(opt["diagnosis"]["binding"])
+               + (" (jointly)" if opt["diagnosis"].get("jointly") else " (each alone)")
+               + f"; the shortest path exceeds the HAL at "
+                 f"{opt['diagnosis']['shortest_path_nodes_over_hal']} nodes")
+    lines = [f"scenario {cfg.scenario.name}, departure {cfg.trip.departure_utc}, "
+             f"{cfg.trip.speed_kmh:g} km/h",
+             f"start {route['start']['latlon']} (snapped {route['start']['snap_m']} m), target "
+             f"{route['target']['latlon']} (snapped {route['target']['snap_m']} m)",
+             f"constraints: fault ratio ≤ {cfg.route.fault_max:g}, HPL ≤ {cfg.route.hal_m:g} m "
+             f"at every node, length ≤ {route['constraints']['max_distance_m']:.0f} m", verdict]
+    report_mod.html_report(f"integroute — {cfg.scenario.name}", lines, rows, footprints, xy,
+                           profiles, lte.bs_enu_m[:, :2], lte.bs_ids, cfg.route.hal_m,
+                           {"HPL and fault flags along each path (the seed's Fig. 3)":
+                            out / "profiles.png", "map": out / "map.png",
+                            "sky at the start node": out / "sky.png"}, out / "report.html")
+    run = {"scenario": str(cfg.path), "config": {s: cfg.section(s) for s in
+                                                 ("scenario", "area", "buildings", "scene",
+                                                  "roads", "trip", "gps", "atlas", "lte",
+                                                  "integrity", "route")},
+           "stages": ctx.history, "versions": _versions()}
+    (out / "run.json").write_text(json.dumps(run, indent=1, default=str))
+    return {"paths": len(paths), "feasible": opt["feasible"], "verdict": verdict}
+
+
+def publish_report(entry: Path, dest: Path) -> Path:
+    """Copy a report artifact's files to ``reports/<scenario>/``; returns report.html."""
+    import shutil
+
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in REPORT_FILES:
+        shutil.copy2(entry / name, dest / name)
+    return dest / "report.html"
+
+
+def present_report(runner) -> None:
+    """After ``demo``: publish, print the table and where the report is."""
+    rep = runner.reports["report"]
+    html_path = publish_report(rep.path, Path("reports") / runner.cfg.scenario.name)
+    print()
+    print((rep.path / "table.md").read_text())
+    print(rep.summary.get("verdict", ""))
+    print(f"report: {html_path.resolve()}")
+
+
 # --------------------------------------------------------------------------- registry
 
 USER_ERRORS: tuple[type[Exception], ...] = (city_mod.CityError, sky_mod.EphemerisError,
-                                            lte_mod.BaseStationError)
+                                            lte_mod.BaseStationError, route_mod.RouteError)
 
 STEPS: dict[str, Step] = {s.name: s for s in [
     Step("city", (), ("area", "buildings"), ("city", "frames"), _build_city, load_city,
@@ -585,6 +791,16 @@ STEPS: dict[str, Step] = {s.name: s for s in [
                             f"{s['fault_fraction']:.1%}, HPL median {s['hpl_median_m']:.1f} m, "
                             f"p95 {s['hpl_p95_m']:.1f} m; median {s['median_n_gps']:g} GPS + "
                             f"{s['median_n_lte']:g} LTE"),
+    Step("route", ("city", "nodes", "integrity"), ("route", "trip", "gps.epoch_step_s"),
+         ("route",), _build_route, load_route,
+         describe=lambda s: (f"optimum {s['distance_m']:.0f} m, cost {s['cost']:.3g} m², "
+                             if s["feasible"] else "no feasible path (see diagnosis), ")
+                            + f"{s['labels']:,} labels; {s['candidates_feasible']}/"
+                              f"{s['candidates']} candidates feasible, shortest "
+                              f"{s['shortest_distance_m']:.0f} m"),
+    Step("report", ("route", "city", "nodes", "integrity", "lte", "sky", "atlas"), ("route",),
+         ("report",), _build_report, lambda d: d, present=present_report,
+         describe=lambda s: f"{s['paths']} paths; {s['verdict']}"),
 ]}
 
 

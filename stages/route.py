@@ -1,0 +1,268 @@
+"""Integrity-constrained routing: the seed's cost and constraints, optimised over all paths.
+
+Problem (Lee, Seo & Kassas 2020, eq. for the path cost): over simple paths from source to
+target, minimise ``Σ dist_k · HPL_k`` over the path's road nodes k, subject to
+``Σ fault_k / n ≤ fault_max`` and ``HPL_k ≤ HAL`` at every node. The ratio constraint is
+additive, ``Σ (fault_k − fault_max) ≤ 0``.
+
+Exact search: best-first over partial simple paths in order of cost (every term is ≥ 0, so
+the first complete feasible path popped is optimal, for static and time-dependent samples
+alike). Edges holding a node with HPL > HAL are never entered. A partial path is dropped when
+an earlier-popped one at the same node, with no more cost and no more fault slack, visited a
+subset of its nodes (and, for time-dependent samples, arrived at the same instant): every
+completion of the dropped path completes the kept one at no more cost. The work is bounded by
+``max_labels``; hitting the bound is reported, never hidden.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import networkx as nx
+import numpy as np
+
+EdgeKey = tuple
+
+
+class RouteError(ValueError):
+    """A routing request that cannot be answered (unknown or unreachable node)."""
+
+
+@dataclass
+class Route:
+    """A path and its seed Table 2 figures.
+
+    ``nodes`` graph nodes, ``edges`` (u, v, key); ``cost`` Σ dist·HPL (m²); ``distance_m``;
+    ``mean_hpl_m``, ``max_hpl_m`` over the path's road nodes; ``fault_ratio``; ``feasible``
+    (both constraints hold); per-node profiles ``dist_m``, ``hpl_m``, ``fault`` (start node
+    excluded, as in ``edge_samples``); ``labels`` search labels expanded (0 for an evaluation);
+    ``proven_optimal`` False if the search stopped at its label bound; ``diagnosis`` for an
+    infeasible request.
+    """
+
+    nodes: list
+    edges: list
+    cost: float
+    distance_m: float
+    mean_hpl_m: float
+    max_hpl_m: float
+    fault_ratio: float
+    feasible: bool
+    dist_m: np.ndarray = field(repr=False, default=None)
+    hpl_m: np.ndarray = field(repr=False, default=None)
+    fault: np.ndarray = field(repr=False, default=None)
+    labels: int = 0
+    proven_optimal: bool = True
+    diagnosis: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        """JSON-able fields (DESIGN.md §4 route.json)."""
+        def plain(x):
+            return int(x) if isinstance(x, np.integer) else x
+
+        return {"nodes": [plain(n) for n in self.nodes],
+                "edges": [[plain(u), plain(v), plain(k)] for u, v, k in self.edges],
+                "cost": float(self.cost), "distance_m": float(self.distance_m),
+                "mean_hpl_m": float(self.mean_hpl_m), "max_hpl_m": float(self.max_hpl_m),
+                "fault_ratio": float(self.fault_ratio), "feasible": bool(self.feasible),
+                "labels": int(self.labels), "proven_optimal": bool(self.proven_optimal),
+                **({"diagnosis": self.diagnosis} if self.diagnosis else {})}
+
+
+def _sampler(edge_samples) -> tuple[Callable, bool]:
+    if callable(edge_samples):
+        return edge_samples, True
+    return (lambda u, v, k, t_s: edge_samples[(u, v, k)]), False
+
+
+def evaluate_path(graph: nx.MultiDiGraph, edges: list, edge_samples, fault_max: float = 0.15,
+                  hal_m: float = 40.0, speed_mps: float = 40 / 3.6) -> Route:
+    """The seed's figures of one path given as edges (u, v, key) (time from its start)."""
+    sample, _ = _sampler(edge_samples)
+    dist, hpl, fault = [], [], []
+    t = 0.0
+    for u, v, k in edges:
+        d, h, f = (np.asarray(a, dtype=float) for a in sample(u, v, k, t))
+        dist.append(d)
+        hpl.append(h)
+        fault.append(f)
+        t += d.sum() / speed_mps
+    d, h, f = (np.concatenate(a) if a else np.zeros(0) for a in (dist, hpl, fault))
+    nodes = [edges[0][0]] + [e[1] for e in edges] if edges else []
+    n = max(len(h), 1)
+    return Route(nodes=nodes, edges=list(edges), cost=float((d * h).sum()),
+                 distance_m=float(d.sum()), mean_hpl_m=float(h.mean()) if len(h) else 0.0,
+                 max_hpl_m=float(h.max()) if len(h) else 0.0, fault_ratio=float(f.sum() / n),
+                 feasible=bool(f.sum() <= fault_max * len(h) + 1e-9 and
+                               (h <= hal_m).all()), dist_m=d, hpl_m=h, fault=f)
+
+
+def best_path(graph: nx.MultiDiGraph, source, target, edge_samples, fault_max: float = 0.15,
+              hal_m: float = 40.0, speed_mps: float = 40 / 3.6,
+              max_labels: int = 300_000, max_distance_m: float = np.inf) -> Route:
+    """The exact constrained optimum over all simple paths (see module docstring).
+
+    Parameters
+    ----------
+    graph : road graph; ``source``, ``target`` its nodes.
+    edge_samples : ``{(u, v, key): (dist_m, hpl_m, fault)}`` arrays over the nodes along each
+        edge (start node excluded, ``dist_m`` the spacing to the previous node), or a callable
+        ``(u, v, key, t_s) -> (dist_m, hpl_m, fault)`` with ``t_s`` the arrival time at u.
+    fault_max, hal_m : the seed's constraints (Table 1: 0.15, 40 m).
+    speed_mps : travel speed for arrival times (seed: 40 km/h).
+    max_labels : bound on expanded labels; reached → ``proven_optimal`` False.
+    max_distance_m : longest acceptable path (default: none, the seed's problem). With it, a
+        partial path is also dropped when its length plus the shortest distance on to the
+        target exceeds it, or when even all-clean nodes over the remaining length could not
+        bring its fault slack to 0 (at most remaining length / smallest node spacing nodes).
+
+    Returns the optimal :class:`Route`; if no path satisfies the constraints, a Route with
+    ``feasible`` False whose ``diagnosis`` tells which constraint binds.
+
+    Raises RouteError for unknown nodes or when no path at all joins them.
+    """
+    for name, node in (("source", source), ("target", target)):
+        if node not in graph:
+            raise RouteError(f"{name} {node!r} is not a node of the road graph")
+    if not nx.has_path(graph, source, target):
+        raise RouteError(f"target {target!r} is not reachable from {source!r} on the road graph")
+    bounds = _distance_bounds(graph, target, max_distance_m, edge_samples)
+    found = _search(graph, source, target, edge_samples, fault_max, hal_m, speed_mps, max_labels,
+                    bounds)
+    if found is not None and found[0] is not None:
+        edges, labels, proven = found
+        route = evaluate_path(graph, edges, edge_samples, fault_max, hal_m, speed_mps)
+        route.labels, route.proven_optimal = labels, proven
+        return route
+    return _infeasible(graph, source, target, edge_samples, fault_max, hal_m, speed_mps,
+                       max_labels, bounds, labels=found[1], proven=found[2])
+
+
+def _distance_bounds(graph, target, max_distance_m, edge_samples):
+    """(max distance, shortest length from every node to the target, smallest node spacing)
+    for the detour bound; None without one."""
+    if not np.isfinite(max_distance_m):
+        return None
+    to_target = nx.single_source_dijkstra_path_length(graph.reverse(copy=False), target,
+                                                      weight="length")
+    sample, _ = _sampler(edge_samples)
+    spacing = min((float(np.min(sample(u, v, k, 0.0)[0]))
+                   for u, v, k in graph.edges(keys=True)), default=np.inf)
+    return max_distance_m, to_target, spacing
+
+
+def _search(graph, source, target, edge_samples, fault_max, hal_m, speed_mps, max_labels,
+            bounds=None):
+    """(edges of the optimum or None, labels expanded, proven)."""
+    sample, timed = _sampler(edge_samples)
+    max_dist, to_target, spacing = bounds if bounds else (np.inf, None, np.inf)
+    index = {n: i for i, n in enumerate(graph.nodes)}
+    out_edges = {n: list(graph.out_edges(n, keys=True)) for n in graph.nodes}
+    static_cache: dict = {}
+    tie = itertools.count()
+    # label: (cost, tie, node, slack, t_s, visited bitmask, parent label, edge)
+    heap = [(0.0, next(tie), source, 0.0, 0.0, 1 << index[source], None, None)]
+    popped: dict = {}
+    labels = 0
+    while heap:
+        label = heapq.heappop(heap)
+        cost, _, node, slack, t_s, visited, parent, edge = label
+        kept = popped.setdefault(node, [])
+        if any(s <= slack + 1e-12 and (vis & ~visited) == 0 and (not timed or tt == t_s)
+               for s, vis, tt in kept):
+            continue
+        kept.append((slack, visited, t_s))
+        labels += 1
+        if node == target:
+            if slack <= 1e-9:
+                return _unwind(label), labels, True
+            continue
+        if labels >= max_labels:
+            return None, labels, False
+        for u, v, k in out_edges[node]:
+            if visited >> index[v] & 1:
+                continue
+            key = (u, v, k)
+            if timed:
+                d, h, f = (np.asarray(a, dtype=float) for a in sample(u, v, k, t_s))
+            else:
+                if key not in static_cache:
+                    d, h, f = (np.asarray(a, dtype=float) for a in sample(u, v, k, 0.0))
+                    static_cache[key] = (float((d * h).sum()), float((f - fault_max).sum()),
+                                         float(d.sum()), bool(np.all(h <= hal_m)))
+            if timed:
+                entry = (float((d * h).sum()), float((f - fault_max).sum()), float(d.sum()),
+                         bool(np.all(h <= hal_m)))
+            else:
+                entry = static_cache[key]
+            c, s, dd, ok = entry
+            if not ok:
+                continue
+            if to_target is not None:
+                left = max_dist - (t_s * speed_mps + dd)  # length still allowed
+                if v not in to_target or to_target[v] > left + 1e-9:
+                    continue  # the target is out of reach within the length bound
+                if slack + s - fault_max * left / spacing > 1e-9:
+                    continue  # even all-clean nodes could not repay the fault slack
+            heapq.heappush(heap, (cost + c, next(tie), v, slack + s, t_s + dd / speed_mps,
+                                  visited | 1 << index[v], label, key))
+    return None, labels, True
+
+
+def _unwind(label) -> list:
+    edges = []
+    while label[6] is not None:
+        edges.append(label[7])
+        label = label[6]
+    return edges[::-1]
+
+
+def _infeasible(graph, source, target, edge_samples, fault_max, hal_m, speed_mps, max_labels,
+                bounds, labels, proven) -> Route:
+    """No feasible path: the best path under each constraint alone, and where HPL > HAL."""
+    diagnosis: dict = {}
+    for name, fmax, hal in (("hal_only", 1.0, hal_m), ("fault_only", fault_max, np.inf)):
+        edges, n_lab, ok = _search(graph, source, target, edge_samples, fmax, hal, speed_mps,
+                                   max_labels, bounds)
+        if edges is None:
+            diagnosis[name] = {"feasible": False, "proven": ok}
+            continue
+        r = evaluate_path(graph, edges, edge_samples, fault_max, hal_m, speed_mps)
+        diagnosis[name] = {**r.summary(), "labels": n_lab}
+    # a constraint binds alone when no path meets even it alone; else the two bind jointly
+    alone = [c for c, run in (("hal", "hal_only"), ("fault_ratio", "fault_only"))
+             if "nodes" not in diagnosis[run]]
+    diagnosis["binding"] = alone or ["hal", "fault_ratio"]
+    diagnosis["jointly"] = not alone
+    shortest = evaluate_path(graph, _shortest_edges(graph, source, target), edge_samples,
+                             fault_max, hal_m, speed_mps)
+    over = np.flatnonzero(shortest.hpl_m > hal_m)
+    diagnosis["shortest_path_nodes_over_hal"] = int(len(over))
+    diagnosis["shortest_path_over_hal_at_m"] = np.round(np.cumsum(shortest.dist_m)[over],
+                                                        1).tolist()[:50]
+    return Route(nodes=[], edges=[], cost=float("nan"), distance_m=float("nan"),
+                 mean_hpl_m=float("nan"), max_hpl_m=float("nan"), fault_ratio=float("nan"),
+                 feasible=False, labels=labels, proven_optimal=proven, diagnosis=diagnosis)
+
+
+def _simple_digraph(graph: nx.MultiDiGraph) -> nx.DiGraph:
+    """The shortest of parallel edges, with its key, for k-shortest simple path enumeration."""
+    g = nx.DiGraph()
+    for u, v, k, d in graph.edges(keys=True, data=True):
+        if not g.has_edge(u, v) or d["length"] < g.edges[u, v]["length"]:
+            g.add_edge(u, v, length=d["length"], key=k)
+    return g
+
+
+def _shortest_edges(graph: nx.MultiDiGraph, source, target) -> list:
+    return k_shortest_paths(graph, source, target, 1)[0]
+
+
+def k_shortest_paths(graph: nx.MultiDiGraph, source, target, k: int) -> list[list]:
+    """The k shortest simple paths by length (Yen, networkx), as edge lists (u, v, key)."""
+    g = _simple_digraph(graph)
+    paths = itertools.islice(nx.shortest_simple_paths(g, source, target, weight="length"), k)
+    return [[(u, v, g.edges[u, v]["key"]) for u, v in itertools.pairwise(p)] for p in paths]
