@@ -23,9 +23,9 @@ from stages import atlas as atlas_mod
 from stages import city as city_mod
 from stages import lte as lte_mod
 from stages import mhss as mhss_mod
+from stages import nodes as nodes_mod
 from stages import report as report_mod
 from stages import route as route_mod
-from stages import nodes as nodes_mod
 from stages import scene as scene_mod
 from stages import sky as sky_mod
 from stages.frames import EnuFrame

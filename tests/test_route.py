@@ -8,8 +8,8 @@ from stages.route import RouteError, best_path, evaluate_path, k_shortest_paths
 
 
 def _random_case(rng, n_nodes):
-    g = nx.gnm_random_graph(n_nodes, rng.integers(n_nodes, 3 * n_nodes), seed=int(rng.integers(1e9)),
-                            directed=True)
+    g = nx.gnm_random_graph(n_nodes, rng.integers(n_nodes, 3 * n_nodes),
+                            seed=int(rng.integers(1e9)), directed=True)
     mg = nx.MultiDiGraph()
     mg.add_nodes_from(g.nodes)
     samples = {}
