@@ -10,20 +10,29 @@ STAGES := city scene nodes sky atlas lte integrity route report
 OVERRIDES := $(if $(START),--set trip.start=$(START)) $(if $(TARGET),--set trip.target=$(TARGET)) \
              $(if $(DEPART),--set trip.departure_utc=$(DEPART))
 
-.PHONY: setup syslibs test lint bench demo clean $(STAGES)
+.PHONY: setup syslibs browser test lint bench demo clean $(STAGES)
 
 setup: syslibs $(STAMP)
 
-# Open3D needs libusb-1.0 at import time.
+# Open3D needs libusb-1.0 at import time; the report's screenshot test needs chromium.
+APT_INSTALL = (apt-get install -y -q $(1) >/dev/null 2>&1 || \
+               (apt-get update -q >/dev/null && apt-get install -y -q $(1) >/dev/null))
 syslibs:
 	@if ! ldconfig -p | grep -q 'libusb-1.0.so.0'; then \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
 	    echo "installing system library libusb-1.0-0 (needed by Open3D)"; \
-	    (apt-get install -y -q libusb-1.0-0 >/dev/null 2>&1 || \
-	     (apt-get update -q >/dev/null && apt-get install -y -q libusb-1.0-0 >/dev/null)); \
+	    $(call APT_INSTALL,libusb-1.0-0); \
 	  else \
 	    echo "error: Open3D needs the system library libusb-1.0-0; install it (e.g. 'sudo apt-get install libusb-1.0-0')" >&2; exit 1; \
 	  fi; \
+	fi
+
+# Debian chromium renders the HTML report in the screenshot test (optional outside CI).
+browser:
+	@if ! command -v chromium >/dev/null; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    echo "installing chromium (report screenshot test)"; $(call APT_INSTALL,chromium); \
+	  else echo "note: chromium is not installed; the report screenshot test will skip"; fi; \
 	fi
 
 $(STAMP): pyproject.toml
@@ -32,7 +41,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e '.[dev]'
 	@touch $(STAMP)
 
-test: setup
+test: setup browser
 	$(PY) -m pytest -q -rs
 
 lint: setup

@@ -7,8 +7,7 @@ import time
 
 import numpy as np
 
-from pipeline.config import load_config
-from pipeline.runner import Runner
+from bench.common import timed_stage
 from stages import atlas as atlas_mod
 
 
@@ -33,13 +32,9 @@ def _raw_open3d_seconds(scene, nodes: np.ndarray, grid, chunk: int) -> tuple[flo
 
 
 def run() -> dict:
-    cfg = load_config("data/scenarios/helsinki.toml")
     with tempfile.TemporaryDirectory() as tmp:
-        runner = Runner(cfg, tmp, echo=lambda s: None)
-        runner.run("nodes")
-        runner.run("scene")
+        cfg, runner, report = timed_stage("atlas", tmp)
         scene, nodes = runner.artifact("scene"), runner.artifact("nodes").enu_m
-        report = runner.run("atlas")[-1]
         s = report.summary
         grid = atlas_mod.SkyGrid(cfg.atlas.az_step_deg, cfg.atlas.el_step_deg,
                                  cfg.gps.el_mask_deg)

@@ -21,6 +21,19 @@ def best_of(fn, repeat: int = 3) -> float:
     return min(times)
 
 
+def timed_stage(stage: str, cache_dir: str, upstream: tuple[str, ...] = ("nodes", "scene")):
+    """(config, runner, report) of one Helsinki stage run after its upstream, so that the
+    report's seconds are the stage's own."""
+    from pipeline.config import load_config
+    from pipeline.runner import Runner
+
+    cfg = load_config("data/scenarios/helsinki.toml")
+    runner = Runner(cfg, cache_dir, echo=lambda s: None)
+    for up in upstream:
+        runner.run(up)
+    return cfg, runner, runner.run(stage)[-1]
+
+
 def machine() -> dict:
     return {"cpus": os.cpu_count(), "python": platform.python_version(),
             "platform": platform.platform(), "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ",

@@ -4,17 +4,12 @@ from __future__ import annotations
 
 import tempfile
 
-from pipeline.config import load_config
-from pipeline.runner import Runner
+from bench.common import timed_stage
 
 
 def run() -> dict:
-    cfg = load_config("data/scenarios/helsinki.toml")
     with tempfile.TemporaryDirectory() as tmp:
-        runner = Runner(cfg, tmp, echo=lambda s: None)
-        runner.run("nodes")
-        runner.run("scene")
-        report = runner.run("lte")[-1]
+        cfg, _, report = timed_stage("lte", tmp)
     s = report.summary
     return {"base_stations": s["base_stations"], "nodes": s["nodes"],
             "max_reflections": cfg.lte.max_reflections, "rays_per_bs": cfg.lte.rays,

@@ -8,10 +8,8 @@ import time
 import numba
 import numpy as np
 
-from bench.common import best_of
-from pipeline.config import load_config
+from bench.common import best_of, timed_stage
 from pipeline.parallel import map_chunks
-from pipeline.runner import Runner
 from stages.mhss import geometry_rows, solve
 from tests.mhss_reference import mhss_reference
 
@@ -53,12 +51,8 @@ def run() -> dict:
         scaling[str(workers)] = round(len(G) / (time.perf_counter() - t0))
     out["dask_threads_node_epochs_per_s_n12"] = scaling
     out["dask_speedup_2_vs_1"] = round(scaling["2"] / scaling["1"], 2)
-    cfg = load_config("data/scenarios/helsinki.toml")
     with tempfile.TemporaryDirectory() as tmp:
-        runner = Runner(cfg, tmp, echo=lambda s: None)
-        for stage in ("atlas", "lte", "sky"):
-            runner.run(stage)
-        rep = runner.run("integrity")[-1]
+        _, _, rep = timed_stage("integrity", tmp, ("atlas", "lte", "sky"))
     out["helsinki_integrity"] = {k: rep.summary[k] for k in (
         "nodes", "epochs", "node_epochs", "seconds", "node_epochs_per_s", "available_fraction",
         "fault_fraction", "hpl_median_m", "hpl_p95_m", "median_n_gps", "median_n_lte")}

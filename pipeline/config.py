@@ -140,6 +140,17 @@ class Config:
         p = Path(value).expanduser()
         return p if p.is_absolute() else (self.base_dir / p)
 
+    def input_file(self, dotted: str) -> Path:
+        """The existing file a path setting ("gps.ephemeris") names; ConfigError otherwise."""
+        section, key = dotted.split(".")
+        value = getattr(getattr(self, section), key)
+        if not value:
+            raise ConfigError(f"{self.path}: {dotted} is not set")
+        p = self.resolve(value)
+        if not p.is_file():
+            raise ConfigError(f"{self.path}: {dotted}: no such file {p}")
+        return p
+
 
 SECTIONS = [f.name for f in dataclasses.fields(Config) if f.name not in ("base_dir", "path")]
 

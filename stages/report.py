@@ -19,14 +19,33 @@ TABLE_COLUMNS = ("path", "travel distance (m)", "average HPL (m)", "maximum HPL 
                  "ratio of nodes with faulty signals", "cost (m²)", "feasible")
 
 
+def json_safe(obj):
+    """A copy with non-finite floats as None (JSON has no NaN or Infinity) and numpy scalars
+    as Python numbers."""
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    return obj
+
+
 def table_rows(paths: list[dict]) -> list[dict]:
     """Seed Table 2 rows from route dicts (``name`` plus :meth:`Route.summary` fields)."""
-    def num(x, fmt):
-        return "—" if x is None or not np.isfinite(x) else format(x, fmt)
+    def num(x, fmt, unavailable=False):
+        if x is None or not np.isfinite(x):  # JSON carries ∞ as null
+            return "∞" if unavailable or (x is not None and x > 0) else "—"
+        return format(x, fmt)
+
+    def hpl(p, key, fmt=".1f"):
+        return num(p[key], fmt, p.get("unavailable_nodes", 0) > 0)
 
     return [dict(zip(TABLE_COLUMNS, (
-        p["name"], num(p["distance_m"], ".0f"), num(p["mean_hpl_m"], ".1f"),
-        num(p["max_hpl_m"], ".1f"), num(p["fault_ratio"], ".3f"), num(p["cost"], ".4g"),
+        p["name"], num(p["distance_m"], ".0f"), hpl(p, "mean_hpl_m"), hpl(p, "max_hpl_m"),
+        num(p["fault_ratio"], ".3f"), hpl(p, "cost", ".4g"),
         "yes" if p["feasible"] else "no"), strict=True)) for p in paths]
 
 
@@ -51,8 +70,8 @@ def paths_geojson(paths: list[dict], lonlat_of_path: dict, path: Path) -> None:
         coords = lonlat_of_path.get(p["name"])
         if coords is None or len(coords) < 2:
             continue
-        props = {k: p[k] for k in ("name", "distance_m", "mean_hpl_m", "max_hpl_m",
-                                   "fault_ratio", "cost", "feasible")}
+        props = json_safe({k: p[k] for k in ("name", "distance_m", "mean_hpl_m", "max_hpl_m",
+                                             "fault_ratio", "cost", "feasible")})
         feats.append({"type": "Feature", "properties": props,
                       "geometry": {"type": "LineString",
                                    "coordinates": [[round(x, 7), round(y, 7)] for x, y in coords]}})
@@ -152,7 +171,8 @@ def html_report(title: str, summary_lines: list[str], table_md_rows: list[dict],
                                  text=bs_ids, textposition="top center", name="LTE base stations"))
     fig.update_layout(height=750, margin={"l": 40, "r": 20, "t": 30, "b": 40},
                       xaxis={"title": "east (m)", "scaleanchor": "y"},
-                      yaxis={"title": "north (m)"}, legend={"font": {"size": 10}})
+                      yaxis={"title": "north (m)"},
+                      legend={"font": {"size": 10}, "orientation": "h", "y": -0.12})
     plot_div = fig.to_html(full_html=False, include_plotlyjs=True, div_id="route-map")
     head = "".join(f"<th>{html.escape(c)}</th>" for c in TABLE_COLUMNS)
     body = "".join("<tr>" + "".join(f"<td>{html.escape(str(r[c]))}</td>" for c in TABLE_COLUMNS)

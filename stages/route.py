@@ -68,6 +68,8 @@ class Route:
                 "cost": float(self.cost), "distance_m": float(self.distance_m),
                 "mean_hpl_m": float(self.mean_hpl_m), "max_hpl_m": float(self.max_hpl_m),
                 "fault_ratio": float(self.fault_ratio), "feasible": bool(self.feasible),
+                "unavailable_nodes": int(np.isinf(self.hpl_m).sum()) if self.hpl_m is not None
+                else 0,
                 "labels": int(self.labels), "proven_optimal": bool(self.proven_optimal),
                 **({"diagnosis": self.diagnosis} if self.diagnosis else {})}
 
