@@ -140,3 +140,20 @@ def test_k_shortest_are_distinct_and_ordered():
     lengths = [sum(g.edges[e]["length"] for e in p) for p in paths]
     assert lengths == sorted(lengths) and len({tuple(p) for p in paths}) == 3
     assert list(itertools.chain(*[[e[0] for e in p] for p in paths]))[:1] == [0]
+
+
+def test_snapping_start_and_target(helsinki_city, helsinki_nodes):
+    from pipeline.config import load_config
+    from pipeline.steps import snap_to_intersection
+    from tests.conftest import ROOT
+
+    scenario = ROOT / "data/scenarios/helsinki.toml"
+    cfg = load_config(scenario)
+    node, dist = snap_to_intersection(cfg, helsinki_city, helsinki_nodes, "start")
+    assert node in helsinki_city.graph and dist < 1.0  # the demo trip starts on a node
+    far = load_config(scenario, ["trip.start=60.30,24.94"])
+    with pytest.raises(RouteError, match=r"trip.start 60.300000, 24.940000 is outside the map"):
+        snap_to_intersection(far, helsinki_city, helsinki_nodes, "start")
+    strict = load_config(scenario, ["trip.target=60.1700,24.9450", "trip.snap_max_m=1"])
+    with pytest.raises(RouteError, match=r"m from the nearest road node \(trip.snap_max_m"):
+        snap_to_intersection(strict, helsinki_city, helsinki_nodes, "target")
