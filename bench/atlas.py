@@ -50,5 +50,6 @@ def run() -> dict:
         "nodes_per_s": round(s["nodes"] / s["seconds"], 1), "size_mb": s["size_mb"],
         "bytes_per_node": s["bytes_per_node"],
         "encoding": "zarr v3, chunks of atlas.chunk_nodes nodes × full sky, zstd: los bool, "
-                    "nlos_excess_m and reflection_loss_db float32 (NaN where none)",
+                    "excess uint16 centimetres, loss uint8 0.05 dB (sentinels for none)",
+        "excess_beyond_range": s["excess_beyond_range"],
     }

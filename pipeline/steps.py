@@ -232,7 +232,8 @@ def open_chunked_group(path: Path, arrays: dict, attrs: dict):
     root = zarr.open_group(path, mode="w")
     root.attrs.update(attrs)
     for name, (shape, chunks, dtype, fill) in arrays.items():
-        root.create_array(name, shape=shape, chunks=chunks, dtype=dtype, fill_value=fill)
+        root.create_array(name, shape=shape, chunks=chunks, dtype=dtype, fill_value=fill,
+                          compressors=[zarr.codecs.ZstdCodec(level=1)])  # fast; ratio ≈ level 3
     return root
 
 
@@ -257,11 +258,11 @@ def _atlas_chunk(i0: int, i1: int, done_dir: str, zarr_path: str, scene_dir: str
     scene = worker_cached(("scene", scene_dir), lambda: _warm_scene(Path(scene_dir)))
     nodes = worker_cached(("nodes", nodes_dir), lambda: _node_positions(Path(nodes_dir)))
     los, exc, loss, rays = atlas_mod.compute_chunk(scene, nodes[i0:i1],
-                                                   atlas_mod.SkyGrid(*grid))
+                                                   atlas_mod.SkyGrid(*grid), quantised=True)
     root = zarr.open_group(zarr_path, mode="r+")
     root["los"][i0:i1] = los
-    root["nlos_excess_m"][i0:i1] = exc
-    root["reflection_loss_db"][i0:i1] = loss
+    root["nlos_excess_cm"][i0:i1] = exc
+    root["reflection_loss_q"][i0:i1] = loss
     (Path(done_dir) / f"{i0:09d}").touch()
     return {**rays, "seconds": time.perf_counter() - t0}
 
@@ -278,11 +279,13 @@ def _build_atlas(ctx: Context) -> dict:
                        "nodes": n_nodes, "chunk_nodes": a.chunk_nodes},
              "az_deg": grid.az_deg.tolist(), "el_deg": grid.el_deg.tolist(),
              "provenance": "integroute atlas: Open3D ray casting, far-field single reflection "
-                           "(stages/atlas.py)", "reflection_material": "concrete ITU-R P.2040"}
+                           "(stages/atlas.py)", "reflection_material": "concrete ITU-R P.2040",
+             "encoding": "nlos_excess_cm uint16 cm (65535 none), reflection_loss_q uint8 "
+                         "0.05 dB (255 none), zstd"}
     open_chunked_group(zpath, {
         "los": (shape, chunks, "bool", False),
-        "nlos_excess_m": (shape, chunks, "float32", float("nan")),
-        "reflection_loss_db": (shape, chunks, "float32", float("nan"))}, attrs)
+        "nlos_excess_cm": (shape, chunks, "uint16", int(atlas_mod.EXCESS_NONE)),
+        "reflection_loss_q": (shape, chunks, "uint8", int(atlas_mod.LOSS_NONE))}, attrs)
     t0 = time.perf_counter()
     ran, resumed, res = run_resumable_chunks(
         ctx, "atlas", n_nodes, a.chunk_nodes, _atlas_chunk,
@@ -298,7 +301,8 @@ def _build_atlas(ctx: Context) -> dict:
             "chunks_reused": resumed, "seconds": round(seconds, 2), "rays": int(rays),
             "rays_per_s": round(rays / max(seconds, 1e-9)), "los_fraction": float(los.mean()),
             "reflected_only_fraction": float((refl & ~los).mean()),
-            "size_mb": round(size / 1e6, 2), "bytes_per_node": round(size / max(n_nodes, 1))}
+            "size_mb": round(size / 1e6, 2), "bytes_per_node": round(size / max(n_nodes, 1)),
+            "excess_beyond_range": sum(r["excess_beyond_range"] for r in res)}
 
 
 def load_atlas(d: Path) -> atlas_mod.Atlas:
@@ -306,7 +310,12 @@ def load_atlas(d: Path) -> atlas_mod.Atlas:
 
     root = zarr.open_group(d / "atlas.zarr", mode="r")
     grid = atlas_mod.SkyGrid(*root.attrs["build"]["grid"])
-    return atlas_mod.Atlas(grid, root["los"], root["nlos_excess_m"], root["reflection_loss_db"])
+    return atlas_mod.Atlas(
+        grid, root["los"],
+        atlas_mod.QuantisedView(root["nlos_excess_cm"], atlas_mod.EXCESS_STEP_M,
+                                atlas_mod.EXCESS_NONE),
+        atlas_mod.QuantisedView(root["reflection_loss_q"], atlas_mod.LOSS_STEP_DB,
+                                atlas_mod.LOSS_NONE))
 
 
 # --------------------------------------------------------------------------- lte
@@ -447,7 +456,7 @@ def _integrity_chunk(i0: int, i1: int, done_dir: str, zarr_path: str, atlas_dir:
     az, el, usable = sky
     full = load_atlas(Path(atlas_dir))
     part = atlas_mod.Atlas(full.grid, full.los[i0:i1], full.nlos_excess_m[i0:i1],
-                           full.reflection_loss_db[i0:i1])
+                           full.reflection_loss_db[i0:i1])  # decoded to numpy
     lte = zarr.open_group(Path(lte_dir) / "lte.zarr", mode="r")
     received = lte["received"][i0:i1]
     power = lte["power_dbm"][i0:i1]

@@ -114,6 +114,50 @@ class Atlas:
         return los, exc
 
 
+# --------------------------------------------------------------------------- storage encoding
+# On disk the reflection arrays are quantised (the atlas is written once and read per route):
+# excess in centimetres as uint16 (65535 = no reflection, so ≤ 655.34 m), loss in 0.05 dB as
+# uint8 (255 = none). 4 bytes per cell instead of 9 before compression.
+EXCESS_STEP_M, EXCESS_NONE = 0.01, np.uint16(65535)
+LOSS_STEP_DB, LOSS_NONE = 0.05, np.uint8(255)
+
+
+def quantise(values: np.ndarray, step: float, none, dtype) -> np.ndarray:
+    """Stored integers of float values (NaN → ``none``; values beyond the range → ``none``)."""
+    q = np.round(np.asarray(values, dtype=float) / step)
+    ok = np.isfinite(q) & (q >= 0) & (q < int(none))
+    return np.where(ok, q, int(none)).astype(dtype)
+
+
+class QuantisedView:
+    """A read-only float32 view (NaN where ``none``) over a stored integer array, numpy or zarr:
+    supports slicing, ``shape`` and zarr's ``get_coordinate_selection``."""
+
+    def __init__(self, raw, step: float, none):
+        self.raw, self.step, self.none = raw, step, none
+
+    @property
+    def shape(self) -> tuple:
+        return self.raw.shape
+
+    def _decode(self, q) -> np.ndarray:
+        q = np.asarray(q)
+        return np.where(q == self.none, np.nan, q * self.step).astype(np.float32)
+
+    def __getitem__(self, key) -> np.ndarray:
+        return self._decode(self.raw[key])
+
+    def __array__(self, dtype=None, copy=None):
+        return self._decode(self.raw[...]) if dtype is None else self._decode(
+            self.raw[...]).astype(dtype)
+
+    def get_coordinate_selection(self, selection) -> np.ndarray:
+        raw = self.raw
+        picked = (raw.get_coordinate_selection(selection) if hasattr(
+            raw, "get_coordinate_selection") else raw[selection])
+        return self._decode(picked)
+
+
 def _rays(origins: np.ndarray, directions: np.ndarray):
     """Open3D ray tensor [R, 6] (float32 origin, direction), sharing one fresh buffer."""
     import open3d as o3d
@@ -243,10 +287,12 @@ def _earliest_kernel(flat, value, t_c, tri, t2, p2, blocked, normal,
 
 
 def compute_chunk(scene: Scene, nodes_enu_m: np.ndarray, grid: SkyGrid,
-                  planes: dict | None = None):
+                  planes: dict | None = None, quantised: bool = False):
     """Atlas arrays (los [K, E, A], excess [K, E, A], loss [K, E, A]) and ray counts of K nodes.
 
     ``planes``: :func:`wall_planes` of the scene, when the caller keeps it between chunks.
+    ``quantised``: excess and loss in the storage encoding (uint16 cm, uint8 0.05 dB) instead
+    of float32 with NaN.
     """
     rc = scene.raycasting
     planes = wall_planes(scene) if planes is None else planes
@@ -267,12 +313,22 @@ def compute_chunk(scene: Scene, nodes_enu_m: np.ndarray, grid: SkyGrid,
     _earliest_kernel(flat, value, cand["t_c"], cand["tri"], hit2["t_hit"].numpy(),
                      hit2["primitive_ids"].numpy(), blocked, scene.normal, winner)
     cells = np.flatnonzero(winner >= 0)
-    excess = np.full(k * c, np.nan, dtype=np.float32)
-    loss = np.full(k * c, np.nan, dtype=np.float32)
-    excess[cells] = value[winner[cells]]
-    loss[cells] = np.interp(cand["un"][winner[cells]], _COS_TABLE, _L1_LOSS_TABLE_DB)
+    best_excess = value[winner[cells]]
+    best_loss = np.interp(cand["un"][winner[cells]], _COS_TABLE, _L1_LOSS_TABLE_DB)
+    if quantised:
+        excess = np.full(k * c, EXCESS_NONE, dtype=np.uint16)
+        loss = np.full(k * c, LOSS_NONE, dtype=np.uint8)
+        excess[cells] = quantise(best_excess, EXCESS_STEP_M, EXCESS_NONE, np.uint16)
+        loss[cells] = quantise(best_loss, LOSS_STEP_DB, LOSS_NONE, np.uint8)
+        rays_beyond = int((excess[cells] == EXCESS_NONE).sum())
+    else:
+        excess = np.full(k * c, np.nan, dtype=np.float32)
+        loss = np.full(k * c, np.nan, dtype=np.float32)
+        excess[cells], loss[cells] = best_excess, best_loss
+        rays_beyond = 0
     shape = (k, *grid.shape)
-    rays = {"primary": k * c, "validation": len(flat), "sky_leg": len(flat)}
+    rays = {"primary": k * c, "validation": len(flat), "sky_leg": len(flat),
+            "excess_beyond_range": rays_beyond}
     return los.reshape(shape), excess.reshape(shape), loss.reshape(shape), rays
 
 

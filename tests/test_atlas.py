@@ -169,3 +169,23 @@ def test_killed_build_resumes_bit_for_bit(tmp_path):
     ma = json.loads(next((tmp_path / "a/atlas").glob("*/manifest.json")).read_text())
     mb = json.loads(next((tmp_path / "b/atlas").glob("*/manifest.json")).read_text())
     assert ma["key"] == mb["key"] and ma["files"] == mb["files"]
+
+
+def test_storage_encoding_roundtrip():
+    from stages.atlas import EXCESS_NONE, EXCESS_STEP_M, QuantisedView, quantise
+
+    values = np.array([0.0, 0.004, 12.3456, 655.33, 700.0, np.nan], dtype=np.float32)
+    q = quantise(values, EXCESS_STEP_M, EXCESS_NONE, np.uint16)
+    view = QuantisedView(q, EXCESS_STEP_M, EXCESS_NONE)
+    back = view[:]
+    np.testing.assert_allclose(back[:4], values[:4], atol=0.005 + 1e-6)
+    assert np.isnan(back[4]) and np.isnan(back[5])  # beyond 655.34 m and none: no reflection
+    np.testing.assert_array_equal(view.get_coordinate_selection(np.array([2, 5])), back[[2, 5]])
+    scene = scene_from_footprints([shapely.box(20, -300, 21, 300)], [31.5])
+    from stages.atlas import compute_chunk
+
+    floats = compute_chunk(scene, np.array([[0.0, 0.0, RX_M]]), SkyGrid())
+    stored = compute_chunk(scene, np.array([[0.0, 0.0, RX_M]]), SkyGrid(), quantised=True)
+    decoded = QuantisedView(stored[1], EXCESS_STEP_M, EXCESS_NONE)[:]
+    np.testing.assert_array_equal(np.isnan(decoded), np.isnan(floats[1]))
+    np.testing.assert_allclose(decoded, floats[1], atol=0.005 + 1e-5)
