@@ -187,8 +187,15 @@ def primary_rays(nodes_enu_m: np.ndarray, grid: SkyGrid):
         buf[:, :, 3:] = grid.directions()[None]
         _BUFFERS.key, _BUFFERS.buf = key, buf
     buf = _BUFFERS.buf
-    buf[:, :, :3] = np.asarray(nodes_enu_m, dtype=np.float32)[:, None, :]
+    _fill_origins(buf, np.asarray(nodes_enu_m, dtype=np.float32))
     return o3d.core.Tensor.from_numpy(buf.reshape(-1, 6))
+
+
+@numba.njit(cache=True)
+def _fill_origins(buf, nodes):  # pragma: no cover (compiled)
+    for k in range(buf.shape[0]):
+        for r in range(buf.shape[1]):
+            buf[k, r, 0], buf[k, r, 1], buf[k, r, 2] = nodes[k, 0], nodes[k, 1], nodes[k, 2]
 
 
 def wall_planes(scene: Scene) -> dict:
@@ -209,32 +216,41 @@ def _candidates_kernel(t_hit, prim, kind, wall_az, n_x, n_y, offset, nodes, dirs
                        az_step, n_az, wall_kind, lift_m):  # pragma: no cover (compiled)
     """One fused pass over the primary hits; see :func:`specular_candidates`."""
     c = dirs.shape[0]
+    n_el = c // n_az
     size = t_hit.size
     node, cell = np.empty(size, np.int64), np.empty(size, np.int64)
     tri = np.empty(size, np.int64)
     un, t_c = np.empty(size, np.float64), np.empty(size, np.float64)
     to_wall, to_sky = np.empty((size, 6), np.float32), np.empty((size, 6), np.float32)
     m = 0
-    for r in range(size):
-        if not np.isfinite(t_hit[r]) or kind[prim[r]] != wall_kind:
-            continue
-        k, cv, p = r // c, r % c, prim[r]
-        az_u = (2.0 * wall_az[p] + 180.0 - az_deg[cv % n_az]) % 360.0
-        cu = (cv // n_az) * n_az + int(np.floor(az_u / az_step)) % n_az
-        dot = dirs[cu, 0] * n_x[p] + dirs[cu, 1] * n_y[p]
-        dist = nodes[k, 0] * n_x[p] + nodes[k, 1] * n_y[p] - offset[p]
-        if dot <= 1e-6 or dist <= 0.0:
-            continue
-        t = dist / dot
-        vx, vy, vz = dirs[cu, 0] - 2 * dot * n_x[p], dirs[cu, 1] - 2 * dot * n_y[p], dirs[cu, 2]
-        node[m], cell[m], tri[m], un[m], t_c[m] = k, cu, p, dot, t
-        to_wall[m, 0], to_wall[m, 1], to_wall[m, 2] = nodes[k, 0], nodes[k, 1], nodes[k, 2]
-        to_wall[m, 3], to_wall[m, 4], to_wall[m, 5] = vx, vy, vz
-        to_sky[m, 0] = nodes[k, 0] + t * vx + lift_m * n_x[p]
-        to_sky[m, 1] = nodes[k, 1] + t * vy + lift_m * n_y[p]
-        to_sky[m, 2] = nodes[k, 2] + t * vz
-        to_sky[m, 3], to_sky[m, 4], to_sky[m, 5] = dirs[cu, 0], dirs[cu, 1], dirs[cu, 2]
-        m += 1
+    r = -1
+    for k in range(size // c):
+        for row in range(n_el):
+            for col in range(n_az):
+                r += 1
+                pr = prim[r]
+                if not np.isfinite(t_hit[r]) or kind[pr] != wall_kind:
+                    continue
+                # a vertical wall mirrors azimuth only: the satellite's cell in this row
+                az_u = (2.0 * wall_az[pr] + 180.0 - az_deg[col]) % 360.0
+                cu = row * n_az + int(np.floor(az_u / az_step)) % n_az
+                nx, ny = n_x[pr], n_y[pr]
+                ux, uy, uz = dirs[cu, 0], dirs[cu, 1], dirs[cu, 2]
+                dot = ux * nx + uy * ny
+                dist = nodes[k, 0] * nx + nodes[k, 1] * ny - offset[pr]
+                if dot <= 1e-6 or dist <= 0.0:
+                    continue
+                t = dist / dot  # range to the specular point along v = u − 2(u·n)n
+                vx, vy = ux - 2 * dot * nx, uy - 2 * dot * ny
+                node[m], cell[m], tri[m], un[m], t_c[m] = k, cu, pr, dot, t
+                ox, oy, oz = nodes[k, 0], nodes[k, 1], nodes[k, 2]
+                to_wall[m, 0], to_wall[m, 1], to_wall[m, 2] = ox, oy, oz
+                to_wall[m, 3], to_wall[m, 4], to_wall[m, 5] = vx, vy, uz
+                to_sky[m, 0] = ox + t * vx + lift_m * nx
+                to_sky[m, 1] = oy + t * vy + lift_m * ny
+                to_sky[m, 2] = oz + t * uz
+                to_sky[m, 3], to_sky[m, 4], to_sky[m, 5] = ux, uy, uz
+                m += 1
     return node[:m], cell[:m], tri[:m], un[:m], t_c[:m], to_wall[:m], to_sky[:m]
 
 
@@ -271,10 +287,11 @@ def validation_rays(cand: dict):
 
 
 @numba.njit(cache=True)
-def _earliest_kernel(flat, value, t_c, tri, t2, p2, blocked, normal,
-                     winner):  # pragma: no cover (compiled)
-    """Per cell, the valid candidate with the smallest excess (−1: none). Valid: the ray toward
-    the specular point hits the candidate's wall plane at t_c, and the sky leg is clear."""
+def _earliest_kernel(flat, value, un, t_c, tri, t2, p2, blocked, normal, best, best_un
+                     ):  # pragma: no cover (compiled)
+    """Per cell, the smallest excess ``best`` (inf: none) of the valid candidates and its
+    u·n. Valid: the ray toward the specular point meets the candidate's wall plane at t_c, and
+    the sky leg is clear."""
     for j in range(flat.size):
         if blocked[j] or not np.isfinite(t2[j]) or abs(t2[j] - t_c[j]) >= 1e-3 * t_c[j] + 0.02:
             continue
@@ -282,8 +299,44 @@ def _earliest_kernel(flat, value, t_c, tri, t2, p2, blocked, normal,
         if a[0] * b[0] + a[1] * b[1] + a[2] * b[2] <= 0.999:
             continue
         f = flat[j]
-        if winner[f] < 0 or value[j] < value[winner[f]]:
-            winner[f] = j
+        if value[j] < best[f]:
+            best[f], best_un[f] = value[j], un[j]
+
+
+@numba.njit(cache=True)
+def _finalise_kernel(best, best_un, cos_step, loss_table, excess_out, loss_out, excess_step,
+                     loss_step, excess_none, loss_none, quantised):  # pragma: no cover
+    """Write the per-cell best reflection (excess, Fresnel loss by table interpolation) in the
+    float (NaN: none) or stored integer encoding; reset ``best`` for the next chunk."""
+    beyond = 0
+    last = loss_table.size - 1
+    for f in range(best.size):
+        if not np.isfinite(best[f]):
+            continue
+        x = min(best_un[f] / cos_step, last - 1e-9)
+        i = int(x)
+        loss = loss_table[i] + (x - i) * (loss_table[i + 1] - loss_table[i])
+        if quantised:
+            q = np.floor(best[f] / excess_step + 0.5)
+            if q < excess_none:
+                excess_out[f] = q
+                loss_out[f] = min(np.floor(loss / loss_step + 0.5), loss_none - 1)
+            else:
+                beyond += 1
+        else:
+            excess_out[f], loss_out[f] = best[f], loss
+        best[f] = np.inf
+    return beyond
+
+
+_SCRATCH = threading.local()
+
+
+def _best_buffers(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per-thread (best excess = inf, its u·n) arrays of n cells, reset by _finalise_kernel."""
+    if getattr(_SCRATCH, "n", None) != n:
+        _SCRATCH.n, _SCRATCH.best, _SCRATCH.un = n, np.full(n, np.inf), np.zeros(n)
+    return _SCRATCH.best, _SCRATCH.un
 
 
 def compute_chunk(scene: Scene, nodes_enu_m: np.ndarray, grid: SkyGrid,
@@ -309,26 +362,21 @@ def compute_chunk(scene: Scene, nodes_enu_m: np.ndarray, grid: SkyGrid,
     blocked = rc.test_occlusions(to_sky).numpy().astype(bool)
     # 4. per cell the earliest valid reflection
     flat, value = cand["node"] * c + cand["cell"], 2.0 * cand["d"] * cand["un"]
-    winner = np.full(k * c, -1, dtype=np.int64)
-    _earliest_kernel(flat, value, cand["t_c"], cand["tri"], hit2["t_hit"].numpy(),
-                     hit2["primitive_ids"].numpy(), blocked, scene.normal, winner)
-    cells = np.flatnonzero(winner >= 0)
-    best_excess = value[winner[cells]]
-    best_loss = np.interp(cand["un"][winner[cells]], _COS_TABLE, _L1_LOSS_TABLE_DB)
+    best, best_un = _best_buffers(k * c)
+    _earliest_kernel(flat, value, cand["un"], cand["t_c"], cand["tri"], hit2["t_hit"].numpy(),
+                     hit2["primitive_ids"].numpy(), blocked, scene.normal, best, best_un)
     if quantised:
         excess = np.full(k * c, EXCESS_NONE, dtype=np.uint16)
         loss = np.full(k * c, LOSS_NONE, dtype=np.uint8)
-        excess[cells] = quantise(best_excess, EXCESS_STEP_M, EXCESS_NONE, np.uint16)
-        loss[cells] = quantise(best_loss, LOSS_STEP_DB, LOSS_NONE, np.uint8)
-        rays_beyond = int((excess[cells] == EXCESS_NONE).sum())
     else:
         excess = np.full(k * c, np.nan, dtype=np.float32)
         loss = np.full(k * c, np.nan, dtype=np.float32)
-        excess[cells], loss[cells] = best_excess, best_loss
-        rays_beyond = 0
+    beyond = _finalise_kernel(best, best_un, _COS_TABLE[1], _L1_LOSS_TABLE_DB, excess, loss,
+                              EXCESS_STEP_M, LOSS_STEP_DB, float(EXCESS_NONE),
+                              float(LOSS_NONE), quantised)
     shape = (k, *grid.shape)
     rays = {"primary": k * c, "validation": len(flat), "sky_leg": len(flat),
-            "excess_beyond_range": rays_beyond}
+            "excess_beyond_range": beyond}
     return los.reshape(shape), excess.reshape(shape), loss.reshape(shape), rays
 
 
