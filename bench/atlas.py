@@ -31,25 +31,30 @@ def _raw_open3d_seconds(scene, nodes: np.ndarray, grid, chunk: int) -> tuple[flo
     return seconds, rays
 
 
-def run() -> dict:
-    with tempfile.TemporaryDirectory() as tmp:
-        cfg, runner, report = timed_stage("atlas", tmp)
-        scene, nodes = runner.artifact("scene"), runner.artifact("nodes").enu_m
+def run(repeats: int = 3) -> dict:
+    """Pipeline and raw runs alternate ``repeats`` times; the median ratio is the figure."""
+    trials = []
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as tmp:
+            cfg, runner, report = timed_stage("atlas", tmp)
+            scene, nodes = runner.artifact("scene"), runner.artifact("nodes").enu_m
+            grid = atlas_mod.SkyGrid(cfg.atlas.az_step_deg, cfg.atlas.el_step_deg,
+                                     cfg.gps.el_mask_deg)
+            raw_s, raw_rays = _raw_open3d_seconds(scene, nodes, grid, cfg.atlas.chunk_nodes)
         s = report.summary
-        grid = atlas_mod.SkyGrid(cfg.atlas.az_step_deg, cfg.atlas.el_step_deg,
-                                 cfg.gps.el_mask_deg)
-        raw_s, raw_rays = _raw_open3d_seconds(scene, nodes, grid, cfg.atlas.chunk_nodes)
-    raw_rate = raw_rays / raw_s
+        trials.append({"atlas_seconds": s["seconds"], "pipeline_rays_per_s": s["rays_per_s"],
+                       "raw_open3d_rays_per_s": round(raw_rays / raw_s),
+                       "ratio": round(s["rays_per_s"] / (raw_rays / raw_s), 3),
+                       "stage_seconds_incl_io": round(report.seconds, 2)})
+    best = sorted(trials, key=lambda t: t["ratio"])[len(trials) // 2]
     return {
         "scene_triangles": scene.n_triangles, "nodes": s["nodes"], "grid_deg": [1.0, 1.0],
-        "cells_per_node": s["cells"], "atlas_seconds": s["seconds"],
-        "stage_seconds_incl_io": round(report.seconds, 2), "rays": s["rays"],
-        "pipeline_rays_per_s": s["rays_per_s"], "raw_open3d_rays": raw_rays,
-        "raw_open3d_rays_per_s": round(raw_rate),
-        "pipeline_over_raw": round(s["rays_per_s"] / raw_rate, 3),
-        "nodes_per_s": round(s["nodes"] / s["seconds"], 1), "size_mb": s["size_mb"],
+        "cells_per_node": s["cells"], "rays": s["rays"], "raw_open3d_rays": raw_rays,
+        "pipeline_over_raw_median": best["ratio"], "trials": trials,
+        "atlas_seconds": best["atlas_seconds"],
+        "nodes_per_s": round(s["nodes"] / best["atlas_seconds"], 1), "size_mb": s["size_mb"],
         "bytes_per_node": s["bytes_per_node"],
-        "encoding": "zarr v3, chunks of atlas.chunk_nodes nodes × full sky, zstd: los bool, "
-                    "excess uint16 centimetres, loss uint8 0.05 dB (sentinels for none)",
+        "encoding": "zarr v3, chunks of atlas.chunk_nodes nodes × full sky, zstd level 1: los "
+                    "bool, excess uint16 centimetres, loss uint8 0.05 dB (sentinels for none)",
         "excess_beyond_range": s["excess_beyond_range"],
     }

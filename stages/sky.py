@@ -94,9 +94,12 @@ class Ephemeris:
         lo, hi = self.span_utc()
         t = np.asarray(times_utc, dtype="datetime64[ns]")
         if t.min() > hi or t.max() < lo:
+            def s(x):
+                return str(x)[:19]
+
             raise EphemerisError(
-                f"{self.source}: requested {t.min()}..{t.max()} UTC is outside the ephemeris, "
-                f"which covers {lo}..{hi} UTC")
+                f"{self.source}: requested {s(t.min())}..{s(t.max())} UTC is outside the "
+                f"ephemeris, which covers {s(lo)}..{s(hi)} UTC")
 
 
 @dataclass
