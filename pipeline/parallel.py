@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import dask
 from dask.callbacks import Callback
@@ -62,3 +63,45 @@ def map_chunks(fn: Callable, args: Sequence[tuple], scheduler: str | None = None
             return list(dask.compute(*tasks, scheduler="threads", num_workers=num_workers))
     finally:
         bar.close()
+
+
+# --------------------------------------------------------------------------- resumable zarr
+
+def open_chunked_group(path: Path, arrays: dict, attrs: dict):
+    """Open a resumable zarr group ``<stage>.zarr``, or (re)create it — and forget its chunk
+    markers ``<stage>.done/`` — when absent or built for other settings.
+
+    ``arrays``: name → (shape, chunks, dtype, fill_value). Returns the group.
+    """
+    import shutil
+
+    import zarr
+
+    try:
+        root = zarr.open_group(path, mode="r+")
+        if dict(root.attrs).get("build") == attrs["build"] and all(n in root for n in arrays):
+            return root
+    except (FileNotFoundError, ValueError, KeyError, zarr.errors.BaseZarrError):
+        pass
+    shutil.rmtree(path.with_suffix(".done"), ignore_errors=True)
+    root = zarr.open_group(path, mode="w")
+    root.attrs.update(attrs)
+    for name, (shape, chunks, dtype, fill) in arrays.items():
+        root.create_array(name, shape=shape, chunks=chunks, dtype=dtype, fill_value=fill,
+                          compressors=[zarr.codecs.ZstdCodec(level=1)])  # fast; ratio ≈ level 3
+    return root
+
+
+def run_resumable_chunks(out_dir: Path, name: str, n_items: int, chunk: int, fn, args,
+                         scheduler: str | None = None, desc: str = ""):
+    """Run ``fn(i0, i1, done_dir, *args)`` over the item chunks not yet marked done in
+    ``<out_dir>/<name>.done/`` (the chunk function marks its chunk when its output is written).
+
+    Returns (chunks run, chunks found done, results of the chunks run)."""
+    done_dir = out_dir / f"{name}.done"
+    done_dir.mkdir(exist_ok=True)
+    todo = [(i0, min(i0 + chunk, n_items)) for i0 in range(0, n_items, chunk)
+            if not (done_dir / f"{i0:09d}").exists()]
+    results = map_chunks(fn, [(i0, i1, str(done_dir), *args) for i0, i1 in todo],
+                         scheduler, desc=desc)
+    return len(todo), -(-n_items // chunk) - len(todo), results

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.config import Config, ConfigError
-from pipeline.parallel import map_chunks, worker_cached
+from pipeline.parallel import open_chunked_group, run_resumable_chunks, worker_cached
 from stages import atlas as atlas_mod
 from stages import city as city_mod
 from stages import lte as lte_mod
@@ -28,7 +28,7 @@ from stages import report as report_mod
 from stages import route as route_mod
 from stages import scene as scene_mod
 from stages import sky as sky_mod
-from stages.frames import EnuFrame
+from stages.frames import C_M_S, EnuFrame
 
 STAGES_DIR = Path(city_mod.__file__).parent
 
@@ -203,49 +203,11 @@ def load_sky(d: Path) -> sky_mod.Sky:
 
 def _warm_scene(d: Path) -> scene_mod.Scene:
     """A scene loaded from its artifact with its BVH built (so worker threads only query it)."""
-    scene = load_scene(d)
-    scene.raycasting.test_occlusions(atlas_mod._rays(np.zeros((1, 3)), np.ones((1, 3))))
-    return scene
+    return load_scene(d).build_bvh()
 
 
 def _node_positions(d: Path) -> np.ndarray:
     return load_nodes(d).enu_m
-
-
-def open_chunked_group(path: Path, arrays: dict, attrs: dict):
-    """Open a resumable zarr group ``<stage>.zarr``, or (re)create it — and forget its chunk
-    markers ``<stage>.done/`` — when absent or built for other settings.
-
-    ``arrays``: name → (shape, chunks, dtype, fill_value). Returns the group.
-    """
-    import shutil
-
-    import zarr
-
-    try:
-        root = zarr.open_group(path, mode="r+")
-        if dict(root.attrs).get("build") == attrs["build"] and all(n in root for n in arrays):
-            return root
-    except (FileNotFoundError, ValueError, KeyError, zarr.errors.BaseZarrError):
-        pass
-    shutil.rmtree(path.with_suffix(".done"), ignore_errors=True)
-    root = zarr.open_group(path, mode="w")
-    root.attrs.update(attrs)
-    for name, (shape, chunks, dtype, fill) in arrays.items():
-        root.create_array(name, shape=shape, chunks=chunks, dtype=dtype, fill_value=fill,
-                          compressors=[zarr.codecs.ZstdCodec(level=1)])  # fast; ratio ≈ level 3
-    return root
-
-
-def run_resumable_chunks(ctx: Context, name: str, n_items: int, chunk: int, fn, args, desc):
-    """Run ``fn(i0, i1, *args)`` over item chunks not yet marked done; markers under name.done/."""
-    done_dir = ctx.out_dir / f"{name}.done"
-    done_dir.mkdir(exist_ok=True)
-    todo = [(i0, min(i0 + chunk, n_items)) for i0 in range(0, n_items, chunk)
-            if not (done_dir / f"{i0:09d}").exists()]
-    results = map_chunks(fn, [(i0, i1, str(done_dir), *args) for i0, i1 in todo],
-                         ctx.scheduler, desc=desc)
-    return len(todo), -(-n_items // chunk) - len(todo), results
 
 
 def _atlas_chunk(i0: int, i1: int, done_dir: str, zarr_path: str, scene_dir: str,
@@ -288,9 +250,9 @@ def _build_atlas(ctx: Context) -> dict:
         "reflection_loss_q": (shape, chunks, "uint8", int(atlas_mod.LOSS_NONE))}, attrs)
     t0 = time.perf_counter()
     ran, resumed, res = run_resumable_chunks(
-        ctx, "atlas", n_nodes, a.chunk_nodes, _atlas_chunk,
+        ctx.out_dir, "atlas", n_nodes, a.chunk_nodes, _atlas_chunk,
         (str(zpath), str(ctx.paths["scene"]), str(ctx.paths["nodes"]),
-         (grid.az_step_deg, grid.el_step_deg, grid.el_mask_deg)), "atlas")
+         (grid.az_step_deg, grid.el_step_deg, grid.el_mask_deg)), ctx.scheduler, "atlas")
     seconds = time.perf_counter() - t0
     rays = sum(r["primary"] + r["validation"] + r["sky_leg"] for r in res)
     size = sum(f.stat().st_size for f in zpath.rglob("*") if f.is_file())
@@ -354,7 +316,7 @@ def _lte_chunk(i0: int, i1: int, done_dir: str, zarr_path: str, scene_dir: str,
             gain[r, j, :len(keep)] = path.gain[keep]
     received = n_paths > 0
     geometric = np.linalg.norm(rx[:, None, :] - tx_enu[None, :, :], axis=2)
-    first_excess = np.where(received, lte_mod.C_M_S * delay[:, :, 0] - geometric, np.nan)
+    first_excess = np.where(received, C_M_S * delay[:, :, 0] - geometric, np.nan)
     bias = np.full((k, b), np.nan)
     if received.any():
         bias[received] = first_excess[received] + lte_mod.discriminator_bias_m(
@@ -403,9 +365,9 @@ def _build_lte(ctx: Context) -> dict:
         "path_gain": ((n_nodes, b, p), (c, b, p), "complex64", 0j)}, attrs)
     t0 = time.perf_counter()
     ran, resumed, res = run_resumable_chunks(
-        ctx, "lte", n_nodes, c, _lte_chunk,
+        ctx.out_dir, "lte", n_nodes, c, _lte_chunk,
         (str(zpath), str(ctx.paths["scene"]), str(ctx.paths["nodes"]), enu, bs.tx_power_dbm,
-         bs.frequency_hz, ctx.cfg.section("lte")), "lte")
+         bs.frequency_hz, ctx.cfg.section("lte")), ctx.scheduler, "lte")
     seconds = time.perf_counter() - t0
     lte = load_lte(ctx.out_dir)
     rec = lte.received
@@ -494,10 +456,10 @@ def _build_integrity(ctx: Context) -> dict:
                                           for k, v in arrays.items()}, attrs)
     t0 = time.perf_counter()
     ran, resumed, res = run_resumable_chunks(
-        ctx, "integrity", n_nodes, c, _integrity_chunk,
+        ctx.out_dir, "integrity", n_nodes, c, _integrity_chunk,
         (str(zpath), str(ctx.paths["atlas"]), str(ctx.paths["lte"]), str(ctx.paths["nodes"]),
          (sky.az_deg, sky.el_deg, sky.usable), integrity_params(ctx.cfg),
-         ctx.cfg.gps.sigma_ura_m), "integrity")
+         ctx.cfg.gps.sigma_ura_m), ctx.scheduler, "integrity")
     seconds = time.perf_counter() - t0
     out = load_integrity(ctx.out_dir)
     ok = out.available

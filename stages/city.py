@@ -226,7 +226,6 @@ def _expand_pyrosm_tags(buildings: gpd.GeoDataFrame) -> gpd.GeoDataFrame:
 def _read_xml(path: Path) -> tuple[pd.DataFrame, nx.MultiDiGraph]:
     import osmnx as ox
 
-    opened = path
     if sniff_osm_format(path) == "xml.bz2" and path.suffix != ".bz2":
         raise CityError(f"{path}: bz2-compressed OSM XML must be named *.osm.bz2 (osmnx "
                         "chooses the decompressor by suffix)")
@@ -235,9 +234,9 @@ def _read_xml(path: Path) -> tuple[pd.DataFrame, nx.MultiDiGraph]:
             bz2.BZ2File(path).read()  # fail early and clearly on a truncated archive
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            graph = ox.graph_from_xml(opened, simplify=False, retain_all=True)
+            graph = ox.graph_from_xml(path, simplify=False, retain_all=True)
             try:
-                buildings = ox.features_from_xml(opened, tags={"building": True})
+                buildings = ox.features_from_xml(path, tags={"building": True})
             except ox._errors.InsufficientResponseError:
                 buildings = None
     except CityError:

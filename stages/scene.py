@@ -58,6 +58,15 @@ class Scene:
             self._raycasting = rc
         return self._raycasting
 
+    def build_bvh(self) -> Scene:
+        """Build and commit the Open3D BVH now (one tiny query), so that threads sharing the
+        scene afterwards only read it. Returns the scene."""
+        import open3d as o3d
+
+        ray = o3d.core.Tensor(np.array([[0, 0, 0, 0, 0, 1]], dtype=np.float32))
+        self.raycasting.test_occlusions(ray)
+        return self
+
     def save(self, ply_path: Path, sidecar_path: Path) -> None:
         """Write the mesh as binary PLY and the per-triangle attributes as ``.npz``."""
         header = (

@@ -60,7 +60,7 @@ def utc_from_gps_seconds(t_gps) -> np.ndarray:
     return GPS_EPOCH + ((t_gps - leap) * 1e9).astype(np.int64).astype("timedelta64[ns]")
 
 
-def _civil_gps_seconds(y, mo, d, h, mi, s) -> float:
+def civil_gps_seconds(y, mo, d, h, mi, s) -> float:
     """GPS seconds of a calendar date written in GPS time (RINEX epochs, SP3 epochs)."""
     t = np.datetime64(f"{int(y):04d}-{int(mo):02d}-{int(d):02d}T{int(h):02d}:{int(mi):02d}", "ns")
     return float((t - GPS_EPOCH).astype(np.int64) / 1e9 + float(s))
@@ -309,7 +309,7 @@ def _parse_rinex_nav(path: Path, lines: list[str]) -> KeplerEphemeris:
                 raise ValueError("short record")
             y = int(epoch[0])
             y = y + (2000 if y < 80 else 1900) if y < 100 else y
-            _civil_gps_seconds(y, *epoch[1:5], epoch[5])  # validates the epoch fields
+            civil_gps_seconds(y, *epoch[1:5], epoch[5])  # validates the epoch fields
         except (ValueError, IndexError):
             skipped["corrupt"] += 1
             continue

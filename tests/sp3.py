@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from stages.sky import _civil_gps_seconds
+from stages.sky import civil_gps_seconds
 
 
 def read_sp3(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -16,7 +16,7 @@ def read_sp3(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     for line in Path(path).read_text().splitlines():
         if line.startswith("*  "):
             f = line[3:].split()
-            epochs.append(_civil_gps_seconds(*f[:5], f[5]))
+            epochs.append(civil_gps_seconds(*f[:5], f[5]))
         elif line.startswith("P") and epochs:
             sat = line[1:4].replace(" ", "0")
             xyz = [float(line[4 + 14 * k:18 + 14 * k]) for k in range(3)]
