@@ -62,7 +62,8 @@ class Step:
     present: Callable[[object], None] = field(default=lambda runner: None)
 
     def code_version(self) -> str:
-        h = hashlib.sha256()
+        """Hash of the stage modules' source and of this file (the steps that call them)."""
+        h = hashlib.sha256(Path(__file__).read_bytes())
         for m in self.modules:
             h.update((STAGES_DIR / f"{m}.py").read_bytes())
         return h.hexdigest()[:16]
@@ -376,7 +377,8 @@ def _build_lte(ctx: Context) -> dict:
             "pairs_per_s": round(sum(r["pairs"] for r in res) / max(seconds, 1e-9), 1),
             "received_fraction": float(rec.mean()),
             "median_paths": float(np.median(lte.n_paths[rec])) if rec.any() else 0.0,
-            "median_abs_bias_m": float(np.nanmedian(np.abs(lte.bias_m))) if rec.any() else 0.0}
+            "median_abs_bias_m": float(np.nanmedian(np.abs(lte.bias_m))) if rec.any() else 0.0,
+            "bad_rows_skipped": bs.counts["bad_rows_count"]}
 
 
 @dataclass
@@ -732,7 +734,8 @@ STEPS: dict[str, Step] = {s.name: s for s in [
          describe=lambda s: f"{s['base_stations']} base stations × {s['nodes']} nodes "
                             f"({s['pairs_per_s']:,.0f} pairs/s), received "
                             f"{s['received_fraction']:.1%}, median {s['median_paths']:g} paths, "
-                            f"median |bias| {s['median_abs_bias_m']:.2f} m; chunks "
+                            f"median |bias| {s['median_abs_bias_m']:.2f} m, "
+                            f"{s['bad_rows_skipped']} bad rows skipped; chunks "
                             f"{s['chunks_ran']} ran, {s['chunks_reused']} resumed"),
     Step("integrity", ("atlas", "lte", "sky", "nodes"), ("integrity", "gps.sigma_ura_m"),
          ("mhss",), _build_integrity, load_integrity, resumable=True,
