@@ -13,7 +13,7 @@ import numpy as np
 
 from pipeline.config import load_config
 from pipeline.runner import Runner
-from pipeline.steps import snap_to_intersection, timed_samples
+from pipeline.steps import edge_cost_bounds, snap_to_intersection, timed_samples
 from stages.route import best_path, k_shortest_paths
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -58,14 +58,15 @@ def run() -> dict:
         limit = 2.0 * sum(city.graph.edges[e]["length"] for e in
                           k_shortest_paths(city.graph, src, dst, 1)[0])
         t0 = time.perf_counter()
-        r = best_path(city.graph, src, dst, samples, max_distance_m=limit)
+        lb = edge_cost_bounds(rn, integ)
+        r = best_path(city.graph, src, dst, samples, max_distance_m=limit, edge_cost_lb=lb)
         out["helsinki"] = {"graph_nodes": city.graph.number_of_nodes(),
                            "graph_edges": city.graph.number_of_edges(),
                            "seconds": round(time.perf_counter() - t0, 3), "labels": r.labels,
                            "feasible": r.feasible, "proven": r.proven_optimal,
                            "binding": r.diagnosis.get("binding")}
         relaxed = best_path(city.graph, src, dst, samples, fault_max=1.0, hal_m=1e9,
-                            max_distance_m=limit)
+                            max_distance_m=limit, edge_cost_lb=lb)
         out["helsinki_unconstrained"] = {"labels": relaxed.labels,
                                               "distance_m": round(relaxed.distance_m, 1)}
     rng = np.random.default_rng(5)
@@ -76,8 +77,15 @@ def run() -> dict:
         max_d = 1.2 * 100.0 * (dst[0] - src[0] + dst[1] - src[1])
         t0 = time.perf_counter()
         r = best_path(g, src, dst, samples, max_distance_m=max_d, max_labels=50_000)
+        seconds = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        blind = best_path(g, src, dst, samples, max_distance_m=max_d, max_labels=50_000,
+                          edge_cost_lb={k: 0.0 for k in samples})  # no A* guidance
         out[name] = {"graph_nodes": g.number_of_nodes(), "graph_edges": g.number_of_edges(),
-                     "seconds": round(time.perf_counter() - t0, 2), "labels": r.labels,
+                     "seconds": round(seconds, 2), "labels": r.labels,
                      "feasible": r.feasible, "proven": r.proven_optimal,
-                     "distance_m": r.distance_m, "fault_ratio": r.fault_ratio}
+                     "distance_m": r.distance_m, "fault_ratio": r.fault_ratio,
+                     "without_cost_to_go": {"labels": blind.labels,
+                                            "proven": blind.proven_optimal,
+                                            "seconds": round(time.perf_counter() - t0, 2)}}
     return out

@@ -545,6 +545,16 @@ def timed_samples(rn, integrity, step_s: float, speed_mps: float):
     return at
 
 
+def edge_cost_bounds(rn, integrity) -> dict:
+    """Per directed edge, Σ dist · (the node's smallest HPL over the window): a lower bound of
+    its cost at any departure (HPL clipped to 1e9 m so that unavailable nodes stay finite)."""
+    hpl_min = np.minimum(integrity.hpl_m.min(axis=1), 1e9)
+    es = rn.edge_samples
+    cost = es["dist_m"].to_numpy() * hpl_min[es["node_id"].to_numpy()]
+    return {k: float(v) for k, v in es.assign(c=cost).groupby(["u", "v", "key"])["c"].sum()
+            .items()}
+
+
 def _build_route(ctx: Context) -> dict:
     import json
 
@@ -557,7 +567,7 @@ def _build_route(ctx: Context) -> dict:
     shortest = route_mod.k_shortest_paths(city.graph, src, dst, r.candidates)
     limit = r.max_detour * sum(city.graph.edges[e]["length"] for e in shortest[0])
     optimum = route_mod.best_path(city.graph, src, dst, samples, r.fault_max, r.hal_m, speed,
-                                  r.max_labels, limit)
+                                  r.max_labels, limit, edge_cost_bounds(rn, integ))
     candidates = []
     for i, edges in enumerate(shortest):
         c = route_mod.evaluate_path(city.graph, edges, samples, r.fault_max, r.hal_m, speed)

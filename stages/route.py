@@ -104,7 +104,8 @@ def evaluate_path(graph: nx.MultiDiGraph, edges: list, edge_samples, fault_max: 
 
 def best_path(graph: nx.MultiDiGraph, source, target, edge_samples, fault_max: float = 0.15,
               hal_m: float = 40.0, speed_mps: float = 40 / 3.6,
-              max_labels: int = 300_000, max_distance_m: float = np.inf) -> Route:
+              max_labels: int = 300_000, max_distance_m: float = np.inf,
+              edge_cost_lb: dict | None = None) -> Route:
     """The exact constrained optimum over all simple paths (see module docstring).
 
     Parameters
@@ -120,6 +121,11 @@ def best_path(graph: nx.MultiDiGraph, source, target, edge_samples, fault_max: f
         partial path is also dropped when its length plus the shortest distance on to the
         target exceeds it, or when even all-clean nodes over the remaining length could not
         bring its fault slack to 0 (at most remaining length / smallest node spacing nodes).
+    edge_cost_lb : ``{(u, v, key): cost}`` lower bounds of each edge's cost at any time (for
+        time-dependent samples, e.g. Σ dist · min over epochs of HPL). The search then orders
+        partial paths by cost + the cheapest cost on to the target (A*, admissible), which
+        reaches the optimum with far fewer labels. Static ``edge_samples`` supply their own
+        exact costs.
 
     Returns the optimal :class:`Route`; if no path satisfies the constraints, a Route with
     ``feasible`` False whose ``diagnosis`` tells which constraint binds.
@@ -132,15 +138,31 @@ def best_path(graph: nx.MultiDiGraph, source, target, edge_samples, fault_max: f
     if not nx.has_path(graph, source, target):
         raise RouteError(f"target {target!r} is not reachable from {source!r} on the road graph")
     bounds = _distance_bounds(graph, target, max_distance_m, edge_samples)
+    to_go = _cost_to_go(graph, target, edge_samples, edge_cost_lb)
     found = _search(graph, source, target, edge_samples, fault_max, hal_m, speed_mps, max_labels,
-                    bounds)
+                    bounds, to_go)
     if found is not None and found[0] is not None:
         edges, labels, proven = found
         route = evaluate_path(graph, edges, edge_samples, fault_max, hal_m, speed_mps)
         route.labels, route.proven_optimal = labels, proven
         return route
     return _infeasible(graph, source, target, edge_samples, fault_max, hal_m, speed_mps,
-                       max_labels, bounds, labels=found[1], proven=found[2])
+                       max_labels, bounds, to_go, labels=found[1], proven=found[2])
+
+
+def _cost_to_go(graph, target, edge_samples, edge_cost_lb) -> dict | None:
+    """Cheapest remaining cost from every node to the target under the lower bounds."""
+    if edge_cost_lb is None:
+        if callable(edge_samples):
+            return None
+        edge_cost_lb = {k: float(np.sum(np.asarray(d) * np.asarray(h)))
+                        for k, (d, h, _) in edge_samples.items()}
+    g = nx.DiGraph()
+    g.add_node(target)
+    for (u, v, _k), c in edge_cost_lb.items():
+        if not g.has_edge(v, u) or c < g.edges[v, u]["w"]:
+            g.add_edge(v, u, w=max(float(c), 0.0))  # reversed: costs on to the target
+    return nx.single_source_dijkstra_path_length(g, target, weight="w")
 
 
 def _distance_bounds(graph, target, max_distance_m, edge_samples):
@@ -157,21 +179,25 @@ def _distance_bounds(graph, target, max_distance_m, edge_samples):
 
 
 def _search(graph, source, target, edge_samples, fault_max, hal_m, speed_mps, max_labels,
-            bounds=None):
-    """(edges of the optimum or None, labels expanded, proven)."""
+            bounds=None, to_go=None):
+    """(edges of the optimum or None, labels expanded, proven). Labels are ordered by cost +
+    ``to_go`` (0 without it)."""
     sample, timed = _sampler(edge_samples)
     max_dist, to_target, spacing = bounds if bounds else (np.inf, None, np.inf)
     index = {n: i for i, n in enumerate(graph.nodes)}
     out_edges = {n: list(graph.out_edges(n, keys=True)) for n in graph.nodes}
     static_cache: dict = {}
     tie = itertools.count()
-    # label: (cost, tie, node, slack, t_s, visited bitmask, parent label, edge)
-    heap = [(0.0, next(tie), source, 0.0, 0.0, 1 << index[source], None, None)]
+    def remaining(node):
+        return 0.0 if to_go is None else to_go.get(node, np.inf)
+
+    # label: (cost + h, tie, node, slack, t_s, visited bitmask, parent label, edge, cost)
+    heap = [(remaining(source), next(tie), source, 0.0, 0.0, 1 << index[source], None, None, 0.0)]
     popped: dict = {}
     labels = 0
     while heap:
         label = heapq.heappop(heap)
-        cost, _, node, slack, t_s, visited, parent, edge = label
+        _, _, node, slack, t_s, visited, parent, edge, cost = label
         kept = popped.setdefault(node, [])
         if any(s <= slack + 1e-12 and (vis & ~visited) == 0 and (not timed or tt == t_s)
                for s, vis, tt in kept):
@@ -209,8 +235,12 @@ def _search(graph, source, target, edge_samples, fault_max, hal_m, speed_mps, ma
                     continue  # the target is out of reach within the length bound
                 if slack + s - fault_max * left / spacing > 1e-9:
                     continue  # even all-clean nodes could not repay the fault slack
-            heapq.heappush(heap, (cost + c, next(tie), v, slack + s, t_s + dd / speed_mps,
-                                  visited | 1 << index[v], label, key))
+            h_v = remaining(v)
+            if not np.isfinite(h_v):
+                continue
+            heapq.heappush(heap, (cost + c + h_v, next(tie), v, slack + s,
+                                  t_s + dd / speed_mps, visited | 1 << index[v], label, key,
+                                  cost + c))
     return None, labels, True
 
 
@@ -223,12 +253,12 @@ def _unwind(label) -> list:
 
 
 def _infeasible(graph, source, target, edge_samples, fault_max, hal_m, speed_mps, max_labels,
-                bounds, labels, proven) -> Route:
+                bounds, to_go, labels, proven) -> Route:
     """No feasible path: the best path under each constraint alone, and where HPL > HAL."""
     diagnosis: dict = {}
     for name, fmax, hal in (("hal_only", 1.0, hal_m), ("fault_only", fault_max, np.inf)):
         edges, n_lab, ok = _search(graph, source, target, edge_samples, fmax, hal, speed_mps,
-                                   max_labels, bounds)
+                                   max_labels, bounds, to_go)
         if edges is None:
             diagnosis[name] = {"feasible": False, "proven": ok}
             continue

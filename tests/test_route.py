@@ -157,3 +157,27 @@ def test_snapping_start_and_target(helsinki_city, helsinki_nodes):
     strict = load_config(scenario, ["trip.target=60.1700,24.9450", "trip.snap_max_m=1"])
     with pytest.raises(RouteError, match=r"m from the nearest road node \(trip.snap_max_m"):
         snap_to_intersection(strict, helsinki_city, helsinki_nodes, "target")
+
+
+def test_cost_lower_bounds_keep_the_optimum_and_save_labels():
+    rng = np.random.default_rng(3)
+    saved = 0
+    for _ in range(30):
+        graph, static = _random_case(rng, int(rng.integers(5, 12)))
+        s, t = 0, graph.number_of_nodes() - 1
+        if not nx.has_path(graph, s, t):
+            continue
+        phase = {k: rng.uniform(0, 6.3) for k in static}
+
+        def timed(u, v, k, t_s, phase=phase, static=static):
+            d, h, f = static[(u, v, k)]
+            return d, h * (1.0 + 0.5 * np.sin(t_s / 30.0 + phase[(u, v, k)])), f
+
+        lb = {k: float((d * h * 0.5).sum()) for k, (d, h, _) in static.items()}
+        plain = best_path(graph, s, t, timed, 0.15, 60.0)
+        guided = best_path(graph, s, t, timed, 0.15, 60.0, edge_cost_lb=lb)
+        assert plain.feasible == guided.feasible
+        if plain.feasible:
+            assert guided.cost == pytest.approx(plain.cost, rel=1e-12)
+            saved += guided.labels < plain.labels
+    assert saved >= 3
