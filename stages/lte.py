@@ -463,6 +463,15 @@ def discriminator_bias_m(delay_s, gain, n_sub: int = N_SUBCARRIERS, xi: float = 
     return -C_M_S * T_S_S * tracking_error_ts(tau, np.nan_to_num(alpha), n_sub, xi)
 
 
+def multipath_error_envelope(tau_ts, alpha: complex) -> np.ndarray:
+    """Range bias (m) of one echo of relative amplitude ``alpha`` at each delay ``tau_ts``
+    (in T_s) behind a unit direct path: the discriminator's multipath error envelope."""
+    tau = np.asarray(tau_ts, dtype=float)
+    delays = np.stack([np.zeros_like(tau), tau * T_S_S], axis=-1)
+    gains = np.stack([np.ones_like(tau, dtype=complex), np.full(tau.shape, alpha, complex)], -1)
+    return discriminator_bias_m(delays, gains)
+
+
 # --------------------------------------------------------------------------- noise
 
 NOISE_DENSITY_DBM_HZ = -174.0  # thermal noise at 290 K

@@ -94,4 +94,3 @@ def test_report_renders_in_headless_chromium(demo_run, tmp_path):
     img = Image.open(shot).convert("RGB")
     colours = len(set(img.resize((320, 550)).getdata()))
     assert colours > 50, "the screenshot is blank"
-    shutil.copy(shot, ROOT / "docs/report_screenshot.png")

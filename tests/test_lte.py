@@ -9,6 +9,7 @@ from stages.lte import (
     discriminator,
     discriminator_bias_m,
     free_space_gain,
+    multipath_error_envelope,
     propagation_paths,
     read_base_stations,
     sigma_lte_m,
@@ -152,31 +153,14 @@ def test_discriminator_is_odd_for_one_path():
     assert np.all(np.diff(d) > 0)
 
 
-def test_multipath_error_envelope_plot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def test_multipath_error_envelope():
     taus = np.linspace(0.0, 2.5, 126)
-    d = np.stack([np.zeros_like(taus), taus * T_S_S], axis=1)
-    env = {s: discriminator_bias_m(d, np.column_stack([np.ones_like(taus), s * 0.5 *
-                                                       np.ones_like(taus)]))
-           for s in (1, -1)}
+    env = {s: multipath_error_envelope(taus, s * 0.5) for s in (1, -1)}
     short = (taus > 0) & (taus <= 0.3)
     assert np.all(env[1][short] > 0) and np.all(env[-1][short] < 0)
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    ax.plot(taus, env[1], label="in-phase echo (α = +0.5)")
-    ax.plot(taus, env[-1], label="anti-phase echo (α = −0.5)")
-    ax.axhline(0, color="k", lw=0.5)
-    ax.set_xlabel("echo delay τ / T_s")
-    ax.set_ylabel("range bias −c·T_s·e* (m)")
-    ax.set_title("LTE early-minus-late power discriminator: multipath error envelope\n"
-                 "B = 200 subcarriers, ξ = 0.5, T_s = 1/(15 kHz·2048)", fontsize=9)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(ROOT / "docs/lte_multipath_envelope.png", dpi=110)
-    plt.close(fig)
+    single = [discriminator_bias_m(np.array([0.0, t * T_S_S]), np.array([1.0, 0.5]))
+              for t in taus[::25]]
+    np.testing.assert_allclose(env[1][::25], single, atol=1e-9)
 
 
 def test_sigma_model():
