@@ -219,9 +219,10 @@ def _atlas_chunk(i0: int, i1: int, done_dir: str, zarr_path: str, scene_dir: str
 
     t0 = time.perf_counter()
     scene = worker_cached(("scene", scene_dir), lambda: _warm_scene(Path(scene_dir)))
+    planes = worker_cached(("planes", scene_dir), lambda: atlas_mod.wall_planes(scene))
     nodes = worker_cached(("nodes", nodes_dir), lambda: _node_positions(Path(nodes_dir)))
-    los, exc, loss, rays = atlas_mod.compute_chunk(scene, nodes[i0:i1],
-                                                   atlas_mod.SkyGrid(*grid), quantised=True)
+    los, exc, loss, rays = atlas_mod.compute_chunk(scene, nodes[i0:i1], atlas_mod.SkyGrid(*grid),
+                                                   planes, quantised=True)
     root = zarr.open_group(zarr_path, mode="r+")
     root["los"][i0:i1] = los
     root["nlos_excess_cm"][i0:i1] = exc
@@ -305,9 +306,12 @@ def _lte_chunk(i0: int, i1: int, done_dir: str, zarr_path: str, scene_dir: str,
     n_paths = np.zeros((k, b), np.int16)
     for j in range(b):
         in_range = np.linalg.norm(rx[:, :2] - tx_enu[j, :2], axis=1) <= lte["max_range_m"]
+        lit = worker_cached(("lit", scene_dir, tuple(tx_enu[j]), lte["rays"]),
+                            lambda j=j: lte_mod.walls_lit_from(scene, quads, tx_enu[j],
+                                                               lte["rays"]))
         paths = lte_mod.propagation_paths(
             scene, tx_enu[j], rx, frequency_hz[j], lte["max_reflections"],
-            lte["path_loss_threshold_db"], lte["rays"], quads, seen)
+            lte["path_loss_threshold_db"], lte["rays"], quads, seen, lit)
         for r, path in enumerate(paths):
             if not in_range[r] or len(path.delay_s) == 0:
                 continue

@@ -335,12 +335,14 @@ def free_space_gain(length_m, frequency_hz: float) -> np.ndarray:
 def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
                       frequency_hz: float, max_reflections: int = 2,
                       threshold_db: float = -130.0, n_rays: int = 200_000,
-                      quads: WallQuads | None = None, seen=None) -> list[Paths]:
+                      quads: WallQuads | None = None, seen=None,
+                      lit: np.ndarray | None = None) -> list[Paths]:
     """Direct, ground-reflected and wall-reflected paths (≤ ``max_reflections`` walls) from one
     transmitter to N receivers [N, 3]; paths with power gain below ``threshold_db`` dropped.
 
-    ``quads`` and ``seen`` (:func:`walls_seen_from_points` of ``rx_enu_m``) may be passed in
-    when the caller reuses them across transmitters.
+    ``quads``, ``seen`` (:func:`walls_seen_from_points` of ``rx_enu_m``) and ``lit``
+    (:func:`walls_lit_from` of ``tx_enu_m``) may be passed in when the caller reuses them
+    across transmitters or receiver batches.
     """
     tx = np.asarray(tx_enu_m, dtype=float)
     rx = np.asarray(rx_enu_m, dtype=float).reshape(-1, 3)
@@ -377,7 +379,7 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
         add(k1, [np.repeat(tx[None], len(k1), 0), q1], [q1, rx[k1]],
             fresnel_coefficients(cos1, eta)[0], 2)
     if max_reflections >= 2:
-        lit = walls_lit_from(scene, quads, tx, n_rays)
+        lit = walls_lit_from(scene, quads, tx, n_rays) if lit is None else lit
         k2, i2, j2, qa, qb = _double_bounce_kernel(tx, rx, offsets, seen_ids, lit, p, q, z0, z1,
                                                    n, off)
         k2, i2, j2 = (np.array(v, dtype=np.int64) for v in (k2, i2, j2))
