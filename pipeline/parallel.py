@@ -16,15 +16,21 @@ from dask.callbacks import Callback
 from tqdm import tqdm
 
 _CACHE: dict = {}
+_LOCKS: dict = {}
 _LOCK = threading.Lock()
 
 
 def worker_cached(key, build: Callable[[], object]):
-    """``build()`` once per worker process for ``key`` (e.g. a ray-casting scene from its file)."""
+    """``build()`` once per worker process for ``key`` (e.g. a ray-casting scene from its file);
+    threads wanting other keys meanwhile are not held up."""
     with _LOCK:
+        if key in _CACHE:
+            return _CACHE[key]
+        lock = _LOCKS.setdefault(key, threading.Lock())
+    with lock:
         if key not in _CACHE:
             _CACHE[key] = build()
-        return _CACHE[key]
+    return _CACHE[key]
 
 
 class _Bar(Callback):
