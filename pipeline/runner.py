@@ -8,7 +8,8 @@ from pathlib import Path
 
 from pipeline.cache import Cache, cache_key, file_sha256
 from pipeline.config import Config
-from pipeline.steps import STEPS, Context, as_jsonable
+from pipeline.steps import STEPS, Context
+from stages.report import json_safe
 
 
 @dataclass
@@ -98,7 +99,7 @@ class Runner:
                        for s, r in self.reports.items()}
             summary = step.build(Context(self.cfg, out, loaders, paths, self.scheduler,
                                          history))
-            entry = self.cache.commit(name, key, {"summary": as_jsonable(summary)})
+            entry = self.cache.commit(name, key, {"summary": json_safe(summary)})
         report = StageReport(name, key, status, time.perf_counter() - t0,
                              entry.manifest.get("summary", {}), entry.path)
         self.reports[name] = report

@@ -28,7 +28,7 @@ from stages import report as report_mod
 from stages import route as route_mod
 from stages import scene as scene_mod
 from stages import sky as sky_mod
-from stages.frames import C_M_S, EnuFrame
+from stages.frames import EnuFrame
 
 STAGES_DIR = Path(city_mod.__file__).parent
 
@@ -300,43 +300,29 @@ def _lte_chunk(i0: int, i1: int, done_dir: str, zarr_path: str, scene_dir: str,
     quads = worker_cached(("quads", scene_dir), lambda: lte_mod.WallQuads.from_scene(scene))
     rx = worker_cached(("nodes", nodes_dir), lambda: _node_positions(Path(nodes_dir)))[i0:i1]
     seen = lte_mod.walls_seen_from_points(scene, quads, rx)
-    k, b, p = i1 - i0, len(tx_enu), MAX_PATHS
-    delay = np.full((k, b, p), np.nan)
-    gain = np.zeros((k, b, p), np.complex64)
-    n_paths = np.zeros((k, b), np.int16)
-    for j in range(b):
-        in_range = np.linalg.norm(rx[:, :2] - tx_enu[j, :2], axis=1) <= lte["max_range_m"]
+    paths_by_bs = []
+    for j in range(len(tx_enu)):
+        rows = np.flatnonzero(np.linalg.norm(rx[:, :2] - tx_enu[j, :2], axis=1)
+                              <= lte["max_range_m"])
+        paths = [None] * len(rx)
+        paths_by_bs.append(paths)
+        if len(rows) == 0:
+            continue
         lit = worker_cached(("lit", scene_dir, tuple(tx_enu[j]), lte["rays"]),
                             lambda j=j: lte_mod.walls_lit_from(scene, quads, tx_enu[j],
                                                                lte["rays"]))
-        paths = lte_mod.propagation_paths(
-            scene, tx_enu[j], rx, frequency_hz[j], lte["max_reflections"],
-            lte["path_loss_threshold_db"], lte["rays"], quads, seen, lit)
-        for r, path in enumerate(paths):
-            if not in_range[r] or len(path.delay_s) == 0:
-                continue
-            keep = np.sort(np.argsort(-np.abs(path.gain))[:p])  # strongest p, by delay
-            n_paths[r, j] = len(keep)
-            delay[r, j, :len(keep)] = path.delay_s[keep]
-            gain[r, j, :len(keep)] = path.gain[keep]
-    received = n_paths > 0
-    geometric = np.linalg.norm(rx[:, None, :] - tx_enu[None, :, :], axis=2)
-    first_excess = np.where(received, C_M_S * delay[:, :, 0] - geometric, np.nan)
-    bias = np.full((k, b), np.nan)
-    if received.any():
-        bias[received] = first_excess[received] + lte_mod.discriminator_bias_m(
-            delay[received], gain[received])
-    total = (np.abs(gain.astype(np.complex128)) ** 2).sum(-1)
-    power = np.full((k, b), np.nan)
-    power[received] = 10 * np.log10(total[received]) + np.broadcast_to(tx_power_dbm, (k, b))[
-        received]
+        found = lte_mod.propagation_paths(
+            scene, tx_enu[j], rx[rows], frequency_hz[j], lte["max_reflections"],
+            lte["path_loss_threshold_db"], lte["rays"], quads,
+            lte_mod.subset_rows(*seen, rows), lit)
+        for r, path in zip(rows, found, strict=True):
+            paths[r] = path
+    table = lte_mod.channel_table(paths_by_bs, rx, tx_enu, tx_power_dbm, MAX_PATHS)
     root = zarr.open_group(zarr_path, mode="r+")
-    for name, arr in (("received", received), ("first_excess_m", first_excess),
-                      ("bias_m", bias), ("power_dbm", power), ("n_paths", n_paths),
-                      ("path_delay_s", delay), ("path_gain", gain)):
+    for name, arr in table.items():
         root[name][i0:i1] = arr
     (Path(done_dir) / f"{i0:09d}").touch()
-    return {"pairs": k * b, "paths": int(n_paths.sum())}
+    return {"pairs": table["n_paths"].size, "paths": int(table["n_paths"].sum())}
 
 
 def _build_lte(ctx: Context) -> dict:
@@ -474,8 +460,8 @@ def _build_integrity(ctx: Context) -> dict:
             "seconds": round(seconds, 2), "chunks_ran": ran, "chunks_reused": resumed,
             "node_epochs_per_s": round(sum(r["node_epochs"] for r in res) / max(seconds, 1e-9)),
             "available_fraction": float(ok.mean()), "fault_fraction": float(out.fault.mean()),
-            "hpl_median_m": float(np.median(hpl)) if hpl.size else float("nan"),
-            "hpl_p95_m": float(np.percentile(hpl, 95)) if hpl.size else float("nan"),
+            "hpl_median_m": float(np.median(hpl)) if hpl.size else None,
+            "hpl_p95_m": float(np.percentile(hpl, 95)) if hpl.size else None,
             "kmd_clamped_fraction": float(out.kmd_clamped.mean()),
             "median_n_gps": float(np.median(out.n_gps)), "median_n_lte": float(
                 np.median(out.n_lte))}
@@ -720,6 +706,10 @@ def present_report(runner) -> None:
 
 # --------------------------------------------------------------------------- registry
 
+def _metres(x) -> str:
+    return "—" if x is None else f"{x:.1f} m"
+
+
 USER_ERRORS: tuple[type[Exception], ...] = (city_mod.CityError, sky_mod.EphemerisError,
                                             lte_mod.BaseStationError, route_mod.RouteError)
 
@@ -755,8 +745,8 @@ STEPS: dict[str, Step] = {s.name: s for s in [
          ("mhss",), _build_integrity, load_integrity, resumable=True,
          describe=lambda s: f"{s['node_epochs']:,} node-epochs ({s['node_epochs_per_s']:,}/s), "
                             f"available {s['available_fraction']:.1%}, faulty "
-                            f"{s['fault_fraction']:.1%}, HPL median {s['hpl_median_m']:.1f} m, "
-                            f"p95 {s['hpl_p95_m']:.1f} m; median {s['median_n_gps']:g} GPS + "
+                            f"{s['fault_fraction']:.1%}, HPL median {_metres(s['hpl_median_m'])}, "
+                            f"p95 {_metres(s['hpl_p95_m'])}; median {s['median_n_gps']:g} GPS + "
                             f"{s['median_n_lte']:g} LTE"),
     Step("route", ("city", "nodes", "integrity"), ("route", "trip", "gps.epoch_step_s"),
          ("route",), _build_route, load_route,
@@ -769,8 +759,3 @@ STEPS: dict[str, Step] = {s.name: s for s in [
          ("report",), _build_report, lambda d: d, present=present_report,
          describe=lambda s: f"{s['paths']} paths; {s['verdict']}"),
 ]}
-
-
-def as_jsonable(summary: dict) -> dict:
-    """Numpy scalars → Python, for manifests."""
-    return {k: (v.item() if isinstance(v, np.generic) else v) for k, v in summary.items()}

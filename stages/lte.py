@@ -401,6 +401,50 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
             for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
 
 
+def channel_table(paths_by_bs: list[list[Paths]], rx_enu_m: np.ndarray, tx_enu_m: np.ndarray,
+                  tx_power_dbm: np.ndarray, max_paths: int) -> dict:
+    """Per receiver × base station [K, B] arrays of the lte artifact from their paths.
+
+    ``paths_by_bs[b][k]`` (None: not computed, e.g. out of range). Keeps the ``max_paths``
+    strongest paths, in delay order: ``path_delay_s``, ``path_gain`` [K, B, P];
+    ``n_paths``, ``received``, ``first_excess_m`` (c·τ0 − geometric range), ``bias_m``
+    (first excess + :func:`discriminator_bias_m`, the pseudorange bias), ``power_dbm``
+    (total received power).
+    """
+    k, b = len(rx_enu_m), len(tx_enu_m)
+    delay = np.full((k, b, max_paths), np.nan)
+    gain = np.zeros((k, b, max_paths), np.complex64)
+    n_paths = np.zeros((k, b), np.int16)
+    for j, paths in enumerate(paths_by_bs):
+        for r, path in enumerate(paths):
+            if path is None or len(path.delay_s) == 0:
+                continue
+            keep = np.sort(np.argsort(-np.abs(path.gain))[:max_paths])
+            n_paths[r, j] = len(keep)
+            delay[r, j, :len(keep)] = path.delay_s[keep]
+            gain[r, j, :len(keep)] = path.gain[keep]
+    received = n_paths > 0
+    geometric = np.linalg.norm(rx_enu_m[:, None, :] - tx_enu_m[None, :, :], axis=2)
+    first_excess = np.where(received, C_M_S * delay[:, :, 0] - geometric, np.nan)
+    bias = np.full((k, b), np.nan)
+    power = np.full((k, b), np.nan)
+    if received.any():
+        bias[received] = first_excess[received] + discriminator_bias_m(delay[received],
+                                                                       gain[received])
+        total = (np.abs(gain[received].astype(np.complex128)) ** 2).sum(-1)
+        power[received] = 10 * np.log10(total) + np.broadcast_to(tx_power_dbm, (k, b))[received]
+    return {"received": received, "first_excess_m": first_excess, "bias_m": bias,
+            "power_dbm": power, "n_paths": n_paths, "path_delay_s": delay, "path_gain": gain}
+
+
+def subset_rows(offsets: np.ndarray, ids: np.ndarray, rows: np.ndarray):
+    """The CSR rows ``rows`` of (offsets, ids), e.g. of :func:`walls_seen_from_points`."""
+    parts = [ids[offsets[r]:offsets[r + 1]] for r in rows]
+    lengths = np.array([len(p) for p in parts], dtype=np.int64)
+    return (np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
+            np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, np.int64))
+
+
 def _cos_incidence(incoming: np.ndarray, n_xy: np.ndarray) -> np.ndarray:
     d = incoming / np.linalg.norm(incoming, axis=1, keepdims=True)
     return np.abs(d[:, 0] * n_xy[:, 0] + d[:, 1] * n_xy[:, 1])

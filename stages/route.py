@@ -138,19 +138,18 @@ def best_path(graph: nx.MultiDiGraph, source, target, edge_samples, fault_max: f
     if not nx.has_path(graph, source, target):
         raise RouteError(f"target {target!r} is not reachable from {source!r} on the road graph")
     bounds = _distance_bounds(graph, target, max_distance_m, edge_samples)
-    to_go = _cost_to_go(graph, target, edge_samples, edge_cost_lb)
-    found = _search(graph, source, target, edge_samples, fault_max, hal_m, speed_mps, max_labels,
-                    bounds, to_go)
-    if found is not None and found[0] is not None:
-        edges, labels, proven = found
+    to_go = _cost_to_go(target, edge_samples, edge_cost_lb)
+    edges, labels, proven = _search(graph, source, target, edge_samples, fault_max, hal_m,
+                                    speed_mps, max_labels, bounds, to_go)
+    if edges is not None:
         route = evaluate_path(graph, edges, edge_samples, fault_max, hal_m, speed_mps)
         route.labels, route.proven_optimal = labels, proven
         return route
     return _infeasible(graph, source, target, edge_samples, fault_max, hal_m, speed_mps,
-                       max_labels, bounds, to_go, labels=found[1], proven=found[2])
+                       max_labels, bounds, to_go, labels=labels, proven=proven)
 
 
-def _cost_to_go(graph, target, edge_samples, edge_cost_lb) -> dict | None:
+def _cost_to_go(target, edge_samples, edge_cost_lb) -> dict | None:
     """Cheapest remaining cost from every node to the target under the lower bounds."""
     if edge_cost_lb is None:
         if callable(edge_samples):
@@ -188,6 +187,7 @@ def _search(graph, source, target, edge_samples, fault_max, hal_m, speed_mps, ma
     out_edges = {n: list(graph.out_edges(n, keys=True)) for n in graph.nodes}
     static_cache: dict = {}
     tie = itertools.count()
+
     def remaining(node):
         return 0.0 if to_go is None else to_go.get(node, np.inf)
 
@@ -215,17 +215,11 @@ def _search(graph, source, target, edge_samples, fault_max, hal_m, speed_mps, ma
                 continue
             key = (u, v, k)
             if timed:
-                d, h, f = (np.asarray(a, dtype=float) for a in sample(u, v, k, t_s))
-            else:
-                if key not in static_cache:
-                    d, h, f = (np.asarray(a, dtype=float) for a in sample(u, v, k, 0.0))
-                    static_cache[key] = (float((d * h).sum()), float((f - fault_max).sum()),
-                                         float(d.sum()), bool(np.all(h <= hal_m)))
-            if timed:
-                entry = (float((d * h).sum()), float((f - fault_max).sum()), float(d.sum()),
-                         bool(np.all(h <= hal_m)))
-            else:
+                entry = _edge_terms(sample(u, v, k, t_s), fault_max, hal_m)
+            elif key in static_cache:
                 entry = static_cache[key]
+            else:
+                entry = static_cache[key] = _edge_terms(sample(u, v, k, 0.0), fault_max, hal_m)
             c, s, dd, ok = entry
             if not ok:
                 continue
@@ -242,6 +236,13 @@ def _search(graph, source, target, edge_samples, fault_max, hal_m, speed_mps, ma
                                   t_s + dd / speed_mps, visited | 1 << index[v], label, key,
                                   cost + c))
     return None, labels, True
+
+
+def _edge_terms(samples, fault_max: float, hal_m: float) -> tuple[float, float, float, bool]:
+    """(cost Σ d·HPL, fault slack Σ (f − fault_max), length, every HPL ≤ HAL) of one edge."""
+    d, h, f = (np.asarray(a, dtype=float) for a in samples)
+    return (float((d * h).sum()), float((f - fault_max).sum()), float(d.sum()),
+            bool(np.all(h <= hal_m)))
 
 
 def _unwind(label) -> list:

@@ -200,3 +200,24 @@ def test_opencellid_sample_parses():
     print(f"OpenCelliD sample: {bs.counts['lte_rows']} LTE rows, {bs.counts['sites']} sites; "
           f"Tokyo: {len(lte_tokyo)} LTE rows, {tokyo.sum()} sites")
     assert np.all(bs.height_m == 25.0)
+
+
+def test_channel_table_and_row_subsets():
+    from stages.lte import channel_table, subset_rows
+
+    scene = scene_from_footprints([shapely.box(WALL_X, -300, WALL_X + 1, 300)], [40.0])
+    paths = propagation_paths(scene, TX, RX, F_HZ)
+    table = channel_table([paths + [None]], np.vstack([RX, RX[:1]]), TX[None], np.array([46.0]),
+                          max_paths=2)
+    assert table["received"][:3, 0].all() and not table["received"][3, 0]
+    # direct path in view: no first-arrival excess; the bias is the discriminator's on the
+    # two strongest paths
+    np.testing.assert_allclose(table["first_excess_m"][:3, 0], 0.0, atol=1e-6)
+    for r in range(3):
+        keep = np.sort(np.argsort(-np.abs(paths[r].gain))[:2])
+        expect = discriminator_bias_m(paths[r].delay_s[keep], paths[r].gain[keep])
+        assert table["bias_m"][r, 0] == pytest.approx(expect, abs=1e-6)  # complex64 slots
+        total = (np.abs(paths[r].gain[keep]) ** 2).sum()
+        assert table["power_dbm"][r, 0] == pytest.approx(46 + 10 * np.log10(total), abs=1e-4)
+    off, ids = subset_rows(np.array([0, 2, 2, 5]), np.array([7, 8, 1, 2, 3]), np.array([2, 0]))
+    assert off.tolist() == [0, 3, 5] and ids.tolist() == [1, 2, 3, 7, 8]
