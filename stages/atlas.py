@@ -122,13 +122,6 @@ EXCESS_STEP_M, EXCESS_NONE = 0.01, np.uint16(65535)
 LOSS_STEP_DB, LOSS_NONE = 0.05, np.uint8(255)
 
 
-def quantise(values: np.ndarray, step: float, none, dtype) -> np.ndarray:
-    """Stored integers of float values (NaN → ``none``; values beyond the range → ``none``)."""
-    q = np.round(np.asarray(values, dtype=float) / step)
-    ok = np.isfinite(q) & (q >= 0) & (q < int(none))
-    return np.where(ok, q, int(none)).astype(dtype)
-
-
 class QuantisedView:
     """A read-only float32 view (NaN where ``none``) over a stored integer array, numpy or zarr:
     supports slicing, ``shape`` and zarr's ``get_coordinate_selection``."""

@@ -171,8 +171,15 @@ def test_killed_build_resumes_bit_for_bit(tmp_path):
     assert ma["key"] == mb["key"] and ma["files"] == mb["files"]
 
 
+def quantise(values, step, none, dtype):
+    """Reference encoder of the stored atlas: round to the step, NaN or beyond range → none."""
+    q = np.round(np.asarray(values, dtype=float) / step)
+    ok = np.isfinite(q) & (q >= 0) & (q < int(none))
+    return np.where(ok, q, int(none)).astype(dtype)
+
+
 def test_storage_encoding_roundtrip():
-    from stages.atlas import EXCESS_NONE, EXCESS_STEP_M, QuantisedView, quantise
+    from stages.atlas import EXCESS_NONE, EXCESS_STEP_M, QuantisedView
 
     values = np.array([0.0, 0.004, 12.3456, 655.33, 700.0, np.nan], dtype=np.float32)
     q = quantise(values, EXCESS_STEP_M, EXCESS_NONE, np.uint16)

@@ -221,3 +221,16 @@ def test_channel_table_and_row_subsets():
         assert table["power_dbm"][r, 0] == pytest.approx(46 + 10 * np.log10(total), abs=1e-4)
     off, ids = subset_rows(np.array([0, 2, 2, 5]), np.array([7, 8, 1, 2, 3]), np.array([2, 0]))
     assert off.tolist() == [0, 3, 5] and ids.tolist() == [1, 2, 3, 7, 8]
+
+
+def test_reflection_loss_at_normal_incidence_and_dll_thermal_limit():
+    from stages.lte import C_M_S, T_S_S
+    from stages.materials import reflection_loss_db
+
+    eta = relative_permittivity(1575.42e6)
+    gamma = abs((1 - np.sqrt(eta)) / (1 + np.sqrt(eta)))  # TE = −TM at normal incidence
+    assert reflection_loss_db(1.0, 1575.42e6) == pytest.approx(-20 * np.log10(gamma), rel=1e-12)
+    # strong signal, no floor: the squaring-loss term vanishes, σ → c·T_s·√(B_L d / (2 C/N0))
+    cn0 = 10 ** (70 / 10)
+    expect = C_M_S * T_S_S * np.sqrt(0.05 * 1.0 / (2 * cn0))
+    assert sigma_lte_m(70.0, floor_m=0.0) == pytest.approx(expect, rel=1e-5)
