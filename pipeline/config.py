@@ -87,7 +87,15 @@ class LteSection:
     default_height_m: float = _opt(30.0, 0.0, 1000.0, doc="antenna height when the file has none")
     tx_power_dbm: float = _opt(46.0, -30.0, 80.0, doc="eNodeB 40 W (3GPP TS 36.104 wide area)")
     frequency_hz: float = _opt(2.1e9, 4e8, 6e9, doc="band 1 downlink; the seed's carrier")
-    max_reflections: int = _opt(2, 0, 3)
+    max_reflections: int = _opt(2, 0, 2, doc="specular bounces per path, walls and ground "
+                                "alike (Sionna RT's max_depth for the same paths)")
+    diffraction: bool = _opt(True, doc="first-order UTD edge diffraction (D, GD, DG) and "
+                             "over-rooftop multiple diffraction")
+    max_diffractions: int = _opt(8, 1, 64, doc="most roof edges on an over-rooftop path; 8 "
+                                 "covers the demo's strings (longest 7 within 3 km)")
+    tx_polarization: str = _opt("V", choices=("V", "H"), doc="eNodeB antennas are mostly "
+                                "vertical or ±45° slant; V as the seed's ray tracing")
+    rx_polarization: str = _opt("V", choices=("V", "H"), doc="vehicle monopole: vertical")
     path_loss_threshold_db: float = _opt(-130.0, -250.0, 0.0, doc="seed")
     max_range_m: float = _opt(3000.0, 10.0, 1e5, doc="farther base stations are not received")
     rays: int = _opt(200000, 1000, 100000000, doc="rays shot per base station (SBR)")

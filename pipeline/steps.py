@@ -65,7 +65,10 @@ class Step:
         """Hash of the stage modules' source and of this file (the steps that call them)."""
         h = hashlib.sha256(Path(__file__).read_bytes())
         for m in self.modules:
-            h.update((STAGES_DIR / f"{m}.py").read_bytes())
+            package = STAGES_DIR / m
+            files = sorted(package.glob("*.py")) if package.is_dir() else [STAGES_DIR / f"{m}.py"]
+            for f in files:
+                h.update(f.read_bytes())
         return h.hexdigest()[:16]
 
 
@@ -297,9 +300,9 @@ def _lte_chunk(i0: int, i1: int, done_dir: str, zarr_path: str, scene_dir: str,
     import zarr
 
     scene = worker_cached(("scene", scene_dir), lambda: _warm_scene(Path(scene_dir)))
-    quads = worker_cached(("quads", scene_dir), lambda: lte_mod.WallQuads.from_scene(scene))
+    geometry = worker_cached(("geometry", scene_dir), lambda: lte_mod.SceneGeometry(scene))
     rx = worker_cached(("nodes", nodes_dir), lambda: _node_positions(Path(nodes_dir)))[i0:i1]
-    seen = lte_mod.walls_seen_from_points(scene, quads, rx)
+    seen = lte_mod.walls_seen_from_points(scene, geometry.quads, rx)
     paths_by_bs = []
     for j in range(len(tx_enu)):
         rows = np.flatnonzero(np.linalg.norm(rx[:, :2] - tx_enu[j, :2], axis=1)
@@ -309,12 +312,13 @@ def _lte_chunk(i0: int, i1: int, done_dir: str, zarr_path: str, scene_dir: str,
         if len(rows) == 0:
             continue
         lit = worker_cached(("lit", scene_dir, tuple(tx_enu[j]), lte["rays"]),
-                            lambda j=j: lte_mod.walls_lit_from(scene, quads, tx_enu[j],
+                            lambda j=j: lte_mod.walls_lit_from(scene, geometry.quads, tx_enu[j],
                                                                lte["rays"]))
         found = lte_mod.propagation_paths(
             scene, tx_enu[j], rx[rows], frequency_hz[j], lte["max_reflections"],
-            lte["path_loss_threshold_db"], lte["rays"], quads,
-            lte_mod.subset_rows(*seen, rows), lit)
+            lte["path_loss_threshold_db"], lte["rays"], geometry,
+            lte_mod.subset_rows(*seen, rows), lit, lte["diffraction"], lte["max_diffractions"],
+            lte["tx_polarization"], lte["rx_polarization"])
         for r, path in zip(rows, found, strict=True):
             paths[r] = path
     table = lte_mod.channel_table(paths_by_bs, rx, tx_enu, tx_power_dbm, MAX_PATHS)

@@ -25,7 +25,7 @@ WALL_X = 20.0
 
 
 def _on_wall_paths(paths):
-    return [p for p in paths if (p.kind == 2).any()]
+    return [p for p in paths if (p.label == "W").any()]
 
 
 def test_one_wall_matches_the_image_method():
@@ -34,18 +34,18 @@ def test_one_wall_matches_the_image_method():
     image = TX.copy()
     image[0] = 2 * WALL_X - TX[0]
     for r, p in enumerate(paths):
-        assert p.kind[0] == 0  # direct path first
+        assert p.label[0] == "L"  # direct path first
         np.testing.assert_allclose(p.delay_s[0] * C_M_S, np.linalg.norm(RX[r] - TX), rtol=1e-12)
-        wall = p.kind == 2
+        wall = p.label == "W"
         assert wall.sum() == 1
         np.testing.assert_allclose(p.delay_s[wall] * C_M_S, np.linalg.norm(RX[r] - image),
                                    rtol=1e-12)
-        q = p.bounce_m[wall][0, 0]
+        q = p.points_m[wall][0, 0]
         assert q[0] == pytest.approx(WALL_X, abs=1e-9) and 0 <= q[2] <= 40.0
         # the specular point is where the segment to the image crosses the wall plane
         s = (WALL_X - RX[r, 0]) / (image[0] - RX[r, 0])
         np.testing.assert_allclose(q, RX[r] + s * (image - RX[r]), atol=1e-9)
-        ground = p.kind == 1
+        ground = p.label == "G"
         img_g = TX * [1, 1, -1]
         np.testing.assert_allclose(p.delay_s[ground] * C_M_S, np.linalg.norm(RX[r] - img_g))
 
@@ -55,7 +55,7 @@ def test_canyon_second_order_is_the_double_image():
     scene = scene_from_footprints(walls, [40.0, 40.0])
     tx, rx = np.array([0.0, -150.0, 20.0]), np.array([[5.0, 100.0, 1.5]])
     p = propagation_paths(scene, tx, rx, F_HZ)[0]
-    two = p.delay_s[p.kind == 3] * C_M_S
+    two = p.delay_s[p.label == "WW"] * C_M_S
     # east then west: image in x = 20 then in x = -20; and the other order
     t1 = tx.copy()
     t1[0] = 40 - tx[0]
@@ -77,7 +77,7 @@ def test_blocked_direct_path_gives_positive_excess():
     rx = np.array([[-40.0, 0.0, 1.5]])
     tx = np.array([-50.0, -150.0, 25.0])
     p = propagation_paths(scene, tx, rx, F_HZ)[0]
-    assert (p.kind != 0).all() and len(p.delay_s) >= 1
+    assert (p.label != "L").all() and len(p.delay_s) >= 1
     assert p.delay_s[0] * C_M_S - np.linalg.norm(rx[0] - tx) > 1.0
 
 
@@ -224,7 +224,7 @@ def test_channel_table_and_row_subsets():
 
 
 def test_reflection_loss_at_normal_incidence_and_dll_thermal_limit():
-    from stages.lte import C_M_S, T_S_S
+    from stages.lte import T_S_S
     from stages.materials import reflection_loss_db
 
     eta = relative_permittivity(1575.42e6)

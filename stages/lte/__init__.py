@@ -1,0 +1,57 @@
+"""LTE ranging: base stations, the multipath channel by ray tracing, and the tracking bias.
+
+A package split by concern (DESIGN.md §3 "lte"):
+
+- :mod:`~stages.lte.stations` — base-station files (project CSV, OpenCelliD).
+- :mod:`~stages.lte.walls` — wall quads, what each end of a link sees, leg occlusion tests.
+- :mod:`~stages.lte.specular` — image-method paths over walls and the ground (G, W, WW, WG, GW).
+- :mod:`~stages.lte.diffraction` — mesh wedges, UTD (Kouyoumjian–Pathak / Luebbers), D, GD, DG.
+- :mod:`~stages.lte.rooftop` — over-rooftop multiple diffraction (taut string, Bullington).
+- :mod:`~stages.lte.polarization` — field vectors, TE/TM split at every bounce.
+- :mod:`~stages.lte.channel` — :func:`propagation_paths` and the per-receiver channel table.
+- :mod:`~stages.lte.discriminator` — the early-minus-late discriminator bias and DLL noise.
+"""
+
+from stages.lte.channel import SceneGeometry, channel_table, path_gain, propagation_paths
+from stages.lte.diffraction import Wedges, transition_function, utd_coefficients
+from stages.lte.discriminator import (
+    N_SUBCARRIERS,
+    T_S_S,
+    XI,
+    cn0_dbhz,
+    discriminator,
+    discriminator_bias_m,
+    multipath_error_envelope,
+    sigma_lte_m,
+    tracking_error_ts,
+)
+from stages.lte.paths import PathGroup, Paths, free_space_gain
+from stages.lte.polarization import antenna_vector, reflect_field
+from stages.lte.rooftop import (
+    RoofIndex,
+    bullington_loss_db,
+    fresnel_parameter,
+    knife_edge_loss_db,
+    rooftop_paths,
+    taut_string,
+)
+from stages.lte.stations import BaseStationError, BaseStations, read_base_stations
+from stages.lte.walls import (
+    WallQuads,
+    fibonacci_sphere,
+    legs_clear,
+    subset_rows,
+    walls_lit_from,
+    walls_seen_from_points,
+)
+
+__all__ = [
+    "N_SUBCARRIERS", "T_S_S", "XI", "BaseStationError", "BaseStations", "PathGroup", "Paths",
+    "RoofIndex", "SceneGeometry", "WallQuads", "Wedges", "antenna_vector", "channel_table",
+    "cn0_dbhz", "bullington_loss_db", "discriminator", "discriminator_bias_m", "fibonacci_sphere",
+    "free_space_gain", "fresnel_parameter", "knife_edge_loss_db", "legs_clear",
+    "multipath_error_envelope", "path_gain", "propagation_paths", "read_base_stations",
+    "reflect_field", "rooftop_paths", "sigma_lte_m", "subset_rows", "taut_string",
+    "tracking_error_ts", "transition_function", "utd_coefficients", "walls_lit_from",
+    "walls_seen_from_points",
+]

@@ -1,0 +1,195 @@
+"""The multipath channel of one base station to many receivers, and its per-receiver table.
+
+:func:`propagation_paths` gathers geometrically exact candidates — the direct path, specular
+bounces on walls and the ground (:mod:`stages.lte.specular`), first-order edge diffraction
+(:mod:`stages.lte.diffraction`) and over-rooftop multiple diffraction
+(:mod:`stages.lte.rooftop`) — computes each one's received co-polar amplitude by tracking the
+field vector along the path (:mod:`stages.lte.polarization`; UTD at edges), drops those under
+the threshold, and keeps the rest when every leg is clear (:func:`stages.lte.walls.legs_clear`).
+
+Gain of a path with legs of unfolded length L (specular) = λ/(4π L) · (E_rx · p̂_rx) · e^{−jkL};
+with one diffraction after s' and before s metres, the spreading 1/L becomes
+1/√(s s' (s + s')) (Kouyoumjian–Pathak eq. 23, spherical incidence).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from stages.frames import C_M_S
+from stages.lte import rooftop
+from stages.lte.diffraction import VALIDATION_OFFSET_M, Wedges, diffract_field, diffraction_paths
+from stages.lte.discriminator import discriminator_bias_m
+from stages.lte.paths import PathGroup, Paths
+from stages.lte.polarization import antenna_vector, reflect_field
+from stages.lte.specular import Planes, specular_paths
+from stages.lte.walls import WallQuads, legs_clear, walls_lit_from, walls_seen_from_points
+from stages.materials import fresnel_coefficients, relative_permittivity
+from stages.scene import Scene
+
+
+class SceneGeometry:
+    """What the channel needs of a scene, derived once: wall quads, reflecting planes, wedges."""
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+        self.quads = WallQuads.from_scene(scene)
+        self.planes = Planes.from_quads(self.quads)
+        self.wedges = Wedges.from_scene(scene, self.quads.of_triangle)
+        self.roofs = rooftop.RoofIndex(self.quads)
+
+
+def path_gain(group: PathGroup, frequency_hz: float, wedges: Wedges | None,
+              tx_polarization: str = "V", rx_polarization: str = "V") -> np.ndarray:
+    """Received co-polar complex amplitude [M] of each path of ``group`` (at most one
+    diffraction per path), relative to an isotropic 1 W transmitter."""
+    legs = np.diff(group.points_m, axis=1)
+    lengths = np.linalg.norm(legs, axis=2)
+    k_dir = legs / lengths[..., None]
+    eta = relative_permittivity(frequency_hz)
+    wavenumber = 2 * np.pi * frequency_hz / C_M_S
+    field = antenna_vector(k_dir[:, 0], tx_polarization).astype(complex)
+    total = lengths.sum(1)
+    spreading = 1.0 / total
+    for b in range(group.wedge.shape[1]):
+        diffracted = group.wedge[:, b] >= 0
+        refl = ~diffracted
+        if refl.any():
+            field[refl] = reflect_field(field[refl], k_dir[refl, b], group.normal[refl, b],
+                                        eta)[0]
+        if diffracted.any():
+            s_p = lengths[diffracted, :b + 1].sum(1)
+            s = lengths[diffracted, b + 1:].sum(1)
+            field[diffracted] = diffract_field(
+                field[diffracted], k_dir[diffracted, b], k_dir[diffracted, b + 1], wedges,
+                group.wedge[diffracted, b], s_p, s, wavenumber,
+                lambda c: fresnel_coefficients(c, eta))
+            spreading[diffracted] = 1.0 / np.sqrt(s * s_p * (s + s_p))
+    received = np.einsum("ij,ij->i", field, antenna_vector(-k_dir[:, -1], rx_polarization))
+    wavelength = C_M_S / frequency_hz
+    return wavelength / (4 * np.pi) * spreading * received * np.exp(-1j * wavenumber * total)
+
+
+def _validation_points(group: PathGroup, wedges: Wedges | None) -> np.ndarray:
+    """Path vertices with each diffraction point moved off its edge into the exterior."""
+    pts = group.points_m.copy()
+    for b in range(group.wedge.shape[1]):
+        d = group.wedge[:, b] >= 0
+        if d.any():
+            pts[d, b + 1] += VALIDATION_OFFSET_M * wedges.bisector(group.wedge[d, b])
+    return pts
+
+
+def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
+                      frequency_hz: float, max_reflections: int = 2,
+                      threshold_db: float = -130.0, n_rays: int = 200_000,
+                      geometry: SceneGeometry | None = None, seen=None,
+                      lit: np.ndarray | None = None, diffraction: bool = True,
+                      max_diffractions: int = 8, tx_polarization: str = "V",
+                      rx_polarization: str = "V") -> list[Paths]:
+    """Propagation paths from one transmitter [3] to N receivers [N, 3], first arrival first.
+
+    Parameters
+    ----------
+    scene : the city mesh (ENU metres).
+    tx_enu_m, rx_enu_m : antenna positions (m).
+    frequency_hz : carrier (Hz).
+    max_reflections : specular bounces per path, walls and ground counted alike (0–2).
+    threshold_db : paths with power gain |gain|² under this (dB) are dropped.
+    n_rays : rays the transmitter shoots to find the walls it lights.
+    geometry, seen, lit : :class:`SceneGeometry`, the receivers' seen walls
+        (:func:`walls_seen_from_points`) and the transmitter's lit walls
+        (:func:`walls_lit_from`), when the caller reuses them.
+    diffraction : first-order edge diffraction (D; GD and DG when ``max_reflections`` ≥ 1 —
+        one bounce with the diffraction stays within the two-interaction depth) and over-rooftop
+        multiple diffraction.
+    max_diffractions : most roof edges of an over-rooftop path (:mod:`stages.lte.rooftop`).
+    tx_polarization, rx_polarization : ``"V"`` or ``"H"`` (isotropic patterns).
+
+    Returns
+    -------
+    One :class:`Paths` per receiver (empty where nothing reaches it).
+    """
+    tx = np.asarray(tx_enu_m, dtype=float)
+    rx = np.asarray(rx_enu_m, dtype=float).reshape(-1, 3)
+    geometry = SceneGeometry(scene) if geometry is None else geometry
+    seen = walls_seen_from_points(scene, geometry.quads, rx) if seen is None else seen
+    if lit is None and max_reflections >= 2:
+        lit = walls_lit_from(scene, geometry.quads, tx, n_rays)
+    groups = specular_paths(tx, rx, geometry.planes, seen,
+                            np.zeros(0, np.int64) if lit is None else lit, max_reflections)
+    if diffraction:
+        groups += diffraction_paths(tx, rx, geometry.wedges, seen, max_reflections >= 1)
+    node, length, gain, label, points = [], [], [], [], []
+    n_max = 2
+    for group in groups:
+        if len(group) == 0:
+            continue
+        g = path_gain(group, frequency_hz, geometry.wedges, tx_polarization, rx_polarization)
+        strong = 20 * np.log10(np.maximum(np.abs(g), 1e-300)) >= threshold_db
+        group, g = group.subset(strong), g[strong]
+        pts = _validation_points(group, geometry.wedges)
+        ok = legs_clear(scene, list(pts[:, :-1].transpose(1, 0, 2)),
+                        list(pts[:, 1:].transpose(1, 0, 2)))
+        group, g = group.subset(ok), g[ok]
+        node.append(group.node)
+        length.append(group.length_m)
+        gain.append(g)
+        label.append(group.label)
+        points.append(group.points_m[:, 1:-1])
+    if diffraction:
+        over = rooftop.rooftop_paths(geometry.roofs, tx, rx, frequency_hz, max_diffractions,
+                                     first_order=True, tx_polarization=tx_polarization,
+                                     rx_polarization=rx_polarization)
+        strong = 20 * np.log10(np.maximum(np.abs(over.gain), 1e-300)) >= threshold_db
+        node.append(over.node[strong])
+        length.append(over.length_m[strong])
+        gain.append(over.gain[strong])
+        label.append(over.label[strong])
+        points.append(over.points_m[strong])
+    n_max = max([n_max] + [p.shape[1] for p in points])
+    padded = [np.concatenate([p, np.full((len(p), n_max - p.shape[1], 3), np.nan)], 1)
+              for p in points]
+    node, length, gain, label, pts = (np.concatenate(v) for v in (node, length, gain, label,
+                                                                  padded))
+    order = np.lexsort((length, node))
+    node, length, gain, label, pts = (a[order] for a in (node, length, gain, label, pts))
+    bounds = np.searchsorted(node, np.arange(len(rx) + 1))
+    return [Paths(length[a:b] / C_M_S, gain[a:b], label[a:b], pts[a:b])
+            for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+
+
+def channel_table(paths_by_bs: list[list[Paths]], rx_enu_m: np.ndarray, tx_enu_m: np.ndarray,
+                  tx_power_dbm: np.ndarray, max_paths: int) -> dict:
+    """Per receiver × base station [K, B] arrays of the lte artifact from their paths.
+
+    ``paths_by_bs[b][k]`` (None: not computed, e.g. out of range). Keeps the ``max_paths``
+    strongest paths, in delay order: ``path_delay_s``, ``path_gain`` [K, B, P];
+    ``n_paths``, ``received``, ``first_excess_m`` (c·τ0 − geometric range), ``bias_m``
+    (first excess + :func:`discriminator_bias_m`, the pseudorange bias), ``power_dbm``
+    (total received power).
+    """
+    k, b = len(rx_enu_m), len(tx_enu_m)
+    delay = np.full((k, b, max_paths), np.nan)
+    gain = np.zeros((k, b, max_paths), np.complex64)
+    n_paths = np.zeros((k, b), np.int16)
+    for j, paths in enumerate(paths_by_bs):
+        for r, path in enumerate(paths):
+            if path is None or len(path.delay_s) == 0:
+                continue
+            keep = np.sort(np.argsort(-np.abs(path.gain))[:max_paths])
+            n_paths[r, j] = len(keep)
+            delay[r, j, :len(keep)] = path.delay_s[keep]
+            gain[r, j, :len(keep)] = path.gain[keep]
+    received = n_paths > 0
+    geometric = np.linalg.norm(rx_enu_m[:, None, :] - tx_enu_m[None, :, :], axis=2)
+    first_excess = np.where(received, C_M_S * delay[:, :, 0] - geometric, np.nan)
+    bias = np.full((k, b), np.nan)
+    power = np.full((k, b), np.nan)
+    if received.any():
+        bias[received] = first_excess[received] + discriminator_bias_m(delay[received],
+                                                                       gain[received])
+        total = (np.abs(gain[received].astype(np.complex128)) ** 2).sum(-1)
+        power[received] = 10 * np.log10(total) + np.broadcast_to(tx_power_dbm, (k, b))[received]
+    return {"received": received, "first_excess_m": first_excess, "bias_m": bias,
+            "power_dbm": power, "n_paths": n_paths, "path_delay_s": delay, "path_gain": gain}

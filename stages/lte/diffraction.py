@@ -1,0 +1,296 @@
+"""First-order edge diffraction: wedges of the building mesh, the uniform theory of diffraction
+(UTD) coefficient for a finitely conducting wedge, and the diffracted paths D, GD, DG.
+
+Coefficient: R. G. Kouyoumjian, P. H. Pathak, "A uniform geometrical theory of diffraction for
+an edge in a perfectly conducting surface", Proc. IEEE 62(11), 1974, eqs. (25)–(27), with the
+reflection terms weighted by the faces' Fresnel coefficients as in R. J. Luebbers, "Finite
+conductivity uniform GTD versus knife edge diffraction in prediction of propagation path loss",
+IEEE Trans. AP 32(1), 1984, eq. (5): soft (E along β̂) with Γ_TE, hard (E along φ̂) with Γ_TM,
+the 0-face at the incident ray and the n-face at the diffracted ray. For a perfect conductor
+(Γ_TE = −1, Γ_TM = +1) it is Kouyoumjian–Pathak's.
+
+Geometry: a wedge is a mesh edge shared by two non-coplanar faces that meet convexly; the
+exterior angle nπ = π + the angle between the face normals. Angles φ are measured around the
+edge from the 0-face, direction(φ) = cos φ t̂0 + sin φ n̂0 (t̂0 in the 0-face away from the edge,
+n̂0 its outward normal), ê = t̂0 × n̂0, so the exterior is 0 < φ < nπ. The diffraction point
+is where the unfolded path meets the edge line at equal angles (Fermat's principle / Keller's
+cone): for source and observer at distances ρ', ρ from the edge line and abscissas a', a along
+it, s = a' + (a − a') ρ' / (ρ' + ρ); only points inside the finite edge are kept.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from scipy.special import fresnel
+
+from stages.lte.paths import PathGroup
+from stages.scene import FLOOR, GROUND, Scene
+
+VALIDATION_OFFSET_M = 0.02  # diffraction points are tested this far off the edge, outward
+
+
+@dataclass(frozen=True)
+class Wedges:
+    """Diffracting edges of a scene: ``a_m``, ``b_m`` [E, 3] end points (a → b along ê),
+    ``e``, ``t0``, ``n0``, ``nn`` [E, 3] edge direction, 0-face tangent and normal, n-face
+    normal, ``n`` [E] exterior angle / π, ``face0``, ``facen`` [E] triangle ids, and the CSR
+    ``quad_offsets`` [Q+1], ``quad_wedges`` of the wedges on each wall quad."""
+
+    a_m: np.ndarray
+    b_m: np.ndarray
+    e: np.ndarray
+    t0: np.ndarray
+    n0: np.ndarray
+    nn: np.ndarray
+    n: np.ndarray
+    face0: np.ndarray
+    facen: np.ndarray
+    quad_offsets: np.ndarray
+    quad_wedges: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.n)
+
+    @property
+    def length_m(self) -> np.ndarray:
+        return np.linalg.norm(self.b_m - self.a_m, axis=1)
+
+    @classmethod
+    def from_scene(cls, scene: Scene, wall_of_triangle: np.ndarray) -> Wedges:
+        """Convex mesh edges shared by exactly two faces, neither of them the ground or a floor
+        resting on it. ``wall_of_triangle`` [T] maps triangles to wall quads (−1: not a wall)."""
+        tri = scene.triangles.astype(np.int64)
+        t = len(tri)
+        edges = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), 1)
+        face = np.tile(np.arange(t), 3)
+        order = np.lexsort((edges[:, 1], edges[:, 0]))
+        edges, face = edges[order], face[order]
+        same = (edges[1:] == edges[:-1]).all(1)
+        before = np.concatenate([[False], same[:-1]])
+        after = np.concatenate([same[1:], [False]])
+        first = np.flatnonzero(same & ~before & ~after)  # groups of exactly two faces
+        va, vb = edges[first, 0], edges[first, 1]
+        fa, fb = face[first], face[first + 1]
+        v = scene.vertices_m
+        grounded = lambda f: (scene.kind[f] == GROUND) | (  # noqa: E731
+            (scene.kind[f] == FLOOR) & (v[tri[f]][:, :, 2].max(1) < 1e-6))
+        na, nb = scene.normal[fa], scene.normal[fb]
+        mid = 0.5 * (v[va] + v[vb])
+        u = v[vb] - v[va]
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+
+        def in_face(f):
+            d = v[tri[f]].mean(1) - mid
+            d -= np.einsum("ij,ij->i", d, u)[:, None] * u
+            return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+        ta, tb = in_face(fa), in_face(fb)
+        convex = np.einsum("ij,ij->i", tb, na) < -1e-9
+        keep = convex & ~grounded(fa) & ~grounded(fb) & (np.einsum("ij,ij->i", na, nb) < 1 - 1e-9)
+        va, vb, fa, fb, na, nb, ta, tb = (x[keep] for x in (va, vb, fa, fb, na, nb, ta, tb))
+        e = np.cross(ta, na)
+        flip = np.einsum("ij,ij->i", e, v[vb] - v[va]) < 0
+        a = np.where(flip[:, None], v[vb], v[va])
+        b = np.where(flip[:, None], v[va], v[vb])
+        n = 1.0 + np.arccos(np.clip(np.einsum("ij,ij->i", na, nb), -1, 1)) / np.pi
+        pairs = np.concatenate([np.column_stack([wall_of_triangle[f], np.arange(len(f))])
+                                for f in (fa, fb)])
+        pairs = pairs[pairs[:, 0] >= 0]
+        pairs = np.unique(pairs, axis=0)
+        n_quads = int(wall_of_triangle.max()) + 1 if len(wall_of_triangle) else 0
+        offsets = np.searchsorted(pairs[:, 0], np.arange(n_quads + 1)).astype(np.int64)
+        return cls(a, b, e, ta, na, nb, n, fa, fb, offsets, pairs[:, 1].astype(np.int64))
+
+    def phi(self, idx: np.ndarray, direction: np.ndarray) -> np.ndarray:
+        """Angle φ ∈ [0, 2π) of directions [M, 3] (from the edge) around wedges ``idx`` [M]."""
+        x = np.einsum("ij,ij->i", direction, self.t0[idx])
+        y = np.einsum("ij,ij->i", direction, self.n0[idx])
+        return np.mod(np.arctan2(y, x), 2 * np.pi)
+
+    def bisector(self, idx: np.ndarray) -> np.ndarray:
+        """Unit vectors [M, 3] halfway through the exterior of wedges ``idx``."""
+        half = 0.5 * np.pi * self.n[idx]
+        return np.cos(half)[:, None] * self.t0[idx] + np.sin(half)[:, None] * self.n0[idx]
+
+
+# --------------------------------------------------------------------------- UTD coefficient
+
+def transition_function(x) -> np.ndarray:
+    """UTD transition function F(x) = 2j √x e^{jx} ∫_{√x}^∞ e^{−jτ²} dτ (Kouyoumjian–Pathak
+    eq. 27), x ≥ 0, through the Fresnel integrals: ∫_u^∞ e^{−jτ²} dτ = √(π/2) [(½ − C(z)) −
+    j(½ − S(z))], z = u √(2/π)."""
+    x = np.asarray(x, dtype=float)
+    u = np.sqrt(x)
+    s, c = fresnel(u * np.sqrt(2.0 / np.pi))
+    tail = np.sqrt(np.pi / 2.0) * ((0.5 - c) - 1j * (0.5 - s))
+    return 2j * u * np.exp(1j * x) * tail
+
+
+def _a(beta: np.ndarray, n: np.ndarray, sign: int) -> np.ndarray:
+    """a^±(β) = 2 cos²((2nπN^± − β)/2), N^± the integer nearest to (β ± π)/(2nπ) (K–P eq. 26)."""
+    big_n = np.round((beta + sign * np.pi) / (2 * np.pi * n))
+    return 2.0 * np.cos((2 * np.pi * n * big_n - beta) / 2.0) ** 2
+
+
+def _cot_f(arg: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """cot(arg)·F(x); at a shadow or reflection boundary (sin arg → 0, F → 0) the product's
+    finite limit is taken by evaluating a hair away from it."""
+    tiny = np.abs(np.sin(arg)) < 1e-9
+    arg = np.where(tiny, arg + 1e-7, arg)
+    return transition_function(x) / np.tan(arg)
+
+
+def utd_coefficients(phi, phi_prime, sin_beta0, n, distance_l_m, wavenumber: float,
+                     r0_soft, r0_hard, rn_soft, rn_hard) -> tuple[np.ndarray, np.ndarray]:
+    """Soft and hard UTD diffraction coefficients D_s, D_h (√m) of a wedge.
+
+    ``phi`` / ``phi_prime`` [M] observer / source angles from the 0-face (rad), ``sin_beta0``
+    the sine of the angle between the incident ray and the edge, ``n`` the exterior angle / π,
+    ``distance_l_m`` the distance parameter L = s s' sin²β0 / (s + s') for spherical waves,
+    ``r0_*`` / ``rn_*`` the 0-face / n-face reflection coefficients (−1 / +1 for a perfect
+    conductor). Kouyoumjian–Pathak eq. 25 with Luebbers' face coefficients.
+    """
+    phi, phi_p, n = (np.asarray(a, dtype=float) for a in (phi, phi_prime, n))
+    kl = wavenumber * np.asarray(distance_l_m, dtype=float)
+    dif, tot = phi - phi_p, phi + phi_p
+    t1 = _cot_f((np.pi + dif) / (2 * n), kl * _a(dif, n, +1))
+    t2 = _cot_f((np.pi - dif) / (2 * n), kl * _a(dif, n, -1))
+    t3 = _cot_f((np.pi - tot) / (2 * n), kl * _a(tot, n, -1))
+    t4 = _cot_f((np.pi + tot) / (2 * n), kl * _a(tot, n, +1))
+    factor = -np.exp(-1j * np.pi / 4) / (2 * n * np.sqrt(2 * np.pi * wavenumber) * sin_beta0)
+    return (factor * (t1 + t2 + r0_soft * t3 + rn_soft * t4),
+            factor * (t1 + t2 + r0_hard * t3 + rn_hard * t4))
+
+
+def diffract_field(field: np.ndarray, k_in: np.ndarray, k_out: np.ndarray, wedges: Wedges,
+                   idx: np.ndarray, s_prime_m: np.ndarray, s_m: np.ndarray, wavenumber: float,
+                   face_coefficients) -> np.ndarray:
+    """Diffracted field [M, 3] at unit distance scale: E_d = −D_s (E·β̂0') β̂0 − D_h (E·φ̂') φ̂
+    (Kouyoumjian–Pathak eq. 24, edge-fixed unit vectors), without the spreading factor.
+
+    ``k_in`` / ``k_out`` unit directions of the incident and diffracted rays [M, 3],
+    ``s_prime_m`` / ``s_m`` the unfolded distances source → edge and edge → observer,
+    ``face_coefficients(cos_incidence) -> (Γ_TE, Γ_TM)`` the wedge material's Fresnel law.
+    """
+    e = wedges.e[idx]
+    phi_p = wedges.phi(idx, -k_in)
+    phi = wedges.phi(idx, k_out)
+    sin_b0 = np.linalg.norm(np.cross(k_in, e), axis=1)
+    dist_l = s_m * s_prime_m * sin_b0**2 / (s_m + s_prime_m)
+    r0s, r0h = face_coefficients(np.abs(np.einsum("ij,ij->i", k_in, wedges.n0[idx])))
+    rns, rnh = face_coefficients(np.abs(np.einsum("ij,ij->i", k_out, wedges.nn[idx])))
+    d_s, d_h = utd_coefficients(phi, phi_p, sin_b0, wedges.n[idx], dist_l, wavenumber,
+                                r0s, r0h, rns, rnh)
+    phi_hat_p = -np.cross(e, k_in)
+    phi_hat_p /= np.linalg.norm(phi_hat_p, axis=1, keepdims=True)
+    phi_hat = np.cross(e, k_out)
+    phi_hat /= np.linalg.norm(phi_hat, axis=1, keepdims=True)
+    beta_p, beta = np.cross(phi_hat_p, k_in), np.cross(phi_hat, k_out)
+    e_beta = np.einsum("ij,ij->i", field, beta_p)
+    e_phi = np.einsum("ij,ij->i", field, phi_hat_p)
+    return -(d_s * e_beta)[:, None] * beta - (d_h * e_phi)[:, None] * phi_hat
+
+
+# --------------------------------------------------------------------------- diffracted paths
+
+@numba.njit(cache=True, nogil=True)
+def _angle(dx, dy, dz, t0, n0):  # pragma: no cover (compiled)
+    a = np.arctan2(dx * n0[0] + dy * n0[1] + dz * n0[2], dx * t0[0] + dy * t0[1] + dz * t0[2])
+    return a + 2 * np.pi if a < 0 else a
+
+
+@numba.njit(cache=True, nogil=True)
+def _edge_kernel(src, rx, offsets, seen, q_off, q_wedges, a, e, length, t0, n0,
+                 n):  # pragma: no cover (compiled)
+    """Diffraction points on the wedges of the walls each receiver sees: (node, wedge, D [3]).
+
+    ``src`` [N, 3] (a transmitter or its image, per receiver) and ``rx`` [N, 3] (a receiver or
+    its image); a point is kept when it lies inside the edge and both ends are outside the
+    wedge (0 < φ, φ' < nπ)."""
+    stamp = np.full(len(length), -1, np.int64)
+    out_k = []
+    out_w = []
+    out_d = []
+    for k in range(rx.shape[0]):
+        for idx in range(offsets[k], offsets[k + 1]):
+            quad = seen[idx]
+            for jdx in range(q_off[quad], q_off[quad + 1]):
+                w = q_wedges[jdx]
+                if stamp[w] == k:
+                    continue
+                stamp[w] = k
+                at = ar = 0.0
+                for c in range(3):
+                    at += (src[k, c] - a[w, c]) * e[w, c]
+                    ar += (rx[k, c] - a[w, c]) * e[w, c]
+                rt = rr = 0.0
+                for c in range(3):
+                    rt += (src[k, c] - a[w, c] - at * e[w, c]) ** 2
+                    rr += (rx[k, c] - a[w, c] - ar * e[w, c]) ** 2
+                rt, rr = np.sqrt(rt), np.sqrt(rr)
+                if rt + rr <= 0.0:
+                    continue
+                s = at + (ar - at) * rt / (rt + rr)
+                if s <= 1e-6 or s >= length[w] - 1e-6:
+                    continue
+                dx, dy, dz = (a[w, 0] + s * e[w, 0], a[w, 1] + s * e[w, 1], a[w, 2] + s * e[w, 2])
+                top = n[w] * np.pi
+                ps = _angle(src[k, 0] - dx, src[k, 1] - dy, src[k, 2] - dz, t0[w], n0[w])
+                pr = _angle(rx[k, 0] - dx, rx[k, 1] - dy, rx[k, 2] - dz, t0[w], n0[w])
+                if not (0.0 < ps < top and 0.0 < pr < top):
+                    continue
+                out_k.append(k)
+                out_w.append(w)
+                out_d.append((dx, dy, dz))
+    return out_k, out_w, out_d
+
+
+def _ground_point(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Where the segments a → b [M, 3] cross z = 0."""
+    t = a[:, 2] / (a[:, 2] - b[:, 2])
+    return a + t[:, None] * (b - a)
+
+
+def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
+                      with_ground: bool) -> list[PathGroup]:
+    """Candidates (not yet checked for occlusion) of the first-order diffracted paths D and,
+    with ``with_ground``, GD (ground bounce before the edge) and DG (after it), from one
+    transmitter [3] to receivers [N, 3]; wedges are those of the walls each receiver sees
+    (``seen``, CSR). Ground bounces are solved by imaging the transmitter or the receiver in
+    z = 0, so the diffraction point is exact for the unfolded path."""
+    tx, rx = np.asarray(tx_m, float), np.asarray(rx_m, float).reshape(-1, 3)
+    offsets, seen_ids = seen
+    mirror = np.array([1.0, 1.0, -1.0])
+    arrays = (wedges.quad_offsets, wedges.quad_wedges, wedges.a_m, wedges.e, wedges.length_m,
+              wedges.t0, wedges.n0, wedges.n)
+    cases = [("D", np.broadcast_to(tx, rx.shape), rx)]
+    if with_ground:
+        cases += [("GD", np.broadcast_to(tx * mirror, rx.shape), rx), ("DG", np.broadcast_to(
+            tx, rx.shape), rx * mirror)]
+    groups = []
+    for label, src, dst in cases:
+        k, w, d = _edge_kernel(np.ascontiguousarray(src), np.ascontiguousarray(dst), offsets,
+                               seen_ids, *arrays)
+        k, w = np.array(k, np.int64), np.array(w, np.int64)
+        d = np.array(d, float).reshape(-1, 3)
+        if label == "D":
+            pts = [d]
+        elif label == "GD":
+            pts = [_ground_point(np.broadcast_to(tx * mirror, d.shape), d), d]
+        else:
+            pts = [d, _ground_point(d, rx[k] * mirror)]
+        m, nk = len(k), len(pts)
+        verts = np.concatenate([np.broadcast_to(tx, (m, 1, 3)), np.stack(pts, 1),
+                                rx[k][:, None]], 1)
+        normal = np.full((m, nk, 3), np.nan)
+        wedge = np.full((m, nk), -1, np.int64)
+        for b, letter in enumerate(label):
+            if letter == "G":
+                normal[:, b] = (0.0, 0.0, 1.0)
+            else:
+                wedge[:, b] = w
+        groups.append(PathGroup(k, verts, normal, wedge, np.full(m, label, dtype="<U8")))
+    return groups

@@ -1,0 +1,160 @@
+"""LTE code tracking: the early-minus-late power discriminator, its bias, and the DLL noise.
+
+Tracking bias (the seed's eqs. for ρ_MP, χ1, χ2): the early-minus-late power discriminator over
+``B`` CRS subcarriers, ``D(e) = |Σ_b Σ_l α_l e^{−j2π(b/B)(τ_l/T_s+e−ξ)}|² −
+|Σ_b Σ_l α_l e^{−j2π(b/B)(τ_l/T_s+e+ξ)}|²`` with b = 0..B−1, which is ``D_0 + χ1 + χ2`` expanded
+about the first path; the receiver tracks its stable root ``e*`` nearest 0, and the range bias
+is ``−c·T_s·e*``.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from stages.frames import C_M_S
+
+N_SUBCARRIERS = 200  # B (DESIGN.md §3)
+T_S_S = 1.0 / (15e3 * 2048)  # LTE sample period, 32.55 ns
+XI = 0.5  # early-late half spacing in T_s
+
+
+def _subcarrier_sum(x: np.ndarray, n_sub: int) -> np.ndarray:
+    """Σ_{b=0}^{B−1} e^{−j2π b x / B} in closed form (geometric series; B where x/B ∈ ℤ)."""
+    w = np.exp(-2j * np.pi * x / n_sub)
+    num = 1.0 - w**n_sub
+    den = 1.0 - w
+    small = np.abs(den) < 1e-12
+    return np.where(small, n_sub, num / np.where(small, 1.0, den))
+
+
+def discriminator(e, tau_ts, alpha, n_sub: int = N_SUBCARRIERS, xi: float = XI) -> np.ndarray:
+    """D(e) of paths with delays ``tau_ts`` (in T_s, relative to the first) and complex
+    amplitudes ``alpha`` (relative to the first), both [..., L]; ``e`` [..., M] → D [..., M]."""
+    e = np.asarray(e, dtype=float)[..., :, None]
+    tau = np.asarray(tau_ts, dtype=float)[..., None, :]
+    a = np.asarray(alpha, dtype=complex)[..., None, :]
+    early = (a * _subcarrier_sum(tau + e - xi, n_sub)).sum(-1)
+    late = (a * _subcarrier_sum(tau + e + xi, n_sub)).sum(-1)
+    return np.abs(early) ** 2 - np.abs(late) ** 2
+
+
+@numba.njit(cache=True, nogil=True)
+def _d_at(e, tau, alpha, n_used, n_sub, xi):  # pragma: no cover (compiled)
+    """D(e) of one path set: the closed-form subcarrier sums of :func:`_subcarrier_sum`."""
+    early = 0j
+    late = 0j
+    for sign in (-1.0, 1.0):
+        acc = 0j
+        for m in range(n_used):
+            x = tau[m] + e + sign * xi
+            w = np.exp(-2j * np.pi * x / n_sub)
+            den = 1.0 - w
+            acc += alpha[m] * (n_sub if abs(den) < 1e-12 else (1.0 - np.exp(-2j * np.pi * x))
+                               / den)
+        if sign < 0:
+            early = acc
+        else:
+            late = acc
+    return abs(early) ** 2 - abs(late) ** 2
+
+
+@numba.njit(cache=True, nogil=True)
+def _stable_roots(tau, alpha, n_sub, xi, search, step):  # pragma: no cover (compiled)
+    out = np.full(tau.shape[0], np.nan)
+    n_grid = int(np.floor(2 * search / step + 0.5)) + 1
+    for p in range(tau.shape[0]):
+        n_used = 0
+        for m in range(tau.shape[1]):
+            if alpha[p, m] != 0:
+                n_used = m + 1
+        best, best_dist = -1.0, np.inf
+        prev = _d_at(-search, tau[p], alpha[p], n_used, n_sub, xi)
+        for i in range(1, n_grid):
+            e = -search + i * step
+            cur = _d_at(e, tau[p], alpha[p], n_used, n_sub, xi)
+            dist = abs(e - step / 2)
+            if prev < 0 <= cur and dist < best_dist:
+                best, best_dist = e - step, dist
+            prev = cur
+        if best_dist == np.inf:
+            continue
+        lo, hi = best, best + step
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            if _d_at(mid, tau[p], alpha[p], n_used, n_sub, xi) < 0:
+                lo = mid
+            else:
+                hi = mid
+        out[p] = 0.5 * (lo + hi)
+    return out
+
+
+def tracking_error_ts(tau_ts, alpha, n_sub: int = N_SUBCARRIERS, xi: float = XI,
+                      search: float = 1.5, step: float = 0.005) -> np.ndarray:
+    """Stable root e* of D(e) = 0 nearest 0 (dD/de > 0), in T_s, for path sets [..., L].
+
+    A scan over ±``search`` at ``step`` brackets the sign changes from − to +; 40 bisection
+    steps refine the one nearest 0 (to < 1e-12 T_s). NaN where no stable root lies in the
+    scan. Paths past the last non-zero amplitude of a set (padding) are not evaluated.
+    """
+    tau = np.asarray(tau_ts, dtype=float)
+    alpha = np.asarray(alpha, dtype=complex)
+    shape = tau.shape[:-1]
+    flat = _stable_roots(np.ascontiguousarray(tau.reshape(-1, tau.shape[-1])),
+                         np.ascontiguousarray(alpha.reshape(-1, alpha.shape[-1])),
+                         n_sub, xi, search, step)
+    return flat.reshape(shape)
+
+
+def discriminator_bias_m(delay_s, gain, n_sub: int = N_SUBCARRIERS, xi: float = XI):
+    """Range bias −c·T_s·e* (m) of the tracked peak relative to the first arrival.
+
+    ``delay_s`` and complex ``gain`` [..., L], first arrival first; padded slots carry gain 0.
+    Positive for a delayed in-phase echo. A single path gives 0.
+    """
+    delay = np.asarray(delay_s, dtype=float)
+    g = np.asarray(gain, dtype=complex)
+    tau = np.nan_to_num((delay - delay[..., :1]) / T_S_S)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        alpha = np.where(np.abs(g[..., :1]) > 0, g / g[..., :1], 0)
+    return -C_M_S * T_S_S * tracking_error_ts(tau, np.nan_to_num(alpha), n_sub, xi)
+
+
+def multipath_error_envelope(tau_ts, alpha: complex) -> np.ndarray:
+    """Range bias (m) of one echo of relative amplitude ``alpha`` at each delay ``tau_ts``
+    (in T_s) behind a unit direct path: the discriminator's multipath error envelope."""
+    tau = np.asarray(tau_ts, dtype=float)
+    delays = np.stack([np.zeros_like(tau), tau * T_S_S], axis=-1)
+    gains = np.stack([np.ones_like(tau, dtype=complex), np.full(tau.shape, alpha, complex)], -1)
+    return discriminator_bias_m(delays, gains)
+
+
+# --------------------------------------------------------------------------- noise
+
+NOISE_DENSITY_DBM_HZ = -174.0  # thermal noise at 290 K
+NOISE_FIGURE_DB = 5.0
+DLL_BANDWIDTH_HZ = 0.05
+INTEGRATION_S = 0.01  # one LTE frame
+SIGMA_FLOOR_M = 1.0
+
+
+def sigma_lte_m(cn0_dbhz, loop_bandwidth_hz: float = DLL_BANDWIDTH_HZ,
+                integration_s: float = INTEGRATION_S, spacing_ts: float = 2 * XI,
+                floor_m: float = SIGMA_FLOOR_M) -> np.ndarray:
+    """Code-tracking σ (m) of the early-minus-late power DLL at carrier-to-noise density C/N0.
+
+    Kaplan & Hegarty, *Understanding GPS* (2nd ed., 2006) eq. 5.65 with the LTE sample period
+    T_s as the chip: σ² = (B_L d / (2 C/N0)) (1 + 2 / (T C/N0 (2 − d))) chips², d = 2ξ;
+    combined with a floor (unmodelled residuals: base-station clock and position errors),
+    σ = √(σ_DLL² + floor²).
+    """
+    cn0 = 10.0 ** (np.asarray(cn0_dbhz, dtype=float) / 10.0)
+    d = spacing_ts
+    var = loop_bandwidth_hz * d / (2 * cn0) * (1 + 2 / (integration_s * cn0 * (2 - d)))
+    return np.sqrt(var * (C_M_S * T_S_S) ** 2 + floor_m**2)
+
+
+def cn0_dbhz(rx_power_dbm, noise_figure_db: float = NOISE_FIGURE_DB):
+    """C/N0 (dB-Hz) of a received power against thermal noise plus the receiver's noise figure."""
+    return np.asarray(rx_power_dbm, dtype=float) - (NOISE_DENSITY_DBM_HZ + noise_figure_db)

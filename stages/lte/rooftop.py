@@ -1,0 +1,187 @@
+"""Over-rooftop multiple diffraction in the vertical plane through transmitter and receiver.
+
+Geometry: the roof profile along the ground track is where the track crosses building walls
+(each crossing a roof edge at the wall's top). The path is the taut string over that profile —
+the upper convex hull from the transmitter to the receiver — so its delay is exact for that
+plane: the sum of the straight legs through the roof edges it touches.
+
+Loss: the Bullington construction with its empirical correction, ITU-R P.526-15 §4.5.1 (the
+obstacle part of the delta-Bullington method; its smooth-Earth terms vanish on paths of a few
+km): one equivalent knife edge where the steepest rays from both terminals over the profile
+meet, J(ν) of it, plus (1 − e^{−J/6})(10 + 0.02 d_km) dB for the edges it stands for.
+J(ν) = 6.9 + 20 log10(√((ν − 0.1)² + 1) + ν − 0.1) dB for ν > −0.78, else 0 (eq. 31);
+ν = h √(2 (d1 + d2) / (λ d1 d2)) (eq. 26). Gain = free space over the string length ×
+10^(−L/20) × e^{−jkL} × e^{−jπ/4} per edge (the deep-shadow phase of the knife-edge Fresnel
+integral, consistent with the UTD coefficient's).
+
+Why Bullington and not Deygout or Epstein–Peterson: a rooftop site sees the roofs of a
+street block at grazing incidence, where each edge sits at ν ≈ 0; summing J(ν) per edge (6 dB
+each, Deygout or Epstein–Peterson) grows without bound with the number of roofs, while the
+field behind a row of equal screens settles (Walfisch & Bertoni 1988); the corrected
+Bullington loss is bounded and is what ITU-R P.526 recommends for a general path. Where it is
+weak: it is empirical in the correction term (calibrated on terrain, not street blocks), it
+ignores the roofs' material (knife edges, scalar field; polarisation carried only as the
+antennas' projection), paths around building corners in the horizontal plane, and raised
+structures the path passes under.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+from stages.frames import C_M_S
+from stages.lte.paths import free_space_gain
+from stages.lte.polarization import antenna_vector
+from stages.lte.walls import WallQuads
+
+NU_MIN = -0.78  # J(ν) = 0 below (ITU-R P.526-15 §4.1)
+
+
+def knife_edge_loss_db(nu) -> np.ndarray:
+    """Single knife-edge diffraction loss J(ν) (dB), ITU-R P.526-15 eq. 31."""
+    nu = np.asarray(nu, dtype=float)
+    j = 6.9 + 20 * np.log10(np.sqrt((nu - 0.1) ** 2 + 1) + nu - 0.1)
+    return np.where(nu > NU_MIN, j, 0.0)
+
+
+def fresnel_parameter(h_m, d1_m, d2_m, wavelength_m: float) -> np.ndarray:
+    """ν = h √(2 (d1 + d2) / (λ d1 d2)) of an edge h metres above the line joining end points
+    d1 and d2 metres away (ITU-R P.526-15 eq. 26)."""
+    return np.asarray(h_m) * np.sqrt(2 * (np.asarray(d1_m) + d2_m)
+                                     / (wavelength_m * np.asarray(d1_m) * d2_m))
+
+
+def taut_string(d_m: np.ndarray, z_m: np.ndarray) -> np.ndarray:
+    """Indices of the upper convex hull of profile points sorted by ``d_m`` [P], from the first
+    point (transmitter) to the last (receiver), both included: the taut string."""
+    hull: list[int] = []
+    for i in range(len(d_m)):
+        while len(hull) >= 2:
+            a, b = hull[-2], hull[-1]
+            cross = (d_m[b] - d_m[a]) * (z_m[i] - z_m[a]) - (z_m[b] - z_m[a]) * (d_m[i] - d_m[a])
+            if cross >= 0:  # b lies on or under the chord a → i
+                hull.pop()
+            else:
+                break
+        hull.append(i)
+    return np.array(hull, dtype=np.int64)
+
+
+def bullington_loss_db(d_m: np.ndarray, z_m: np.ndarray, wavelength_m: float) -> float:
+    """Multiple-edge diffraction loss (dB) of a profile [P] (distances ``d_m`` from the
+    transmitter, heights ``z_m``; the terminals first and last) by the Bullington construction
+    with its empirical correction, ITU-R P.526-15 §4.5.1 eqs. (47)–(54) without the Earth
+    curvature terms (paths of a few km). The equivalent edge is where the steepest ray from
+    each terminal over the profile meet; L = L_uc + (1 − e^{−L_uc/6}) (10 + 0.02 d_km)."""
+    d, h_ts, h_rs = d_m[-1], z_m[0], z_m[-1]
+    di, hi = d_m[1:-1], z_m[1:-1]
+    s_tim = np.max((hi - h_ts) / di)
+    s_tr = (h_rs - h_ts) / d
+    if s_tim < s_tr:  # line of sight: the edge of largest ν
+        nu = np.max(fresnel_parameter(hi - (h_ts * (d - di) + h_rs * di) / d, di, d - di,
+                                      wavelength_m))
+    else:
+        s_rim = np.max((hi - h_rs) / (d - di))
+        d_b = (h_rs - h_ts + s_rim * d) / (s_tim + s_rim)
+        nu = fresnel_parameter(h_ts + s_tim * d_b - (h_ts * (d - d_b) + h_rs * d_b) / d,
+                               d_b, d - d_b, wavelength_m)
+    l_uc = float(knife_edge_loss_db(nu))
+    return l_uc + (1 - np.exp(-l_uc / 6)) * (10 + 0.02 * d / 1000)
+
+
+class RoofIndex:
+    """Building walls as 2D segments with their top heights, in an STRtree for profile queries
+    (walls raised off the ground are left out: a path may pass under them)."""
+
+    def __init__(self, quads: WallQuads):
+        on_ground = quads.z0 < 1e-6
+        self.p, self.q, self.top_m = quads.p[on_ground], quads.q[on_ground], quads.z1[on_ground]
+        self.tree = shapely.STRtree(shapely.linestrings(np.stack([self.p, self.q], 1)))
+
+    def crossings(self, tx_xy: np.ndarray, rx_xy: np.ndarray):
+        """Where the ground tracks tx → rx [N, 2] cross walls: (track index [C], fraction along
+        the track [C], wall top height [C])."""
+        tracks = shapely.linestrings(np.stack([np.broadcast_to(tx_xy, rx_xy.shape), rx_xy], 1))
+        k, w = self.tree.query(tracks, predicate="intersects")
+        a = np.broadcast_to(tx_xy, rx_xy.shape)[k]
+        u = rx_xy[k] - a
+        v = self.q[w] - self.p[w]
+        den = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+        ok = np.abs(den) > 1e-12  # parallel overlaps carry no crossing edge
+        r = self.p[w] - a
+        t = np.where(ok, (r[:, 0] * v[:, 1] - r[:, 1] * v[:, 0]) / np.where(ok, den, 1.0), -1)
+        inside = ok & (t > 0) & (t < 1)
+        return k[inside], t[inside], self.top_m[w][inside]
+
+
+@dataclass
+class RooftopPaths:
+    """Over-rooftop paths, at most one per receiver: ``node`` [M], ``length_m`` [M], complex
+    ``gain`` [M], ``label`` [M] (``"D"`` × edges), ``points_m`` [M, K, 3] the roof edges (NaN
+    padded), ``loss_db`` [M] the diffraction loss (dB)."""
+
+    node: np.ndarray
+    length_m: np.ndarray
+    gain: np.ndarray
+    label: np.ndarray
+    points_m: np.ndarray
+    loss_db: np.ndarray
+
+
+def rooftop_paths(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray, frequency_hz: float,
+                  max_diffractions: int = 8, first_order: bool = True,
+                  tx_polarization: str = "V", rx_polarization: str = "V") -> RooftopPaths:
+    """The over-rooftop path of each receiver [N, 3] from one transmitter [3] whose vertical
+    plane is blocked by roofs; none where the plane is clear (line of sight over the roofs),
+    where the string touches more than ``max_diffractions`` edges, or — with ``first_order``
+    (first-order UTD diffraction computed elsewhere) — where it touches a single edge."""
+    tx, rx = np.asarray(tx_m, float), np.asarray(rx_m, float).reshape(-1, 3)
+    wavelength = C_M_S / frequency_hz
+    track_m = np.hypot(*(rx[:, :2] - tx[:2]).T)
+    k, t, top = roofs.crossings(tx[:2], rx[:, :2])
+    order = np.lexsort((t, k))
+    k, t, top = k[order], t[order], top[order]
+    bounds = np.searchsorted(k, np.arange(len(rx) + 1))
+    out = {"node": [], "length_m": [], "loss_db": [], "points": [], "edges": []}
+    for r in range(len(rx)):
+        a, b = bounds[r], bounds[r + 1]
+        if a == b:
+            continue
+        d = np.concatenate([[0.0], t[a:b] * track_m[r], [track_m[r]]])
+        z = np.concatenate([[tx[2]], top[a:b], [rx[r, 2]]])
+        hull = taut_string(d, z)
+        m = len(hull) - 2
+        if m < (2 if first_order else 1) or m > max_diffractions:
+            continue
+        dh, zh = d[hull], z[hull]
+        out["node"].append(r)
+        out["length_m"].append(float(np.hypot(np.diff(dh), np.diff(zh)).sum()))
+        out["loss_db"].append(bullington_loss_db(d, z, wavelength))
+        frac = dh[1:-1] / track_m[r]
+        out["points"].append(np.column_stack([tx[:2] + frac[:, None] * (rx[r, :2] - tx[:2]),
+                                              zh[1:-1]]))
+        out["edges"].append(m)
+    n_max = max(out["edges"], default=0)
+    node = np.array(out["node"], np.int64)
+    length = np.array(out["length_m"], float)
+    loss = np.array(out["loss_db"], float)
+    edges = np.array(out["edges"], np.int64)
+    pts = np.full((len(node), n_max, 3), np.nan)
+    for i, p in enumerate(out["points"]):
+        pts[i, :len(p)] = p
+    if len(node):
+        first = pts[:, 0] - tx
+        last = rx[node] - pts[np.arange(len(node)), edges - 1]
+        k_first = first / np.linalg.norm(first, axis=1, keepdims=True)
+        k_last = last / np.linalg.norm(last, axis=1, keepdims=True)
+        pol = np.einsum("ij,ij->i", antenna_vector(k_first, tx_polarization),
+                        antenna_vector(-k_last, rx_polarization))
+    else:
+        pol = np.zeros(0)
+    gain = (free_space_gain(length, frequency_hz) * 10 ** (-loss / 20) * pol
+            * np.exp(-2j * np.pi * length / wavelength - 1j * np.pi / 4 * edges))
+    return RooftopPaths(node, length, gain, np.array(["D" * m for m in edges], dtype="<U16"),
+                        pts, loss)

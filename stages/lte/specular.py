@@ -1,0 +1,183 @@
+"""Specular paths by the image method over sequences of reflecting planes: building walls and
+the ground, up to two bounces (G, W, WW, WG, GW).
+
+Candidate sequences come from ray shooting at both ends (:mod:`stages.lte.walls`): the first
+bounce is on a wall the transmitter lights or the ground, the last on a wall the receiver sees
+or the ground. Each sequence is solved exactly: the transmitter is mirrored in the planes in
+order, the receiver is joined to the last image, and the crossing points are traced back
+(Born & Wolf's image construction). A path is kept when every reflection point lies on its
+finite wall (the ground is unbounded) and, later, when every leg is clear.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from stages.lte.paths import PathGroup
+from stages.lte.walls import WallQuads
+
+
+@dataclass(frozen=True)
+class Planes:
+    """Reflecting planes: the wall quads, then the ground z = 0 as the last plane.
+
+    ``normal`` [P, 3] outward unit normals, ``offset`` [P] (n·x = offset on the plane);
+    ``p``, ``q`` [P, 2] wall base segment, ``z0``, ``z1`` [P] its height range (the ground's
+    entries are unused: it is unbounded).
+    """
+
+    normal: np.ndarray
+    offset: np.ndarray
+    p: np.ndarray
+    q: np.ndarray
+    z0: np.ndarray
+    z1: np.ndarray
+
+    @classmethod
+    def from_quads(cls, quads: WallQuads) -> Planes:
+        w = len(quads)
+        normal = np.zeros((w + 1, 3))
+        normal[:w, :2], normal[w] = quads.n, (0.0, 0.0, 1.0)
+        pad2 = np.zeros((1, 2))
+        return cls(normal, np.append(quads.offset, 0.0), np.vstack([quads.p, pad2]),
+                   np.vstack([quads.q, pad2]), np.append(quads.z0, 0.0), np.append(quads.z1, 0.0))
+
+    @property
+    def ground(self) -> int:
+        """Index of the ground plane."""
+        return len(self.offset) - 1
+
+
+@numba.njit(cache=True, nogil=True)
+def _on_plane_patch(x, y, z, i, ground, p, q, z0, z1):  # pragma: no cover (compiled)
+    if i == ground:
+        return True
+    dx, dy = q[i, 0] - p[i, 0], q[i, 1] - p[i, 1]
+    s = ((x - p[i, 0]) * dx + (y - p[i, 1]) * dy) / (dx * dx + dy * dy)
+    return 0.0 <= s <= 1.0 and z0[i] <= z <= z1[i]
+
+
+@numba.njit(cache=True, nogil=True)
+def _side(nrm, off, i, x):  # pragma: no cover (compiled)
+    return nrm[i, 0] * x[0] + nrm[i, 1] * x[1] + nrm[i, 2] * x[2] - off[i]
+
+
+@numba.njit(cache=True, nogil=True)
+def _single_kernel(tx, rx, offsets, seen, ground, nrm, off, p, q, z0, z1):  # pragma: no cover
+    """One bounce on plane i (seen walls and the ground): (node, i, Q [3])."""
+    out_k = []
+    out_i = []
+    out_q = []
+    img = np.empty(3)
+    pt = np.empty(3)
+    for k in range(rx.shape[0]):
+        for idx in range(offsets[k], offsets[k + 1] + 1):
+            i = seen[idx] if idx < offsets[k + 1] else ground
+            d_tx, d_rx = _side(nrm, off, i, tx), _side(nrm, off, i, rx[k])
+            if d_tx <= 0.0 or d_rx <= 0.0:
+                continue
+            s = d_rx / (d_rx + d_tx)  # along rx → image(tx)
+            for c in range(3):
+                img[c] = tx[c] - 2.0 * d_tx * nrm[i, c]
+                pt[c] = rx[k, c] + s * (img[c] - rx[k, c])
+            if _on_plane_patch(pt[0], pt[1], pt[2], i, ground, p, q, z0, z1):
+                out_k.append(k)
+                out_i.append(i)
+                out_q.append((pt[0], pt[1], pt[2]))
+    return out_k, out_i, out_q
+
+
+@numba.njit(cache=True, nogil=True)
+def _double_kernel(tx, rx, offsets, seen, lit, ground, nrm, off, p, q, z0, z1):  # pragma: no cover
+    """Two bounces tx → plane i (lit walls and the ground) → plane j (seen walls and the
+    ground) → rx: (node, i, j, Q1 [3], Q2 [3])."""
+    out_k = []
+    out_i = []
+    out_j = []
+    out_q1 = []
+    out_q2 = []
+    t1 = np.empty(3)
+    t2 = np.empty(3)
+    q2 = np.empty(3)
+    n_lit = lit.shape[0]
+    for k in range(rx.shape[0]):
+        for jdx in range(offsets[k], offsets[k + 1] + 1):
+            j = seen[jdx] if jdx < offsets[k + 1] else ground
+            d_rx = _side(nrm, off, j, rx[k])
+            if d_rx <= 0.0:
+                continue
+            for idx in range(n_lit + 1):
+                i = lit[idx] if idx < n_lit else ground
+                if i == j:
+                    continue
+                d_tx = _side(nrm, off, i, tx)
+                if d_tx <= 0.0:
+                    continue
+                for c in range(3):
+                    t1[c] = tx[c] - 2.0 * d_tx * nrm[i, c]
+                d_t1 = _side(nrm, off, j, t1)
+                if d_t1 <= 0.0:
+                    continue
+                s = d_rx / (d_rx + d_t1)  # rx → image(image(tx)) crosses plane j
+                for c in range(3):
+                    t2[c] = t1[c] - 2.0 * d_t1 * nrm[j, c]
+                    q2[c] = rx[k, c] + s * (t2[c] - rx[k, c])
+                if not _on_plane_patch(q2[0], q2[1], q2[2], j, ground, p, q, z0, z1):
+                    continue
+                d_q2 = _side(nrm, off, i, q2)
+                if d_q2 <= 0.0:
+                    continue
+                s2 = d_q2 / (d_q2 + d_tx)  # Q2 → image(tx) crosses plane i
+                x1 = q2[0] + s2 * (t1[0] - q2[0])
+                y1 = q2[1] + s2 * (t1[1] - q2[1])
+                zz = q2[2] + s2 * (t1[2] - q2[2])
+                if not _on_plane_patch(x1, y1, zz, i, ground, p, q, z0, z1):
+                    continue
+                out_k.append(k)
+                out_i.append(i)
+                out_j.append(j)
+                out_q1.append((x1, y1, zz))
+                out_q2.append((q2[0], q2[1], q2[2]))
+    return out_k, out_i, out_j, out_q1, out_q2
+
+
+def _group(tx, rx, node, plane_ids: list[np.ndarray], points: list[np.ndarray],
+           planes: Planes) -> PathGroup:
+    m, k = len(node), len(plane_ids)
+    verts = np.empty((m, k + 2, 3))
+    verts[:, 0], verts[:, -1] = tx, rx[node]
+    for b, pts in enumerate(points):
+        verts[:, b + 1] = pts
+    ids = np.stack(plane_ids, 1) if k else np.zeros((m, 0), np.int64)
+    letters = np.where(ids == planes.ground, "G", "W")
+    label = np.array(["".join(row) for row in letters], dtype="<U8") if k else np.full(m, "L")
+    return PathGroup(node, verts, planes.normal[ids], np.full((m, k), -1, np.int64), label)
+
+
+def specular_paths(tx_m: np.ndarray, rx_m: np.ndarray, planes: Planes, seen, lit: np.ndarray,
+                   max_reflections: int) -> list[PathGroup]:
+    """Direct and specular path candidates (not yet checked for occlusion) from one
+    transmitter [3] to receivers [N, 3]: a :class:`PathGroup` per number of bounces.
+
+    ``seen`` is the CSR (offsets [N+1], wall ids) of walls each receiver sees, ``lit`` the
+    walls the transmitter lights; ``max_reflections`` counts every bounce, ground included.
+    """
+    tx, rx = np.asarray(tx_m, float), np.asarray(rx_m, float).reshape(-1, 3)
+    offsets, seen_ids = seen
+    arrays = (planes.normal, planes.offset, planes.p, planes.q, planes.z0, planes.z1)
+    groups = [_group(tx, rx, np.arange(len(rx)), [], [], planes)]
+    if max_reflections >= 1:
+        k, i, qp = _single_kernel(tx, rx, offsets, seen_ids, planes.ground, *arrays)
+        groups.append(_group(tx, rx, np.array(k, np.int64), [np.array(i, np.int64)],
+                             [np.array(qp, float).reshape(-1, 3)], planes))
+    if max_reflections >= 2:
+        k, i, j, q1, q2 = _double_kernel(tx, rx, offsets, seen_ids,
+                                         np.asarray(lit, np.int64), planes.ground, *arrays)
+        groups.append(_group(tx, rx, np.array(k, np.int64),
+                             [np.array(i, np.int64), np.array(j, np.int64)],
+                             [np.array(q1, float).reshape(-1, 3),
+                              np.array(q2, float).reshape(-1, 3)], planes))
+    return groups

@@ -1,0 +1,103 @@
+"""Base stations: project CSV and OpenCelliD CSV readers (DESIGN.md §3 "lte")."""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+PROJECT_HEADER = ["id", "lat", "lon", "height_m", "tx_power_dbm", "frequency_hz"]
+OPENCELLID_HEADER = ["radio", "mcc", "net", "area", "cell", "unit", "lon", "lat", "range",
+                     "samples", "changeable", "created", "updated", "averageSignal"]
+
+
+class BaseStationError(ValueError):
+    """A base-station file that cannot be used; names the file and the rows."""
+
+
+# --------------------------------------------------------------------------- base stations
+
+@dataclass
+class BaseStations:
+    """Transmitters: ``ids`` [B], ``lat_deg``, ``lon_deg``, ``height_m`` (antenna above ground),
+    ``tx_power_dbm``, ``frequency_hz`` float[B]; ``counts`` of what reading kept and skipped."""
+
+    ids: list[str]
+    lat_deg: np.ndarray
+    lon_deg: np.ndarray
+    height_m: np.ndarray
+    tx_power_dbm: np.ndarray
+    frequency_hz: np.ndarray
+    counts: dict = field(default_factory=dict)
+
+    def subset(self, keep: np.ndarray) -> BaseStations:
+        idx = np.flatnonzero(keep)
+        return BaseStations([self.ids[i] for i in idx], *(getattr(self, a)[idx] for a in (
+            "lat_deg", "lon_deg", "height_m", "tx_power_dbm", "frequency_hz")),
+            counts=dict(self.counts))
+
+
+def _valid_coordinate(lat: float, lon: float) -> bool:
+    return (np.isfinite(lat) and np.isfinite(lon) and -90 <= lat <= 90 and -180 <= lon <= 180
+            and not (lat == 0 and lon == 0))
+
+
+def read_base_stations(path: str | Path, default_height_m: float = 30.0,
+                       tx_power_dbm: float = 46.0, frequency_hz: float = 2.1e9) -> BaseStations:
+    """Read a project CSV (``id,lat,lon,height_m,tx_power_dbm,frequency_hz``; '#' comments) or
+    an OpenCelliD CSV (LTE rows only, cells of one site merged by position, the defaults for
+    what the format lacks). Rows with bad coordinates are skipped and counted with their line
+    numbers in ``counts["bad_rows"]``."""
+    path = Path(path)
+    try:
+        lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
+    except OSError as exc:
+        raise BaseStationError(f"{path}: cannot read base stations ({exc})") from None
+    body = [(i + 1, ln) for i, ln in enumerate(lines) if not ln.startswith("#")]
+    if not body:
+        raise BaseStationError(f"{path}: empty base-station file")
+    header = [h.strip() for h in body[0][1].split(",")]
+    rows = list(csv.DictReader([ln for _, ln in body]))
+    numbers = [n for n, _ in body[1:]]
+    counts: dict = {"rows": len(rows), "bad_rows": []}
+    sites: dict = {}
+    if header[:len(PROJECT_HEADER)] == PROJECT_HEADER:
+        for n, row in zip(numbers, rows, strict=True):
+            try:
+                lat, lon = float(row["lat"]), float(row["lon"])
+                vals = (float(row["height_m"]), float(row["tx_power_dbm"]),
+                        float(row["frequency_hz"]))
+            except (TypeError, ValueError):
+                lat = lon = float("nan")
+            if not _valid_coordinate(lat, lon):
+                counts["bad_rows"].append(n)
+                continue
+            sites[row["id"]] = (lat, lon, *vals)
+    elif header[:len(OPENCELLID_HEADER)] == OPENCELLID_HEADER:
+        counts["lte_rows"] = 0
+        for n, row in zip(numbers, rows, strict=True):
+            if row["radio"] != "LTE":
+                continue
+            counts["lte_rows"] += 1
+            try:
+                lat, lon = float(row["lat"]), float(row["lon"])
+            except (TypeError, ValueError):
+                lat = lon = float("nan")
+            if not _valid_coordinate(lat, lon):
+                counts["bad_rows"].append(n)
+                continue
+            site = (round(lat, 5), round(lon, 5))  # one site: cells at the same position
+            sites.setdefault(site, (lat, lon, default_height_m, tx_power_dbm, frequency_hz,
+                                    f"{row['mcc']}-{row['net']}-{row['area']}-{row['cell']}"))
+        sites = {v[5]: v[:5] for v in sites.values()}
+    else:
+        raise BaseStationError(f"{path}: unknown header {','.join(header)!r}; expected "
+                               f"{','.join(PROJECT_HEADER)!r} or the OpenCelliD header")
+    counts["sites"] = len(sites)
+    counts["bad_rows_count"] = len(counts["bad_rows"])
+    counts["bad_rows"] = counts["bad_rows"][:20]
+    ids = list(sites)
+    arr = np.array([sites[i] for i in ids], dtype=float).reshape(-1, 5)
+    return BaseStations(ids, *arr.T, counts=counts)

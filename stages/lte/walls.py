@@ -1,0 +1,126 @@
+"""Wall geometry of the scene for the LTE channel: quads, what each end of a link sees, and the
+occlusion test that validates every leg of a path.
+
+The shooting here only prunes candidates (walls the base station lights, walls a receiver sees);
+every kept path is solved exactly elsewhere, and each of its legs is checked by
+:func:`legs_clear` (one batched Open3D ``test_occlusions`` call).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from stages.scene import WALL, Scene
+
+EPS_LEG_M = 0.02  # trim path legs at their end points against self-hits
+
+
+@dataclass(frozen=True)
+class WallQuads:
+    """Vertical wall rectangles: base segment p → q, heights z0..z1, outward normal (n_x, n_y),
+    plane offset (p·n). ``of_triangle`` maps scene triangles to quads (−1 for non-walls)."""
+
+    p: np.ndarray
+    q: np.ndarray
+    z0: np.ndarray
+    z1: np.ndarray
+    n: np.ndarray
+    offset: np.ndarray
+    of_triangle: np.ndarray
+
+    @classmethod
+    def from_scene(cls, scene: Scene) -> WallQuads:
+        walls = np.flatnonzero(scene.kind == WALL)
+        v = scene.vertices_m[scene.triangles[walls]]  # [W, 3, 3]
+        z0, z1 = v[:, :, 2].min(1), v[:, :, 2].max(1)
+        n = scene.normal[walls, :2]
+        along = np.stack([-n[:, 1], n[:, 0]], 1)  # direction p → q for outward n = (dy, −dx)
+        s = np.einsum("wij,wj->wi", v[:, :, :2], along)
+        p = v[np.arange(len(v)), s.argmin(1), :2]
+        q = v[np.arange(len(v)), s.argmax(1), :2]
+        key = np.round(np.column_stack([p, q, z0, z1]), 3)
+        uniq, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        of_tri = np.full(scene.n_triangles, -1, dtype=np.int64)
+        of_tri[walls] = inv.ravel()
+        nq = n[first]
+        return cls(p[first], q[first], z0[first], z1[first], nq,
+                   (p[first] * nq).sum(1), of_tri)
+
+    def __len__(self) -> int:
+        return len(self.z0)
+
+    def arrays(self):
+        return (self.p, self.q, self.z0, self.z1, self.n, self.offset)
+
+
+def fibonacci_sphere(n: int) -> np.ndarray:
+    """n nearly uniform unit vectors [n, 3] (golden-angle spiral)."""
+    k = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * k / n
+    phi = np.pi * (1.0 + 5.0**0.5) * k
+    r = np.sqrt(1.0 - z**2)
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+
+
+def _first_hit_quads(scene: Scene, quads: WallQuads, origins: np.ndarray,
+                     directions: np.ndarray) -> np.ndarray:
+    import open3d as o3d
+
+    rays = np.empty((len(origins), 6), dtype=np.float32)
+    rays[:, :3], rays[:, 3:] = origins, directions
+    hit = scene.raycasting.cast_rays(o3d.core.Tensor.from_numpy(rays))
+    t = hit["t_hit"].numpy()
+    prim = np.where(np.isfinite(t), hit["primitive_ids"].numpy(), 0).astype(np.int64)
+    return np.where(np.isfinite(t), quads.of_triangle[prim], -1)
+
+
+def walls_seen_from_points(scene: Scene, quads: WallQuads, points_m: np.ndarray,
+                           n_azimuths: int = 360,
+                           elevations_deg=(0.0, 5.0, 12.0, 22.0, 35.0, 55.0)):
+    """Walls each point sees: CSR (offsets [N+1], quad ids) from a fan of rays around it."""
+    az = np.radians((np.arange(n_azimuths) + 0.5) * 360.0 / n_azimuths)
+    el = np.radians(np.asarray(elevations_deg))
+    e, a = np.meshgrid(el, az, indexing="ij")
+    fan = np.column_stack([np.cos(e.ravel()) * np.sin(a.ravel()),
+                           np.cos(e.ravel()) * np.cos(a.ravel()), np.sin(e.ravel())])
+    m = len(fan)
+    q = _first_hit_quads(scene, quads, np.repeat(points_m, m, 0), np.tile(fan, (len(points_m), 1)))
+    q = q.reshape(len(points_m), m)
+    ids = [np.unique(row[row >= 0]) for row in q]
+    offsets = np.concatenate([[0], np.cumsum([len(i) for i in ids])])
+    return offsets, (np.concatenate(ids) if ids else np.zeros(0, np.int64))
+
+
+def walls_lit_from(scene: Scene, quads: WallQuads, tx_m: np.ndarray, n_rays: int) -> np.ndarray:
+    """Walls a transmitter illuminates: first hits of ``n_rays`` rays over its sphere."""
+    dirs = fibonacci_sphere(n_rays)
+    q = _first_hit_quads(scene, quads, np.repeat(tx_m[None], n_rays, 0), dirs)
+    return np.unique(q[q >= 0])
+
+
+def legs_clear(scene: Scene, starts: list[np.ndarray], ends: list[np.ndarray]) -> np.ndarray:
+    """True where every leg start → end [M, 3] of a path is unobstructed (one batched call)."""
+    import open3d as o3d
+
+    if not starts or len(starts[0]) == 0:
+        return np.zeros(len(starts[0]) if starts else 0, dtype=bool)
+    a, b = np.concatenate(starts), np.concatenate(ends)
+    vec = b - a
+    length = np.linalg.norm(vec, axis=1, keepdims=True)
+    unit = vec / np.maximum(length, 1e-9)
+    rays = np.empty((len(a), 6), dtype=np.float32)
+    rays[:, :3] = a + EPS_LEG_M * unit
+    rays[:, 3:] = unit * np.maximum(length - 2 * EPS_LEG_M, 0.0)
+    hit = scene.raycasting.test_occlusions(o3d.core.Tensor.from_numpy(rays), tnear=0.0,
+                                           tfar=1.0).numpy().astype(bool)
+    return ~hit.reshape(len(starts), -1).any(axis=0)
+
+
+def subset_rows(offsets: np.ndarray, ids: np.ndarray, rows: np.ndarray):
+    """The CSR rows ``rows`` of (offsets, ids), e.g. of :func:`walls_seen_from_points`."""
+    parts = [ids[offsets[r]:offsets[r + 1]] for r in rows]
+    lengths = np.array([len(p) for p in parts], dtype=np.int64)
+    return (np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
+            np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, np.int64))

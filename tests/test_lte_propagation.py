@@ -1,0 +1,248 @@
+"""Truth tests of the LTE channel beyond single specular bounces: wall–ground paths, UTD edge
+diffraction, polarimetric reflection, reciprocity, and over-rooftop multiple diffraction."""
+
+import numpy as np
+import pytest
+import shapely
+from scipy.optimize import minimize_scalar
+
+from stages.frames import C_M_S
+from stages.lte import (
+    SceneGeometry,
+    Wedges,
+    bullington_loss_db,
+    fresnel_parameter,
+    knife_edge_loss_db,
+    propagation_paths,
+    reflect_field,
+    rooftop_paths,
+    taut_string,
+    utd_coefficients,
+)
+from stages.lte.diffraction import diffract_field
+from stages.materials import fresnel_coefficients, relative_permittivity
+from stages.scene import scene_from_footprints
+
+F_HZ = 2.1e9
+LAMBDA = C_M_S / F_HZ
+K = 2 * np.pi / LAMBDA
+
+
+def _labelled(paths, label):
+    return paths.delay_s[paths.label == label] * C_M_S
+
+
+def test_wall_then_ground_is_the_double_image():
+    scene = scene_from_footprints([shapely.box(20, -300, 21, 300)], [40.0])
+    tx, rx = np.array([-100.0, -200.0, 30.0]), np.array([[0.0, 50.0, 1.5]])
+    p = propagation_paths(scene, tx, rx, F_HZ, diffraction=False)[0]
+    image = tx * [1, 1, -1]
+    image[0] = 40 - tx[0]  # mirrored in x = 20, then in z = 0
+    np.testing.assert_allclose(_labelled(p, "WG"), [np.linalg.norm(rx[0] - image)], rtol=1e-12)
+    wall_pt, ground_pt = p.points_m[p.label == "WG"][0, :2]
+    assert wall_pt[0] == pytest.approx(20.0, abs=1e-9) and ground_pt[2] == pytest.approx(0.0)
+    # GW would need its wall point below ground here (receiver 20 m from the wall, 1.5 m up)
+    assert "GW" not in p.label
+
+
+def test_ground_then_wall_when_the_receiver_is_high():
+    scene = scene_from_footprints([shapely.box(20, -300, 21, 300)], [60.0])
+    tx, rx = np.array([-100.0, -200.0, 10.0]), np.array([[15.0, 50.0, 30.0]])
+    p = propagation_paths(scene, tx, rx, F_HZ, diffraction=False)[0]
+    image = tx * [1, 1, -1]
+    image[0] = 40 - tx[0]
+    np.testing.assert_allclose(_labelled(p, "GW"), [np.linalg.norm(rx[0] - image)], rtol=1e-12)
+
+
+def test_roof_edge_diffraction_follows_fermat():
+    scene = scene_from_footprints([shapely.box(-200, -10, 200, 10)], [20.0])
+    tx, rx = np.array([0.0, -60.0, 40.0]), np.array([[5.0, 40.0, 1.5]])
+    p = propagation_paths(scene, tx, rx, F_HZ)[0]
+    assert "L" not in p.label and p.label[0] == "D"
+    edge_y, edge_z = 10.0, 20.0  # the roof edge on the receiver's side
+
+    def length(x):
+        e = np.array([x, edge_y, edge_z])
+        return np.linalg.norm(tx - e) + np.linalg.norm(rx[0] - e)
+
+    best = minimize_scalar(length, bounds=(-200, 200), method="bounded",
+                           options={"xatol": 1e-9}).fun
+    assert p.delay_s[0] * C_M_S == pytest.approx(best, abs=1e-3)
+
+
+def _half_plane_ratio_db(h_m: float, d1: float = 500.0, d2: float = 500.0):
+    """UTD field of a perfectly conducting half-plane x = 0, z < h (edge along y) relative to
+    free space, for terminals 10 m up on either side: (soft, hard) in dB, and ν."""
+    s_prime = np.hypot(d1, h_m - 10.0)
+    s = np.hypot(d2, h_m - 10.0)
+    angle = np.arctan2(h_m - 10.0, d1)  # below the horizontal through the edge, both sides
+    phi_p, phi = np.pi / 2 - angle, 3 * np.pi / 2 + angle  # from the 0-face (−z side, n0 = −x)
+    dist_l = s * s_prime / (s + s_prime)
+    d_s, d_h = utd_coefficients(phi, phi_p, 1.0, 2.0, dist_l, K, -1.0, 1.0, -1.0, 1.0)
+    spread = 1 / np.sqrt(s * s_prime * (s + s_prime))
+    nu = fresnel_parameter(h_m - 10.0, d1, d2, LAMBDA)
+    return (20 * np.log10(np.abs(d_s) * spread * (d1 + d2)),
+            20 * np.log10(np.abs(d_h) * spread * (d1 + d2)), nu)
+
+
+@pytest.mark.parametrize("h_m", [14.0, 19.0, 26.0])
+def test_utd_half_plane_equals_knife_edge_in_the_shadow(h_m):
+    soft, hard, nu = _half_plane_ratio_db(h_m)
+    assert nu > 0.9
+    assert soft == pytest.approx(-knife_edge_loss_db(nu), abs=1.0)
+    assert hard == pytest.approx(-knife_edge_loss_db(nu), abs=1.0)
+
+
+def _square_wedge() -> Wedges:
+    """A 90° concrete wedge along y at the origin: 0-face the roof (z = 0, x < 0), n-face the
+    wall (x = 0, z < 0)."""
+    return Wedges(a_m=np.array([[0.0, -100, 0]]), b_m=np.array([[0.0, 100, 0]]),
+                  e=np.array([[0.0, 1.0, 0]]), t0=np.array([[-1.0, 0, 0]]),
+                  n0=np.array([[0.0, 0, 1]]), nn=np.array([[1.0, 0, 0]]), n=np.array([1.5]),
+                  face0=np.zeros(1, int), facen=np.zeros(1, int),
+                  quad_offsets=np.zeros(1, int), quad_wedges=np.zeros(0, int))
+
+
+def test_square_wedge_frame_is_consistent():
+    w = _square_wedge()
+    np.testing.assert_allclose(np.cross(w.t0, w.n0), w.e)  # ê = t̂0 × n̂0
+    tn = np.cos(1.5 * np.pi) * w.t0 + np.sin(1.5 * np.pi) * w.n0  # direction(nπ) = n-face
+    np.testing.assert_allclose(tn, [[0.0, 0.0, -1.0]], atol=1e-12)
+
+
+@pytest.mark.parametrize("pol", [np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0])])
+def test_total_field_is_continuous_across_the_shadow_boundary(pol):
+    """GO field + UTD field of a concrete 90° wedge, just lit and just shadowed: equal."""
+    w = _square_wedge()
+    eta = relative_permittivity(F_HZ)
+    src = np.array([-300.0, 0.0, 40.0])
+    k_in = -src / np.linalg.norm(src)
+    s_prime = np.linalg.norm(src)
+    field_in = pol - (pol @ k_in) * k_in  # transverse incident field
+    totals = []
+    for delta in (-1e-6, 1e-6):  # rotate the observer about the edge past the boundary
+        c, s_ = np.cos(delta), np.sin(delta)
+        k_out = np.array([k_in[0] * c - k_in[2] * s_, 0.0, k_in[0] * s_ + k_in[2] * c])
+        s = 200.0
+        e_d = diffract_field(field_in[None].astype(complex), k_in[None], k_out[None], w,
+                             np.zeros(1, int), np.array([s_prime]), np.array([s]), K,
+                             lambda cos: fresnel_coefficients(cos, eta))[0]
+        e_d = e_d * np.sqrt(s_prime / (s * (s + s_prime))) * np.exp(-1j * K * s)
+        lit = delta > 0  # rotating up, away from the wall face, leaves the shadow
+        go = field_in * np.exp(-1j * K * s) * s_prime / (s + s_prime) if lit else 0
+        totals.append(go + e_d)
+    np.testing.assert_allclose(totals[0], totals[1], rtol=1e-3, atol=1e-6)
+
+
+def test_polarimetric_reflection_reduces_to_te_and_tm():
+    eta = relative_permittivity(F_HZ)
+    k_in = np.array([[np.cos(0.4), np.sin(0.4), 0.0]])  # horizontal, onto the wall x = const
+    wall = np.array([[-1.0, 0.0, 0.0]])
+    vertical = np.array([[0.0, 0.0, 1.0]], complex)  # E ⊥ plane of incidence: TE
+    out, _ = reflect_field(vertical, k_in, wall, eta)
+    te, tm = fresnel_coefficients(np.cos(0.4), eta)
+    np.testing.assert_allclose(out[0], te * vertical[0], atol=1e-12)
+    # a descending ray onto the ground with E in the plane of incidence: TM, |E_r| = |Γ_TM|
+    k_g = np.array([[np.cos(0.3), 0.0, -np.sin(0.3)]])
+    e_p = np.array([[np.sin(0.3), 0.0, np.cos(0.3)]], complex)
+    out, k_r = reflect_field(e_p, k_g, np.array([[0.0, 0.0, 1.0]]), eta)
+    tm_g = fresnel_coefficients(np.sin(0.3), eta)[1]
+    assert np.linalg.norm(out[0]) == pytest.approx(abs(tm_g), rel=1e-12)
+    assert abs(out[0] @ k_r[0]) < 1e-12  # still transverse
+    # perfect conductor at normal incidence reverses the field whatever its polarisation
+    out, _ = reflect_field(np.array([[0.3, 0.7j, 0.0]]), np.array([[0.0, 0.0, -1.0]]),
+                           np.array([[0.0, 0.0, 1.0]]), 1e12 - 1e12j)
+    np.testing.assert_allclose(out[0], [-0.3, -0.7j, 0.0], atol=1e-5)
+
+
+def test_utd_is_reciprocal_for_a_perfect_conductor():
+    rng = np.random.default_rng(3)
+    n = rng.uniform(1.2, 2.0, 50)
+    phi, phi_p = rng.uniform(0.05, 1, (2, 50)) * n * np.pi
+    args = (np.ones(50), n, rng.uniform(5, 500, 50), K, -1.0, 1.0, -1.0, 1.0)
+    np.testing.assert_allclose(utd_coefficients(phi, phi_p, *args),
+                               utd_coefficients(phi_p, phi, *args), rtol=1e-9)
+
+
+def test_channel_is_reciprocal():
+    """Swapping the ends keeps every delay and every specular gain; the concrete wedges' UTD
+    gains differ by Luebbers' face coefficients (0-face at the incident ray, n-face at the
+    diffracted one), a known non-reciprocity of that heuristic: bounded here by 2 dB."""
+    scene = scene_from_footprints([shapely.box(20, -300, 21, 300),
+                                   shapely.box(-40, -20, -10, 10)], [40.0, 25.0])
+    a, b = np.array([-100.0, -150.0, 3.0]), np.array([5.0, 60.0, 2.0])
+    geometry = SceneGeometry(scene)
+    ab = propagation_paths(scene, a, b[None], F_HZ, geometry=geometry)[0]
+    ba = propagation_paths(scene, b, a[None], F_HZ, geometry=geometry)[0]
+    assert len(ab.delay_s) >= 4
+    np.testing.assert_allclose(np.sort(ab.delay_s), np.sort(ba.delay_s), rtol=1e-12)
+    spec = np.char.find(ab.label.astype(str), "D") < 0
+    spec_ba = np.char.find(ba.label.astype(str), "D") < 0
+    np.testing.assert_allclose(np.sort(np.abs(ab.gain[spec])), np.sort(np.abs(ba.gain[spec_ba])),
+                               rtol=1e-9)
+    ratio_db = 20 * np.log10(np.abs(ab.gain[~spec]) / np.abs(ba.gain[~spec_ba]))
+    assert np.abs(ratio_db).max() < 2.0
+
+
+# --------------------------------------------------------------------------- over the roofs
+
+def test_taut_string_and_two_screen_delay():
+    scene = scene_from_footprints([shapely.box(300, -50, 310, 50), shapely.box(600, -50, 610, 50)],
+                                  [25.0, 18.0])
+    tx, rx = np.array([0.0, 0.0, 12.0]), np.array([[1000.0, 0.0, 1.5]])
+    geometry = SceneGeometry(scene)
+    over = rooftop_paths(geometry.roofs, tx, rx, F_HZ)
+    # the string: tx → both roof edges of screen 1 (x = 300, 310; 25 m) → far edge of
+    # screen 2 (x = 610, 18 m) → rx; the near edge of screen 2 lies under it
+    corners = np.array([[0.0, 12.0], [300.0, 25.0], [310.0, 25.0], [610.0, 18.0],
+                        [1000.0, 1.5]])
+    expect = np.hypot(*np.diff(corners, axis=0).T).sum()
+    assert over.label.tolist() == ["DDD"]
+    assert over.length_m[0] == pytest.approx(expect, abs=1e-3)
+    d = np.array([0.0, 300, 310, 600, 610, 1000])
+    z = np.array([12.0, 25, 25, 18, 18, 1.5])
+    assert taut_string(d, z).tolist() == [0, 1, 2, 4, 5]
+    assert over.loss_db[0] == pytest.approx(bullington_loss_db(d, z, LAMBDA))
+
+
+def test_line_of_sight_gets_no_rooftop_path():
+    scene = scene_from_footprints([shapely.box(300, -50, 310, 50)], [10.0])
+    geometry = SceneGeometry(scene)
+    over = rooftop_paths(geometry.roofs, np.array([0.0, 0.0, 30.0]),
+                         np.array([[1000.0, 0.0, 20.0]]), F_HZ, first_order=False)
+    assert len(over.node) == 0
+
+
+def test_single_edge_bullington_is_the_knife_edge():
+    d, z = np.array([0.0, 400.0, 1000.0]), np.array([10.0, 30.0, 1.5])
+    h = z[1] - (z[0] + (z[2] - z[0]) * 0.4)
+    j = knife_edge_loss_db(fresnel_parameter(h, 400.0, 600.0, LAMBDA))
+    # one edge: the equivalent edge is that edge; P.526's correction adds its 10 + 0.02 d term
+    assert bullington_loss_db(d, z, LAMBDA) == pytest.approx(j + (1 - np.exp(-j / 6)) * 10.02)
+    # J(ν) itself: ITU-R P.526-15 eq. 31 values (ν = 0 → 6.0 dB, ν = 1 → 13.9 dB)
+    assert knife_edge_loss_db(0.0) == pytest.approx(6.03, abs=0.01)
+    assert knife_edge_loss_db(1.0) == pytest.approx(13.93, abs=0.02)
+
+
+def _ep_and_deygout(d, z):
+    """Epstein–Peterson and Deygout losses of a profile, written out independently."""
+    ep = sum(knife_edge_loss_db(fresnel_parameter(
+        z[i] - (z[i - 1] + (z[i + 1] - z[i - 1]) * (d[i] - d[i - 1]) / (d[i + 1] - d[i - 1])),
+        d[i] - d[i - 1], d[i + 1] - d[i], LAMBDA)) for i in range(1, len(d) - 1))
+
+    def dey(i, j):
+        if j - i < 2:
+            return 0.0
+        mid = np.arange(i + 1, j)
+        nu = fresnel_parameter(z[mid] - (z[i] + (z[j] - z[i]) * (d[mid] - d[i]) / (d[j] - d[i])),
+                               d[mid] - d[i], d[j] - d[mid], LAMBDA)
+        m = mid[np.argmax(nu)]
+        return float(knife_edge_loss_db(nu.max())) + dey(i, m) + dey(m, j)
+
+    return float(ep), dey(0, len(d) - 1)
+
+
+def test_two_equal_screens_lie_in_the_epstein_peterson_deygout_bracket():
+    d, z = np.array([0.0, 400, 600, 1000]), np.array([10.0, 20, 20, 10])
+    ep, dey = _ep_and_deygout(d, z)
+    assert ep < bullington_loss_db(d, z, LAMBDA) < dey
