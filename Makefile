@@ -10,7 +10,7 @@ STAGES := city scene nodes sky atlas lte integrity route report
 OVERRIDES := $(if $(START),--set trip.start=$(START)) $(if $(TARGET),--set trip.target=$(TARGET)) \
              $(if $(DEPART),--set trip.departure_utc=$(DEPART))
 
-.PHONY: setup syslibs browser test lint bench demo clean $(STAGES)
+.PHONY: setup syslibs browser test lint bench validate-lte demo clean $(STAGES)
 
 setup: syslibs $(STAMP)
 
@@ -49,6 +49,14 @@ lint: setup
 
 bench: setup
 	$(PY) -m bench
+
+# LTE channel vs Sionna RT (own venv; Debian libllvm19 for Dr.Jit's CPU backend: LLVM 15 crashes)
+validate-lte: setup
+	@ldconfig -p | grep -q 'libLLVM-19.so' || (apt-get update -q >/dev/null && \
+	  apt-get install -y -q libllvm19 >/dev/null)
+	@test -x .venv-sionna/bin/python || ($(PYTHON) -m venv .venv-sionna && \
+	  .venv-sionna/bin/pip install -q 'sionna-rt==2.2.0')
+	$(PY) -m bench.lte_vs_sionna
 
 $(STAGES): setup
 	$(PY) -m pipeline run $@ --scenario $(SCENARIO) $(OVERRIDES)

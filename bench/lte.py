@@ -12,7 +12,8 @@ def run() -> dict:
         cfg, _, report = timed_stage("lte", tmp)
     s = report.summary
     return {"base_stations": s["base_stations"], "nodes": s["nodes"],
-            "max_reflections": cfg.lte.max_reflections, "rays_per_bs": cfg.lte.rays,
+            "max_reflections": cfg.lte.max_reflections, "diffraction": cfg.lte.diffraction,
+            "rays_per_bs": cfg.lte.rays,
             "pairs_per_s": s["pairs_per_s"], "lte_chunks_seconds": s["seconds"],
             "stage_seconds_incl_io": round(report.seconds, 2),
             "received_fraction": s["received_fraction"], "median_paths": s["median_paths"],

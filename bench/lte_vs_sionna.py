@@ -1,0 +1,169 @@
+"""LTE channel against Sionna RT on the same mesh: a street canyon and three Helsinki patches.
+
+``make validate-lte`` runs this (not part of ``make test``): it builds each scene with the
+project's :func:`stages.scene.scene_from_footprints`, traces the project's channel, writes the
+mesh (shared vertices, so Sionna finds the wedges) and the antennas, runs
+``bench/sionna/trace.py`` in ``.venv-sionna`` with the same interactions (LOS, specular depth
+2, first-order diffraction, ITU concrete, V-polarised isotropic antennas), and compares
+coverage, path delays, per-path power, first arrivals, total power and pairs per second.
+Over-rooftop paths (two or more diffractions) have no Sionna counterpart and are left out of
+the path matching; they are counted separately.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import shapely
+
+from bench.common import write
+from stages.frames import C_M_S
+from stages.lte import propagation_paths
+from stages.scene import scene_from_footprints
+
+F_HZ = 2.1e9
+THRESHOLD_DB = -130.0
+MATCH_M = 0.01
+N_RX = 50
+SIONNA_PY = Path(".venv-sionna/bin/python")
+LLVM = "/usr/lib/x86_64-linux-gnu/libLLVM-19.so"
+
+
+def _canyon():
+    walls = [shapely.box(-25, -300, -10, 300), shapely.box(10, -300, 25, 300)]
+    y = np.linspace(-250, 250, N_RX)
+    rx = np.column_stack([np.where(np.arange(N_RX) % 2, 6.0, -6.0), y, np.full(N_RX, 1.5)])
+    return "canyon", walls, np.array([20.0, 24.0]), np.array([0.0, -330.0, 30.0]), rx
+
+
+def _helsinki_patches():
+    """Three 300 m patches of the demo city around road nodes at the 25/50/75 % quantiles of
+    easting; transmitter 5 m over the centre of the patch's tallest roof; 50 road nodes."""
+    from pipeline.config import load_config
+    from pipeline.runner import Runner
+
+    with tempfile.TemporaryDirectory() as tmp:
+        runner = Runner(load_config("data/scenarios/helsinki.toml"), tmp, echo=lambda s: None)
+        runner.run("nodes")
+        city, nodes = runner.artifact("city"), runner.artifact("nodes")
+    polys = np.asarray(city.buildings.geometry)
+    heights = city.buildings["height_m"].to_numpy()
+    xyz = nodes.enu_m[~nodes.nodes["building_id"].ge(0).to_numpy()]
+    out = []
+    for q in (25, 50, 75):
+        c = xyz[np.argsort(xyz[:, 0])[int(q / 100 * (len(xyz) - 1))], :2]
+        box = shapely.box(*(c - 150), *(c + 150))
+        keep = shapely.intersects(polys, box)
+        tall = np.flatnonzero(keep)[np.argmax(heights[keep])]
+        centre = shapely.centroid(polys[tall])
+        tx = np.array([centre.x, centre.y, heights[tall] + 5.0])
+        inside = np.flatnonzero(shapely.contains_xy(box, xyz[:, 0], xyz[:, 1]))
+        rx = xyz[inside[np.linspace(0, len(inside) - 1, N_RX).astype(int)]]
+        out.append((f"helsinki-{q}", list(polys[keep]), heights[keep], tx, rx))
+    return out
+
+
+def _write_ply(scene, path: Path) -> None:
+    header = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(scene.vertices_m)}\n"
+              "property float x\nproperty float y\nproperty float z\n"
+              f"element face {scene.n_triangles}\nproperty list uchar int vertex_indices\n"
+              "end_header\n").encode()
+    faces = np.empty(scene.n_triangles, dtype=[("n", "u1"), ("v", "<i4", (3,))])
+    faces["n"], faces["v"] = 3, scene.triangles
+    path.write_bytes(header + scene.vertices_m.astype("<f4").tobytes() + faces.tobytes())
+
+
+def _compare(ours, theirs, n_rx: int) -> dict:
+    strong = 20 * np.log10(np.maximum(np.abs(theirs["gain"]), 1e-300)) >= THRESHOLD_DB
+    s_rx, s_len = theirs["rx"][strong], theirs["delay_s"][strong] * C_M_S
+    s_db = 20 * np.log10(np.abs(theirs["gain"][strong]))
+    s_lab = theirs["label"][strong]
+    rows = {"specular": [], "diffracted": []}
+    found_theirs = np.zeros(len(s_rx), bool)
+    for r, p in enumerate(ours):
+        single = np.array([lab.count("D") <= 1 for lab in p.label], bool)
+        for length, gain, lab in zip(p.delay_s[single] * C_M_S, p.gain[single],
+                                     p.label[single], strict=True):
+            cand = np.flatnonzero((s_rx == r) & (np.abs(s_len - length) <= MATCH_M))
+            kind = "diffracted" if "D" in lab else "specular"
+            if len(cand) == 0:
+                rows[kind].append((False, np.nan))
+                continue
+            best = cand[np.argmin(np.abs(s_db[cand] - 20 * np.log10(abs(gain))))]
+            found_theirs[best] = True
+            rows[kind].append((True, 20 * np.log10(abs(gain)) - s_db[best]))
+    ours_rx = np.array([len(p.delay_s) > 0 for p in ours])
+    theirs_rx = np.isin(np.arange(n_rx), s_rx)
+    first_equal, total_db = [], []
+    for r, p in enumerate(ours):
+        mine = np.flatnonzero(s_rx == r)
+        if len(p.delay_s) and len(mine):
+            first_equal.append(abs(p.delay_s[0] * C_M_S - s_len[mine].min()) <= MATCH_M)
+            total_db.append(10 * np.log10((np.abs(p.gain) ** 2).sum())
+                            - 10 * np.log10((10 ** (s_db[mine] / 10)).sum()))
+    out = {"receivers": n_rx, "received_project": int(ours_rx.sum()),
+           "received_sionna": int(theirs_rx.sum()),
+           "first_arrival_equal_fraction": float(np.mean(first_equal)) if first_equal else None,
+           "total_power_diff_db_median": float(np.median(total_db)) if total_db else None,
+           "total_power_diff_db_p90_abs": float(np.percentile(np.abs(total_db), 90))
+           if total_db else None,
+           "sionna_paths": int(len(s_rx)),
+           "sionna_paths_found_by_project_fraction": float(found_theirs.mean())
+           if len(s_rx) else None,
+           "sionna_missed_by_label": {lab: int(((s_lab == lab) & ~found_theirs).sum())
+                                      for lab in np.unique(s_lab)},
+           "over_rooftop_paths_project": int(sum((np.char.count(p.label.astype(str), "D") > 1
+                                                  ).sum() for p in ours))}
+    for kind, tol in (("specular", 1.0), ("diffracted", 2.0)):
+        ok = np.array([m for m, _ in rows[kind]], bool)
+        diff = np.array([d for m, d in rows[kind] if m])
+        out[kind] = {"project_paths": int(len(ok)),
+                     "matched_within_1cm_fraction": float(ok.mean()) if len(ok) else None,
+                     f"power_within_{tol:g}dB_fraction": float(np.mean(np.abs(diff) <= tol))
+                     if len(diff) else None,
+                     "power_diff_db_median": float(np.median(diff)) if len(diff) else None}
+    return out
+
+
+def run() -> dict:
+    if not SIONNA_PY.exists():
+        raise SystemExit("no .venv-sionna: run 'make validate-lte'")
+    env = dict(os.environ, DRJIT_LIBLLVM_PATH=LLVM)
+    cases, results = [_canyon(), *_helsinki_patches()], []
+    for name, polys, heights, tx, rx in cases:
+        scene = scene_from_footprints(polys, heights)
+        propagation_paths(scene, tx, rx[:2], F_HZ)  # warm-up (JIT), not timed
+        t0 = time.perf_counter()
+        ours = propagation_paths(scene, tx, rx, F_HZ, threshold_db=THRESHOLD_DB)
+        ours_s = time.perf_counter() - t0
+        with tempfile.TemporaryDirectory() as tmp:
+            d = Path(tmp)
+            _write_ply(scene, d / "mesh.ply")
+            np.savez(d / "case.npz", tx=tx, rx=rx, frequency_hz=F_HZ, samples=10**6)
+            subprocess.run([str(SIONNA_PY), "bench/sionna/trace.py", tmp], check=True, env=env)
+            theirs = dict(np.load(d / "sionna.npz"))
+        row = {"case": name, "buildings": len(polys), "triangles": scene.n_triangles,
+               **_compare(ours, theirs, len(rx)), "project_seconds": round(ours_s, 3),
+               "sionna_seconds": round(float(theirs["seconds"]), 3),
+               "project_pairs_per_s": round(len(rx) / ours_s, 1),
+               "sionna_pairs_per_s": round(len(rx) / float(theirs["seconds"]), 1),
+               "sionna_version": str(theirs["version"])}
+        row["speedup"] = round(row["project_pairs_per_s"] / row["sionna_pairs_per_s"], 1)
+        results.append(row)
+        print(name, row, file=sys.stderr)
+    return {"frequency_hz": F_HZ, "threshold_db": THRESHOLD_DB, "match_m": MATCH_M,
+            "settings": "project: max_reflections 2, diffraction on (D, GD, DG + over-rooftop); "
+                        "Sionna RT: max_depth 2, LOS, specular, diffraction (wedges, lit region "
+                        "too), no refraction/diffuse, ITU concrete 1 m slab, 1e6 samples/src; "
+                        "both V-pol isotropic; Sionna timed after a warm-up call, CPU (LLVM)",
+            "cases": results}
+
+
+if __name__ == "__main__":
+    print(write("lte_vs_sionna", run()))
