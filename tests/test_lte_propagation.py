@@ -99,7 +99,6 @@ def _square_wedge() -> Wedges:
     return Wedges(a_m=np.array([[0.0, -100, 0]]), b_m=np.array([[0.0, 100, 0]]),
                   e=np.array([[0.0, 1.0, 0]]), t0=np.array([[-1.0, 0, 0]]),
                   n0=np.array([[0.0, 0, 1]]), nn=np.array([[1.0, 0, 0]]), n=np.array([1.5]),
-                  face0=np.zeros(1, int), facen=np.zeros(1, int),
                   quad_offsets=np.zeros(1, int), quad_wedges=np.zeros(0, int))
 
 

@@ -36,7 +36,7 @@ VALIDATION_OFFSET_M = 0.02  # diffraction points are tested this far off the edg
 class Wedges:
     """Diffracting edges of a scene: ``a_m``, ``b_m`` [E, 3] end points (a → b along ê),
     ``e``, ``t0``, ``n0``, ``nn`` [E, 3] edge direction, 0-face tangent and normal, n-face
-    normal, ``n`` [E] exterior angle / π, ``face0``, ``facen`` [E] triangle ids, and the CSR
+    normal, ``n`` [E] exterior angle / π, and the CSR
     ``quad_offsets`` [Q+1], ``quad_wedges`` of the wedges on each wall quad."""
 
     a_m: np.ndarray
@@ -46,8 +46,6 @@ class Wedges:
     n0: np.ndarray
     nn: np.ndarray
     n: np.ndarray
-    face0: np.ndarray
-    facen: np.ndarray
     quad_offsets: np.ndarray
     quad_wedges: np.ndarray
 
@@ -75,8 +73,11 @@ class Wedges:
         va, vb = edges[first, 0], edges[first, 1]
         fa, fb = face[first], face[first + 1]
         v = scene.vertices_m
-        grounded = lambda f: (scene.kind[f] == GROUND) | (  # noqa: E731
-            (scene.kind[f] == FLOOR) & (v[tri[f]][:, :, 2].max(1) < 1e-6))
+
+        def grounded(f):  # the ground, or a floor resting on it
+            return (scene.kind[f] == GROUND) | ((scene.kind[f] == FLOOR)
+                                                & (v[tri[f]][:, :, 2].max(1) < 1e-6))
+
         na, nb = scene.normal[fa], scene.normal[fb]
         mid = 0.5 * (v[va] + v[vb])
         u = v[vb] - v[va]
@@ -102,7 +103,7 @@ class Wedges:
         pairs = np.unique(pairs, axis=0)
         n_quads = int(wall_of_triangle.max()) + 1 if len(wall_of_triangle) else 0
         offsets = np.searchsorted(pairs[:, 0], np.arange(n_quads + 1)).astype(np.int64)
-        return cls(a, b, e, ta, na, nb, n, fa, fb, offsets, pairs[:, 1].astype(np.int64))
+        return cls(a, b, e, ta, na, nb, n, offsets, pairs[:, 1].astype(np.int64))
 
     def phi(self, idx: np.ndarray, direction: np.ndarray) -> np.ndarray:
         """Angle φ ∈ [0, 2π) of directions [M, 3] (from the edge) around wedges ``idx`` [M]."""

@@ -52,11 +52,6 @@ class Paths:
     label: np.ndarray
     points_m: np.ndarray
 
-    @property
-    def n_interactions(self) -> np.ndarray:
-        """Number of interactions of each path [L] (0 for the direct path)."""
-        return np.array([0 if lab == "L" else len(lab) for lab in self.label], dtype=np.int64)
-
 
 def free_space_gain(length_m, frequency_hz: float) -> np.ndarray:
     """Amplitude gain λ / (4π L) of free space (Friis)."""
