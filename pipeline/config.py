@@ -72,6 +72,21 @@ class GpsSection:
     epoch_step_s: float = _opt(30.0, 1.0, 3600.0)
     el_mask_deg: float = _opt(5.0, 0.0, 45.0, doc="elevation mask (DESIGN.md §3)")
     sigma_ura_m: float = _opt(1.0, 0.0, 100.0, doc="user range accuracy (DESIGN.md §3)")
+    reception: str = _opt("cn0", choices=("cn0", "geometric"), doc="cn0: a signal is "
+                          "tracked at C/N0 ≥ cn0_threshold_dbhz, σ from its C/N0; geometric: "
+                          "every geometric reflection, elevation-model σ (the seed)")
+    cn0_threshold_dbhz: float = _opt(25.0, 0.0, 60.0, doc="conventional tracking threshold "
+                                     "(Kaplan & Hegarty 2006 §5.6 PLL rule of thumb)")
+    rx_power_dbw: float = _opt(-158.5, -180.0, -120.0, doc="IS-GPS-200 §3.3.1.6 minimum "
+                               "received L1 C/A power")
+    antenna_gain_zenith_dbic: float = _opt(3.0, -20.0, 20.0, doc="typical L1 patch")
+    antenna_gain_5deg_dbic: float = _opt(-5.5, -30.0, 20.0, doc="RTCA DO-228 minimum at 5°")
+    antenna_axial_ratio_db: float = _opt(3.0, 0.01, 40.0, doc="at zenith; usual patch "
+                                         "specification (LHCP rejection 15.3 dB)")
+    noise_figure_db: float = _opt(2.0, 0.0, 20.0, doc="active antenna LNA + front end")
+    dll_bandwidth_hz: float = _opt(1.0, 0.01, 20.0, doc="carrier-aided code loop")
+    dll_spacing_chips: float = _opt(0.1, 0.01, 1.99, doc="narrow correlator (Van "
+                                    "Dierendonck, Fenton & Ford 1992)")
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ from stages import city as city_mod
 from stages import lte as lte_mod
 from stages import mhss as mhss_mod
 from stages import nodes as nodes_mod
+from stages import reception as reception_mod
 from stages import report as report_mod
 from stages import route as route_mod
 from stages import scene as scene_mod
@@ -214,6 +215,9 @@ def _node_positions(d: Path) -> np.ndarray:
     return load_nodes(d).enu_m
 
 
+ATLAS_LOSS_ARRAYS = ("reflection_loss_q", "co_loss_q", "cross_loss_q")  # stored order
+
+
 def _atlas_chunk(i0: int, i1: int, done_dir: str, zarr_path: str, scene_dir: str,
                  nodes_dir: str, grid: tuple) -> dict:
     import time
@@ -224,12 +228,13 @@ def _atlas_chunk(i0: int, i1: int, done_dir: str, zarr_path: str, scene_dir: str
     scene = worker_cached(("scene", scene_dir), lambda: _warm_scene(Path(scene_dir)))
     planes = worker_cached(("planes", scene_dir), lambda: atlas_mod.wall_planes(scene))
     nodes = worker_cached(("nodes", nodes_dir), lambda: _node_positions(Path(nodes_dir)))
-    los, exc, loss, rays = atlas_mod.compute_chunk(scene, nodes[i0:i1], atlas_mod.SkyGrid(*grid),
-                                                   planes, quantised=True)
+    los, exc, losses, rays = atlas_mod.compute_chunk(
+        scene, nodes[i0:i1], atlas_mod.SkyGrid(*grid), planes, quantised=True)
     root = zarr.open_group(zarr_path, mode="r+")
     root["los"][i0:i1] = los
     root["nlos_excess_cm"][i0:i1] = exc
-    root["reflection_loss_q"][i0:i1] = loss
+    for name, loss in zip(ATLAS_LOSS_ARRAYS, losses, strict=True):
+        root[name][i0:i1] = loss
     (Path(done_dir) / f"{i0:09d}").touch()
     return {**rays, "seconds": time.perf_counter() - t0}
 
@@ -248,11 +253,12 @@ def _build_atlas(ctx: Context) -> dict:
              "provenance": "integroute atlas: Open3D ray casting, far-field single reflection "
                            "(stages/atlas.py)", "reflection_material": "concrete ITU-R P.2040",
              "encoding": "nlos_excess_cm uint16 cm (65535 none), reflection_loss_q uint8 "
-                         "0.05 dB (255 none), zstd"}
+                         "0.05 dB, co_loss_q / cross_loss_q uint8 0.2 dB (255 none), zstd"}
     open_chunked_group(zpath, {
         "los": (shape, chunks, "bool", False),
         "nlos_excess_cm": (shape, chunks, "uint16", int(atlas_mod.EXCESS_NONE)),
-        "reflection_loss_q": (shape, chunks, "uint8", int(atlas_mod.LOSS_NONE))}, attrs)
+        **{name: (shape, chunks, "uint8", int(atlas_mod.LOSS_NONE))
+           for name in ATLAS_LOSS_ARRAYS}}, attrs)
     t0 = time.perf_counter()
     ran, resumed, res = run_resumable_chunks(
         ctx.out_dir, "atlas", n_nodes, a.chunk_nodes, _atlas_chunk,
@@ -277,12 +283,13 @@ def load_atlas(d: Path) -> atlas_mod.Atlas:
 
     root = zarr.open_group(d / "atlas.zarr", mode="r")
     grid = atlas_mod.SkyGrid(*root.attrs["build"]["grid"])
+    steps = (atlas_mod.LOSS_STEP_DB, atlas_mod.POLAR_LOSS_STEP_DB, atlas_mod.POLAR_LOSS_STEP_DB)
     return atlas_mod.Atlas(
         grid, root["los"],
         atlas_mod.QuantisedView(root["nlos_excess_cm"], atlas_mod.EXCESS_STEP_M,
                                 atlas_mod.EXCESS_NONE),
-        atlas_mod.QuantisedView(root["reflection_loss_q"], atlas_mod.LOSS_STEP_DB,
-                                atlas_mod.LOSS_NONE))
+        *(atlas_mod.QuantisedView(root[name], step, atlas_mod.LOSS_NONE)
+          for name, step in zip(ATLAS_LOSS_ARRAYS, steps, strict=True)))
 
 
 # --------------------------------------------------------------------------- lte
@@ -406,15 +413,27 @@ def integrity_params(cfg: Config) -> mhss_mod.IntegrityParams:
                                     i.method)
 
 
+def gps_receiver(cfg: Config) -> reception_mod.GpsReceiver:
+    g = cfg.gps
+    return reception_mod.GpsReceiver(
+        g.reception, g.rx_power_dbw, g.antenna_gain_zenith_dbic, g.antenna_gain_5deg_dbic,
+        g.antenna_axial_ratio_db, g.noise_figure_db, g.cn0_threshold_dbhz, g.dll_bandwidth_hz,
+        g.dll_spacing_chips)
+
+
+INTEGRITY_COUNTS = ("n_gps", "n_lte", "n_gps_los", "n_gps_nlos", "n_gps_dropped")
+
+
 def _integrity_chunk(i0: int, i1: int, done_dir: str, zarr_path: str, atlas_dir: str,
-                     lte_dir: str, nodes_dir: str, sky: tuple, params, sigma_ura_m: float
-                     ) -> dict:
+                     lte_dir: str, nodes_dir: str, sky: tuple, params, sigma_ura_m: float,
+                     receiver: reception_mod.GpsReceiver) -> dict:
     import zarr
 
     az, el, usable = sky
     full = load_atlas(Path(atlas_dir))
     part = atlas_mod.Atlas(full.grid, full.los[i0:i1], full.nlos_excess_m[i0:i1],
-                           full.reflection_loss_db[i0:i1])  # decoded to numpy
+                           full.reflection_loss_db[i0:i1], full.co_loss_db[i0:i1],
+                           full.cross_loss_db[i0:i1])  # decoded to numpy
     lte = zarr.open_group(Path(lte_dir) / "lte.zarr", mode="r")
     received = lte["received"][i0:i1]
     power = lte["power_dbm"][i0:i1]
@@ -424,12 +443,12 @@ def _integrity_chunk(i0: int, i1: int, done_dir: str, zarr_path: str, atlas_dir:
     m = mhss_mod.build_measurements(
         part, np.arange(i1 - i0), az, el, usable, sigma_ura_m, nodes[i0:i1],
         np.array(lte.attrs["bs_enu_m"]).reshape(-1, 3), received, lte["bias_m"][i0:i1],
-        sigma_lte)
+        sigma_lte, receiver)
     r = mhss_mod.solve(m.G, m.sigma_m, m.bias_m, m.valid, params)
     root = zarr.open_group(zarr_path, mode="r+")
     for name, arr in (("hpl_m", r.hpl_m), ("fault", r.fault), ("available", r.available),
                       ("n_modes", r.n_modes), ("kmd_clamped", r.kmd_clamped),
-                      ("n_gps", m.n_gps), ("n_lte", m.n_lte)):
+                      *((n, getattr(m, n)) for n in INTEGRITY_COUNTS)):
         root[name][i0:i1] = arr
     (Path(done_dir) / f"{i0:09d}").touch()
     return {"node_epochs": int(r.hpl_m.size)}
@@ -443,7 +462,7 @@ def _build_integrity(ctx: Context) -> dict:
     t, c = len(sky.times_utc), ctx.cfg.integrity.chunk_nodes
     zpath = ctx.out_dir / "integrity.zarr"
     arrays = {"hpl_m": "float64", "fault": "bool", "available": "bool", "n_modes": "int32",
-              "kmd_clamped": "bool", "n_gps": "int16", "n_lte": "int16"}
+              "kmd_clamped": "bool", **dict.fromkeys(INTEGRITY_COUNTS, "int16")}
     fills = {"float64": float("nan"), "bool": False, "int32": 0, "int16": 0}
     attrs = {"build": {"nodes": n_nodes, "epochs": t, "chunk": c},
              "times_utc_ns": sky.times_utc.astype(np.int64).tolist(),
@@ -455,7 +474,7 @@ def _build_integrity(ctx: Context) -> dict:
         ctx.out_dir, "integrity", n_nodes, c, _integrity_chunk,
         (str(zpath), str(ctx.paths["atlas"]), str(ctx.paths["lte"]), str(ctx.paths["nodes"]),
          (sky.az_deg, sky.el_deg, sky.usable), integrity_params(ctx.cfg),
-         ctx.cfg.gps.sigma_ura_m), ctx.scheduler, "integrity")
+         ctx.cfg.gps.sigma_ura_m, gps_receiver(ctx.cfg)), ctx.scheduler, "integrity")
     seconds = time.perf_counter() - t0
     out = load_integrity(ctx.out_dir)
     ok = out.available
@@ -468,13 +487,26 @@ def _build_integrity(ctx: Context) -> dict:
             "hpl_p95_m": float(np.percentile(hpl, 95)) if hpl.size else None,
             "kmd_clamped_fraction": float(out.kmd_clamped.mean()),
             "median_n_gps": float(np.median(out.n_gps)), "median_n_lte": float(
-                np.median(out.n_lte))}
+                np.median(out.n_lte)), "reception": ctx.cfg.gps.reception,
+            **_gps_reception_summary(out)}
+
+
+def _gps_reception_summary(out) -> dict:
+    """Per node-epoch medians of LOS / tracked NLOS / dropped NLOS GPS, and the share of
+    blocked-with-a-reflection satellites that are tracked."""
+    reflected = int(out.n_gps_nlos.sum() + out.n_gps_dropped.sum())
+    return {"median_n_gps_los": float(np.median(out.n_gps_los)),
+            "median_n_gps_nlos": float(np.median(out.n_gps_nlos)),
+            "median_n_gps_dropped": float(np.median(out.n_gps_dropped)),
+            "nlos_tracked_fraction": float(out.n_gps_nlos.sum() / reflected) if reflected
+            else None}
 
 
 @dataclass
 class IntegrityArtifact:
     """Per node × epoch: ``hpl_m``, ``fault``, ``available``, ``n_modes``, ``kmd_clamped``,
-    ``n_gps``, ``n_lte`` [N, T]; ``times_utc`` [T]."""
+    ``n_gps``, ``n_lte``, ``n_gps_los``, ``n_gps_nlos``, ``n_gps_dropped`` [N, T];
+    ``times_utc`` [T]."""
 
     times_utc: np.ndarray
     hpl_m: np.ndarray
@@ -484,6 +516,9 @@ class IntegrityArtifact:
     kmd_clamped: np.ndarray
     n_gps: np.ndarray
     n_lte: np.ndarray
+    n_gps_los: np.ndarray
+    n_gps_nlos: np.ndarray
+    n_gps_dropped: np.ndarray
 
 
 def load_integrity(d: Path) -> IntegrityArtifact:
@@ -492,7 +527,7 @@ def load_integrity(d: Path) -> IntegrityArtifact:
     root = zarr.open_group(d / "integrity.zarr", mode="r")
     return IntegrityArtifact(np.array(root.attrs["times_utc_ns"]).astype("datetime64[ns]"),
                              *(root[n][:] for n in ("hpl_m", "fault", "available", "n_modes",
-                                                    "kmd_clamped", "n_gps", "n_lte")))
+                                                    "kmd_clamped", *INTEGRITY_COUNTS)))
 
 
 # --------------------------------------------------------------------------- route
@@ -737,7 +772,7 @@ STEPS: dict[str, Step] = {s.name: s for s in [
                             f"reflection only {s['reflected_only_fraction']:.1%}, "
                             f"{s['size_mb']} MB ({s['bytes_per_node']:,} B/node); "
                             f"chunks {s['chunks_ran']} ran, {s['chunks_reused']} resumed"),
-    Step("lte", ("city", "scene", "nodes"), ("lte",), ("lte", "materials"), _build_lte,
+    Step("lte", ("city", "scene", "nodes"), ("lte",), ("lte", "materials", "tracking"), _build_lte,
          load_lte, resumable=True, inputs=lambda cfg: {"base_stations": base_station_source(cfg)},
          describe=lambda s: f"{s['base_stations']} base stations × {s['nodes']} nodes "
                             f"({s['pairs_per_s']:,.0f} pairs/s), received "
@@ -745,13 +780,16 @@ STEPS: dict[str, Step] = {s.name: s for s in [
                             f"median |bias| {s['median_abs_bias_m']:.2f} m, "
                             f"{s['bad_rows_skipped']} bad rows skipped; chunks "
                             f"{s['chunks_ran']} ran, {s['chunks_reused']} resumed"),
-    Step("integrity", ("atlas", "lte", "sky", "nodes"), ("integrity", "gps.sigma_ura_m"),
-         ("mhss",), _build_integrity, load_integrity, resumable=True,
+    Step("integrity", ("atlas", "lte", "sky", "nodes"), ("integrity", "gps"),
+         ("mhss", "reception", "tracking"), _build_integrity, load_integrity, resumable=True,
          describe=lambda s: f"{s['node_epochs']:,} node-epochs ({s['node_epochs_per_s']:,}/s), "
                             f"available {s['available_fraction']:.1%}, faulty "
                             f"{s['fault_fraction']:.1%}, HPL median {_metres(s['hpl_median_m'])}, "
                             f"p95 {_metres(s['hpl_p95_m'])}; median {s['median_n_gps']:g} GPS + "
-                            f"{s['median_n_lte']:g} LTE"),
+                            f"{s['median_n_lte']:g} LTE; GPS per node-epoch (median): "
+                            f"{s['median_n_gps_los']:g} LOS, {s['median_n_gps_nlos']:g} NLOS "
+                            f"tracked, {s['median_n_gps_dropped']:g} NLOS dropped by C/N0 "
+                            f"({s['reception']})"),
     Step("route", ("city", "nodes", "integrity"), ("route", "trip", "gps.epoch_step_s"),
          ("route",), _build_route, load_route,
          describe=lambda s: (f"optimum {s['distance_m']:.0f} m, cost {s['cost']:.3g} m², "

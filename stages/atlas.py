@@ -5,7 +5,10 @@ For every road node and every cell of a regular azimuth/elevation grid above the
 ``los``                 the direct ray toward the cell centre is unobstructed;
 ``nlos_excess_m``       extra path length of the best single specular wall reflection that
                         reaches the node from a satellite at the cell centre (NaN: none);
-``reflection_loss_db``  its Fresnel power loss (concrete, ITU-R P.2040, GPS L1).
+``reflection_loss_db``  its Fresnel power loss (concrete, ITU-R P.2040, GPS L1);
+``co_loss_db``          its co-polar (RHCP stays RHCP) power loss, and
+``cross_loss_db``       its cross-polar (RHCP → LHCP) power loss
+                        (:func:`stages.materials.circular_losses_db`).
 
 Far-field (plane-wave) geometry, DESIGN.md §3 "atlas". One batch of rays from the node toward
 every cell centre gives the LOS mask and the walls around the node. A ray ``v`` that first hits
@@ -28,13 +31,15 @@ import numba
 import numpy as np
 
 from stages.frames import F_L1_HZ, unit_from_azel
-from stages.materials import reflection_loss_db
+from stages.materials import circular_losses_db, reflection_loss_db
 from stages.scene import WALL, Scene
 
 _SURFACE_OFFSET_M = 0.01  # lift ray origins off a surface against self-hits (float32 Embree)
-# L1 concrete reflection loss tabulated over cos(incidence); linear interpolation < 0.01 dB
+# L1 concrete reflection losses (total, co-, cross-polar) tabulated over cos(incidence);
+# linear interpolation < 0.01 dB off the closed forms (the polar ones capped where they diverge)
 _COS_TABLE = np.linspace(0.0, 1.0, 2001)
-_L1_LOSS_TABLE_DB = reflection_loss_db(_COS_TABLE, F_L1_HZ)
+_L1_LOSS_TABLES_DB = np.minimum(np.stack([reflection_loss_db(_COS_TABLE, F_L1_HZ),
+                                          *circular_losses_db(_COS_TABLE, F_L1_HZ)]), 99.0)
 
 
 @dataclass(frozen=True)
@@ -76,13 +81,16 @@ class SkyGrid:
 
 @dataclass
 class Atlas:
-    """Per node and sky cell: ``los`` bool[N, E, A], ``nlos_excess_m`` and
-    ``reflection_loss_db`` float32[N, E, A] (NaN: no reflection). Arrays may be numpy or zarr."""
+    """Per node and sky cell: ``los`` bool[N, E, A], ``nlos_excess_m``,
+    ``reflection_loss_db``, ``co_loss_db`` and ``cross_loss_db`` float32[N, E, A] (NaN: no
+    reflection). Arrays may be numpy, zarr or :class:`QuantisedView`."""
 
     grid: SkyGrid
     los: object
     nlos_excess_m: object
     reflection_loss_db: object
+    co_loss_db: object
+    cross_loss_db: object
 
     @property
     def az_deg(self) -> np.ndarray:
@@ -101,25 +109,38 @@ class Atlas:
 
         Directions below the mask give los False and excess NaN.
         """
+        los, exc = self._select(("los", "nlos_excess_m"), node_idx, az_deg, el_deg)
+        return los.astype(bool), exc
+
+    def polar_losses(self, node_idx, az_deg, el_deg) -> tuple[np.ndarray, np.ndarray]:
+        """(co_loss_db, cross_loss_db) of the reflection at the nearest cell (NaN: none), for
+        broadcastable node indices and directions, like :meth:`lookup`."""
+        return self._select(("co_loss_db", "cross_loss_db"), node_idx, az_deg, el_deg)
+
+    def _select(self, names: tuple[str, ...], node_idx, az_deg, el_deg) -> list[np.ndarray]:
         node_idx, az, el = np.broadcast_arrays(np.asarray(node_idx), az_deg, el_deg)
         i_el, i_az, inside = self.grid.cell_of(az, el)
         sel = (node_idx.ravel(), i_el.ravel(), i_az.ravel())
-        if isinstance(self.los, np.ndarray):
-            los, exc = self.los[sel], self.nlos_excess_m[sel]
-        else:  # zarr: read only the chunks that hold the requested nodes
-            los = self.los.get_coordinate_selection(sel)
-            exc = self.nlos_excess_m.get_coordinate_selection(sel)
-        los = np.where(inside.ravel(), los, False).reshape(node_idx.shape)
-        exc = np.where(inside.ravel(), exc, np.nan).reshape(node_idx.shape)
-        return los, exc
+        out = []
+        for name in names:
+            arr = getattr(self, name)
+            # zarr / quantised views read only the chunks that hold the requested nodes
+            picked = arr[sel] if isinstance(arr, np.ndarray) else arr.get_coordinate_selection(
+                sel)
+            outside = False if picked.dtype == bool else np.nan
+            out.append(np.where(inside.ravel(), picked, outside).reshape(node_idx.shape))
+        return out
 
 
 # --------------------------------------------------------------------------- storage encoding
 # On disk the reflection arrays are quantised (the atlas is written once and read per route):
-# excess in centimetres as uint16 (65535 = no reflection, so ≤ 655.34 m), loss in 0.05 dB as
-# uint8 (255 = none). 4 bytes per cell instead of 9 before compression.
+# excess in centimetres as uint16 (65535 = no reflection, so ≤ 655.34 m), the total loss in
+# 0.05 dB as uint8 (255 = none, ≤ 12.7 dB: concrete at L1 loses ≤ 8.3 dB), the co- and
+# cross-polar losses in 0.2 dB as uint8 (255 = none; saturated at 50.8 dB, a part that weak
+# is 40 dB under the other). 6 bytes per cell instead of 17 before compression.
 EXCESS_STEP_M, EXCESS_NONE = 0.01, np.uint16(65535)
 LOSS_STEP_DB, LOSS_NONE = 0.05, np.uint8(255)
+POLAR_LOSS_STEP_DB = 0.2
 
 
 class QuantisedView:
@@ -297,27 +318,28 @@ def _earliest_kernel(flat, value, un, t_c, tri, t2, p2, blocked, normal, best, b
 
 
 @numba.njit(cache=True)
-def _finalise_kernel(best, best_un, cos_step, loss_table, excess_out, loss_out, excess_step,
-                     loss_step, excess_none, loss_none, quantised):  # pragma: no cover
-    """Write the per-cell best reflection (excess, Fresnel loss by table interpolation) in the
-    float (NaN: none) or stored integer encoding; reset ``best`` for the next chunk."""
+def _finalise_kernel(best, best_un, cos_step, loss_tables, excess_out, loss_out, excess_step,
+                     loss_steps, excess_none, loss_none, quantised):  # pragma: no cover
+    """Write the per-cell best reflection (excess; the losses of ``loss_tables`` [L, n] by
+    interpolation over cos incidence, into ``loss_out`` [L, cells]) in the float (NaN: none)
+    or stored integer encoding; reset ``best`` for the next chunk."""
     beyond = 0
-    last = loss_table.size - 1
+    last = loss_tables.shape[1] - 1
     for f in range(best.size):
         if not np.isfinite(best[f]):
             continue
         x = min(best_un[f] / cos_step, last - 1e-9)
         i = int(x)
-        loss = loss_table[i] + (x - i) * (loss_table[i + 1] - loss_table[i])
-        if quantised:
-            q = np.floor(best[f] / excess_step + 0.5)
-            if q < excess_none:
-                excess_out[f] = q
-                loss_out[f] = min(np.floor(loss / loss_step + 0.5), loss_none - 1)
-            else:
-                beyond += 1
+        q = np.floor(best[f] / excess_step + 0.5)
+        if quantised and q >= excess_none:
+            beyond += 1
         else:
-            excess_out[f], loss_out[f] = best[f], loss
+            excess_out[f] = q if quantised else best[f]
+            for j in range(loss_tables.shape[0]):
+                table = loss_tables[j]
+                loss = table[i] + (x - i) * (table[i + 1] - table[i])
+                loss_out[j, f] = (min(np.floor(loss / loss_steps[j] + 0.5), loss_none - 1)
+                                  if quantised else loss)
         best[f] = np.inf
     return beyond
 
@@ -334,11 +356,12 @@ def _best_buffers(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 def compute_chunk(scene: Scene, nodes_enu_m: np.ndarray, grid: SkyGrid,
                   planes: dict | None = None, quantised: bool = False):
-    """Atlas arrays (los [K, E, A], excess [K, E, A], loss [K, E, A]) and ray counts of K nodes.
+    """Atlas arrays of K nodes and the ray counts: ``(los [K, E, A], excess [K, E, A],
+    losses [3, K, E, A], rays)``, ``losses`` = (total, co-polar, cross-polar) dB.
 
     ``planes``: :func:`wall_planes` of the scene, when the caller keeps it between chunks.
-    ``quantised``: excess and loss in the storage encoding (uint16 cm, uint8 0.05 dB) instead
-    of float32 with NaN.
+    ``quantised``: excess and losses in the storage encoding (uint16 cm; uint8 in 0.05 dB for
+    the total, 0.2 dB for co/cross) instead of float32 with NaN.
     """
     rc = scene.raycasting
     planes = wall_planes(scene) if planes is None else planes
@@ -360,17 +383,18 @@ def compute_chunk(scene: Scene, nodes_enu_m: np.ndarray, grid: SkyGrid,
                      hit2["primitive_ids"].numpy(), blocked, scene.normal, best, best_un)
     if quantised:
         excess = np.full(k * c, EXCESS_NONE, dtype=np.uint16)
-        loss = np.full(k * c, LOSS_NONE, dtype=np.uint8)
+        losses = np.full((3, k * c), LOSS_NONE, dtype=np.uint8)
     else:
         excess = np.full(k * c, np.nan, dtype=np.float32)
-        loss = np.full(k * c, np.nan, dtype=np.float32)
-    beyond = _finalise_kernel(best, best_un, _COS_TABLE[1], _L1_LOSS_TABLE_DB, excess, loss,
-                              EXCESS_STEP_M, LOSS_STEP_DB, float(EXCESS_NONE),
-                              float(LOSS_NONE), quantised)
+        losses = np.full((3, k * c), np.nan, dtype=np.float32)
+    steps = np.array([LOSS_STEP_DB, POLAR_LOSS_STEP_DB, POLAR_LOSS_STEP_DB])
+    beyond = _finalise_kernel(best, best_un, _COS_TABLE[1], _L1_LOSS_TABLES_DB, excess, losses,
+                              EXCESS_STEP_M, steps, float(EXCESS_NONE), float(LOSS_NONE),
+                              quantised)
     shape = (k, *grid.shape)
     rays = {"primary": k * c, "validation": len(flat), "sky_leg": len(flat),
             "excess_beyond_range": beyond}
-    return los.reshape(shape), excess.reshape(shape), loss.reshape(shape), rays
+    return los.reshape(shape), excess.reshape(shape), losses.reshape(3, *shape), rays
 
 
 def compute(scene: Scene, nodes_enu_m: np.ndarray, az_step_deg: float = 1.0,
@@ -382,8 +406,11 @@ def compute(scene: Scene, nodes_enu_m: np.ndarray, az_step_deg: float = 1.0,
     planes = wall_planes(scene)
     parts = [compute_chunk(scene, nodes[i:i + chunk_nodes], grid, planes)
              for i in range(0, len(nodes), chunk_nodes)] or [
-        (np.zeros((0, *grid.shape), bool), *[np.zeros((0, *grid.shape), np.float32)] * 2, {})]
-    return Atlas(grid, *(np.concatenate([p[j] for p in parts]) for j in range(3)))
+        (np.zeros((0, *grid.shape), bool), np.zeros((0, *grid.shape), np.float32),
+         np.zeros((3, 0, *grid.shape), np.float32), {})]
+    los, excess = (np.concatenate([p[j] for p in parts]) for j in range(2))
+    losses = np.concatenate([p[2] for p in parts], axis=1)
+    return Atlas(grid, los, excess, *losses)
 
 
 def plot_node_sky(atlas: Atlas, node: int, path, tracks=None, title: str = "") -> None:

@@ -1,4 +1,4 @@
-"""Building materials: ITU-R P.2040 permittivity and Fresnel reflection coefficients.
+"""Building materials: ITU-R P.2040 permittivity, Fresnel and circular reflection coefficients.
 
 ITU-R P.2040-1 (2015) Table 3, concrete: ε_r' = a·f^b with a = 5.24, b = 0; σ = c·f^d S/m with
 c = 0.0462, d = 0.7822 (f in GHz, valid 1–100 GHz); complex relative permittivity
@@ -32,6 +32,43 @@ def fresnel_coefficients(cos_incidence, eta: complex) -> tuple[np.ndarray, np.nd
     te = (c - root) / (c + root)
     tm = (eta * c - root) / (eta * c + root)
     return te, tm
+
+
+def circular_reflection(cos_incidence, eta: complex) -> tuple[np.ndarray, np.ndarray]:
+    """(co, cross) amplitude coefficients of a circularly polarised wave off a half-space.
+
+    Writing the incident circular wave as (ê_TE ± j ê_TM)/√2 and reflecting each component
+    with its Fresnel coefficient, the reflected wave splits into the same handedness with
+    amplitude ``co = (Γ_TE + Γ_TM)/2`` and the opposite with ``cross = (Γ_TE − Γ_TM)/2``
+    (DESIGN.md §3 "atlas": the TE/TM decomposition of a circular wave, in the convention of
+    :func:`fresnel_coefficients`, where Γ_TM = −Γ_TE at normal incidence). Normal incidence:
+    co = 0, |cross| = |Γ|, the handedness flips (RHCP → LHCP); grazing: co → −1, cross → 0.
+
+    Parameters
+    ----------
+    cos_incidence : array_like
+        cos θ of the angle between the incident ray and the surface normal, in [0, 1].
+    eta : complex
+        Complex relative permittivity of the surface (:func:`relative_permittivity`).
+
+    Returns
+    -------
+    co, cross : ndarray of complex
+        Amplitude coefficients, same shape as ``cos_incidence``; |co|² + |cross|² equals the
+        mean TE/TM power coefficient (|Γ_TE|² + |Γ_TM|²)/2.
+    """
+    te, tm = fresnel_coefficients(cos_incidence, eta)
+    return 0.5 * (te + tm), 0.5 * (te - tm)
+
+
+def circular_losses_db(cos_incidence, frequency_hz: float, material: dict = CONCRETE
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """(co-polar, cross-polar) power losses (dB, ≥ 0; +inf where the part vanishes) of one
+    reflection of a circular wave: −20 log10 of |co| and |cross| of :func:`circular_reflection`.
+    """
+    co, cross = circular_reflection(cos_incidence, relative_permittivity(frequency_hz, material))
+    with np.errstate(divide="ignore"):
+        return -20.0 * np.log10(np.abs(co)), -20.0 * np.log10(np.abs(cross))
 
 
 def reflection_loss_db(cos_incidence, frequency_hz: float, material: dict = CONCRETE):

@@ -31,28 +31,19 @@ import numba
 import numpy as np
 from scipy.stats import norm
 
+from stages.reception import DEFAULT_RECEIVER, GpsReceiver, gps_signals
+
 SOLVABLE_TOL = 1e-9  # det(I − H_EE) below this: the subset geometry is singular
 
 
 # --------------------------------------------------------------------------- measurements
 
-def sigma_gps_m(el_deg, sigma_ura_m: float = 1.0) -> np.ndarray:
-    """GPS range σ (m): √(σ_URA² + σ_tropo² + σ_MP² + σ_noise²) (WG-C ADD v3.0 / RTCA DO-229
-    airborne L1 model; no ionospheric term: the seed assumes iono/tropo corrected):
-    σ_tropo = 0.12·1.001/√(0.002001 + sin² el), σ_MP = 0.13 + 0.53 e^(−el/10°),
-    σ_noise = 0.15 + 0.43 e^(−el/6.9°)."""
-    el = np.asarray(el_deg, dtype=float)
-    tropo = 0.12 * 1.001 / np.sqrt(0.002001 + np.sin(np.radians(el)) ** 2)
-    mp = 0.13 + 0.53 * np.exp(-el / 10.0)
-    noise = 0.15 + 0.43 * np.exp(-el / 6.9)
-    return np.sqrt(sigma_ura_m**2 + tropo**2 + mp**2 + noise**2)
-
-
 @dataclass
 class Measurements:
     """One batch of node × epoch measurement sets, GPS slots first then LTE slots:
     ``G`` [K, T, n, 4], ``sigma_m``, ``bias_m`` [K, T, n], ``valid`` [K, T, n], ``n_gps``,
-    ``n_lte`` [K, T]."""
+    ``n_lte`` [K, T]; the GPS reception counts [K, T]: ``n_gps_los`` (direct), ``n_gps_nlos``
+    (reflection only, tracked), ``n_gps_dropped`` (reflection only, under the C/N0 threshold)."""
 
     G: np.ndarray
     sigma_m: np.ndarray
@@ -60,25 +51,32 @@ class Measurements:
     valid: np.ndarray
     n_gps: np.ndarray
     n_lte: np.ndarray
+    n_gps_los: np.ndarray
+    n_gps_nlos: np.ndarray
+    n_gps_dropped: np.ndarray
 
 
 def build_measurements(atlas, node_idx: np.ndarray, sat_az_deg: np.ndarray,
                        sat_el_deg: np.ndarray, sat_usable: np.ndarray, sigma_ura_m: float,
                        nodes_enu_m: np.ndarray, bs_enu_m: np.ndarray, lte_received: np.ndarray,
-                       lte_bias_m: np.ndarray, lte_sigma_m: np.ndarray) -> Measurements:
-    """The seed's measurement model at K nodes over T epochs.
+                       lte_bias_m: np.ndarray, lte_sigma_m: np.ndarray,
+                       receiver: GpsReceiver = DEFAULT_RECEIVER) -> Measurements:
+    """The measurement model at K nodes over T epochs.
 
-    GPS (sky [T, S] seen from the area centre, the atlas looked up per node): LOS → bias 0;
-    blocked with a reflection → received with bias = its excess path; blocked, none → absent.
+    GPS (sky [T, S] seen from the area centre, the atlas looked up per node), by
+    :func:`stages.reception.gps_signals`: LOS → bias 0; blocked with a reflection → bias = its
+    excess path, a measurement if tracked (``receiver.reception``: always in the seed's
+    "geometric" model, at C/N0 ≥ the threshold in "cn0"); blocked, none → absent.
     LTE (``lte_*`` [K, B]): received base stations with their predicted bias and σ; the line
     of sight direction is the geometric one from the node to the antenna.
     """
     k, (t, s) = len(node_idx), sat_az_deg.shape
-    los, excess = atlas.lookup(node_idx[:, None, None], sat_az_deg[None], sat_el_deg[None])
-    usable = sat_usable[None] & (los | np.isfinite(excess))
+    where = (node_idx[:, None, None], sat_az_deg[None], sat_el_deg[None])
+    los, excess = atlas.lookup(*where)
+    co_db, cross_db = atlas.polar_losses(*where)
+    gps = gps_signals(los, excess, co_db, cross_db, sat_el_deg, sat_usable, sigma_ura_m,
+                      receiver)
     g_gps = np.broadcast_to(geometry_rows(sat_az_deg, sat_el_deg)[None], (k, t, s, 4))
-    sig_gps = np.broadcast_to(sigma_gps_m(sat_el_deg, sigma_ura_m)[None], (k, t, s))
-    bias_gps = np.where(los, 0.0, np.nan_to_num(excess))
     d = bs_enu_m[None, :, :] - nodes_enu_m[:, None, :]  # [K, B, 3]
     az = np.degrees(np.arctan2(d[..., 0], d[..., 1])) % 360
     el = np.degrees(np.arctan2(d[..., 2], np.hypot(d[..., 0], d[..., 1])))
@@ -87,11 +85,14 @@ def build_measurements(atlas, node_idx: np.ndarray, sat_az_deg: np.ndarray,
     rep = (k, t, b)
     return Measurements(
         G=np.concatenate([g_gps, g_lte], axis=2),
-        sigma_m=np.concatenate([sig_gps, np.broadcast_to(lte_sigma_m[:, None], rep)], axis=2),
-        bias_m=np.concatenate([bias_gps, np.broadcast_to(np.nan_to_num(lte_bias_m)[:, None],
-                                                         rep)], axis=2),
-        valid=np.concatenate([usable, np.broadcast_to(lte_received[:, None], rep)], axis=2),
-        n_gps=usable.sum(-1), n_lte=np.broadcast_to(lte_received.sum(-1)[:, None], (k, t)))
+        sigma_m=np.concatenate([gps.sigma_m, np.broadcast_to(lte_sigma_m[:, None], rep)],
+                               axis=2),
+        bias_m=np.concatenate([gps.bias_m, np.broadcast_to(np.nan_to_num(lte_bias_m)[:, None],
+                                                           rep)], axis=2),
+        valid=np.concatenate([gps.valid, np.broadcast_to(lte_received[:, None], rep)], axis=2),
+        n_gps=gps.valid.sum(-1), n_lte=np.broadcast_to(lte_received.sum(-1)[:, None], (k, t)),
+        n_gps_los=gps.los.sum(-1), n_gps_nlos=gps.nlos.sum(-1),
+        n_gps_dropped=gps.dropped.sum(-1))
 
 
 @dataclass(frozen=True)

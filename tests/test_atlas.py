@@ -10,6 +10,8 @@ import pytest
 import shapely
 
 from stages.atlas import SkyGrid, compute
+from stages.frames import F_L1_HZ
+from stages.materials import relative_permittivity
 from stages.scene import scene_from_footprints
 from tests.conftest import ROOT
 
@@ -50,6 +52,18 @@ def test_single_wall_los_and_excess():
     assert np.all(np.isfinite(got[on_wall])) and np.all(np.isnan(got[off_wall]))
     np.testing.assert_allclose(got[on_wall], expect[on_wall], atol=0.1)
     assert np.all(atlas.reflection_loss_db[0][on_wall] > 0)
+    # co/cross-polar losses at incidence cos θ = u·n = cos el cos Δaz, against the Snell-law
+    # Fresnel forms of a circular wave (co = (r_s + r_p)/2, cross = (r_s − r_p)/2)
+    n = np.sqrt(relative_permittivity(F_L1_HZ))
+    cos_i = np.cos(np.radians(el)) * np.cos(daz)
+    cos_t = np.sqrt(1 - (1 - cos_i**2) / n**2)
+    r_s = (cos_i - n * cos_t) / (cos_i + n * cos_t)
+    r_p = (n * cos_i - cos_t) / (n * cos_i + cos_t)
+    for stored, amp in ((atlas.co_loss_db[0], (r_s + r_p) / 2),
+                        (atlas.cross_loss_db[0], (r_s - r_p) / 2)):
+        expect_db = -20 * np.log10(np.abs(amp))
+        sel = on_wall & (expect_db < 40)
+        np.testing.assert_allclose(stored[sel], expect_db[sel], atol=0.02)
 
 
 @pytest.mark.parametrize("offset", [0.0, 3.0])
@@ -179,7 +193,14 @@ def quantise(values, step, none, dtype):
 
 
 def test_storage_encoding_roundtrip():
-    from stages.atlas import EXCESS_NONE, EXCESS_STEP_M, QuantisedView
+    from stages.atlas import (
+        EXCESS_NONE,
+        EXCESS_STEP_M,
+        LOSS_NONE,
+        LOSS_STEP_DB,
+        POLAR_LOSS_STEP_DB,
+        QuantisedView,
+    )
 
     values = np.array([0.0, 0.004, 12.3456, 655.33, 700.0, np.nan], dtype=np.float32)
     q = quantise(values, EXCESS_STEP_M, EXCESS_NONE, np.uint16)
@@ -196,3 +217,9 @@ def test_storage_encoding_roundtrip():
     decoded = QuantisedView(stored[1], EXCESS_STEP_M, EXCESS_NONE)[:]
     np.testing.assert_array_equal(np.isnan(decoded), np.isnan(floats[1]))
     np.testing.assert_allclose(decoded, floats[1], atol=0.005 + 1e-5)
+    # losses: total in 0.05 dB, co/cross in 0.2 dB steps, saturating at 254 steps
+    for j, step in enumerate((LOSS_STEP_DB, POLAR_LOSS_STEP_DB, POLAR_LOSS_STEP_DB)):
+        back = QuantisedView(stored[2][j], step, LOSS_NONE)[:]
+        np.testing.assert_array_equal(np.isnan(back), np.isnan(floats[2][j]))
+        np.testing.assert_allclose(back, np.minimum(floats[2][j], 254 * step),
+                                   atol=step / 2 + 1e-4)

@@ -5,7 +5,7 @@ import pytest
 
 from pipeline.config import load_config
 from pipeline.runner import Runner
-from stages.mhss import sigma_gps_m
+from stages.reception import sigma_gps_m
 from tests.conftest import ROOT
 
 COARSE = ["atlas.az_step_deg=3", "atlas.el_step_deg=3", "roads.node_spacing_m=40",

@@ -13,6 +13,8 @@ import numba
 import numpy as np
 
 from stages.frames import C_M_S
+from stages.tracking import cn0_dbhz as tracking_cn0_dbhz
+from stages.tracking import dll_sigma_chips
 
 N_SUBCARRIERS = 200  # B (DESIGN.md §3)
 T_S_S = 1.0 / (15e3 * 2048)  # LTE sample period, 32.55 ns
@@ -132,7 +134,6 @@ def multipath_error_envelope(tau_ts, alpha: complex) -> np.ndarray:
 
 # --------------------------------------------------------------------------- noise
 
-NOISE_DENSITY_DBM_HZ = -174.0  # thermal noise at 290 K
 NOISE_FIGURE_DB = 5.0
 DLL_BANDWIDTH_HZ = 0.05
 INTEGRATION_S = 0.01  # one LTE frame
@@ -145,16 +146,13 @@ def sigma_lte_m(cn0_dbhz, loop_bandwidth_hz: float = DLL_BANDWIDTH_HZ,
     """Code-tracking σ (m) of the early-minus-late power DLL at carrier-to-noise density C/N0.
 
     Kaplan & Hegarty, *Understanding GPS* (2nd ed., 2006) eq. 5.65 with the LTE sample period
-    T_s as the chip: σ² = (B_L d / (2 C/N0)) (1 + 2 / (T C/N0 (2 − d))) chips², d = 2ξ;
-    combined with a floor (unmodelled residuals: base-station clock and position errors),
-    σ = √(σ_DLL² + floor²).
+    T_s as the chip (:func:`stages.tracking.dll_sigma_chips`, d = 2ξ), combined with a floor
+    (unmodelled residuals: base-station clock and position errors), σ = √(σ_DLL² + floor²).
     """
-    cn0 = 10.0 ** (np.asarray(cn0_dbhz, dtype=float) / 10.0)
-    d = spacing_ts
-    var = loop_bandwidth_hz * d / (2 * cn0) * (1 + 2 / (integration_s * cn0 * (2 - d)))
-    return np.sqrt(var * (C_M_S * T_S_S) ** 2 + floor_m**2)
+    sigma_ts = dll_sigma_chips(cn0_dbhz, loop_bandwidth_hz, integration_s, spacing_ts)
+    return np.sqrt((sigma_ts * C_M_S * T_S_S) ** 2 + floor_m**2)
 
 
 def cn0_dbhz(rx_power_dbm, noise_figure_db: float = NOISE_FIGURE_DB):
-    """C/N0 (dB-Hz) of a received power against thermal noise plus the receiver's noise figure."""
-    return np.asarray(rx_power_dbm, dtype=float) - (NOISE_DENSITY_DBM_HZ + noise_figure_db)
+    """C/N0 (dB-Hz) of a received power against thermal noise plus the UE's noise figure."""
+    return tracking_cn0_dbhz(rx_power_dbm, noise_figure_db)

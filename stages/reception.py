@@ -1,0 +1,200 @@
+"""GPS L1 C/A reception: C/N0 of direct and wall-reflected signals, tracking, and range σ.
+
+A wall reflection turns most of a right-hand circularly polarised (RHCP) signal left-handed
+away from grazing incidence (:func:`stages.materials.circular_reflection`); the receiver
+antenna rejects the left-handed part, and a signal under the tracking threshold is not
+tracked at all (DESIGN.md §3 "integrity", ``gps.reception = "cn0"``). Link budget per signal:
+
+    C/N0 = P_min + 10 log10(|co|² G_R(el) + |cross|² G_L(el)) − (−174 dBm/Hz + NF)
+
+with P_min the IS-GPS-200 minimum received L1 C/A power, G_R / G_L the antenna's RHCP / LHCP
+gains at the arrival elevation (a vertical wall keeps the elevation: the mirrored direction
+has the satellite's), co = 1, cross = 0 for the direct signal. Co- and cross-polar parts are
+added in power: their relative phase at the antenna is unknown.
+
+A tracked signal's range σ (:func:`sigma_tracked_m`): the ADD v3.0 / DO-229 σ_URA,
+troposphere and multipath terms of :func:`sigma_gps_m`, with the DO-229 airborne noise term
+replaced by the code-tracking thermal noise at its C/N0 (Kaplan & Hegarty 2006 eq. 5.65).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from stages.frames import C_M_S
+from stages.tracking import cn0_dbhz, dll_sigma_chips
+
+CA_CHIP_M = C_M_S / 1.023e6  # IS-GPS-200 §3.3.1.1: C/A chipping rate 1.023 Mchip/s
+
+
+@dataclass(frozen=True)
+class GpsReceiver:
+    """Vehicle GPS receiver and antenna; every default with its source.
+
+    ``reception``: ``"cn0"`` (signals under ``cn0_threshold_dbhz`` are not tracked; σ from
+    C/N0) or ``"geometric"`` (the seed: every geometric reflection, elevation-model σ).
+    ``rx_power_dbw``: IS-GPS-200 §3.3.1.6 minimum received L1 C/A power, −158.5 dBW, specified
+    into a 3 dBi linear antenna (which receives half of a circular wave), i.e. into 0 dBic RHCP.
+    ``gain_zenith_dbic`` and ``gain_5deg_dbic``: RHCP gain at 90° and at 5° elevation; +3 dBic
+    is a typical L1 ceramic-patch zenith gain, −5.5 dBic the minimum at 5° of RTCA DO-228
+    (airborne GNSS antenna MOPS); between them the patch's cosine-power roll-off
+    G_R = G_z + 10 q log10(sin el) (q fitted through both points).
+    ``axial_ratio_zenith_db``: 3 dB, the usual patch specification at boresight; its
+    cross-polar rejection is 20 log10((AR + 1)/(AR − 1)) (Balanis, *Antenna Theory*, 4th ed.,
+    §2.12: polarisation loss of an elliptical antenna) = 15.3 dB; it falls as sin el to 0 dB at
+    the horizon, where a patch over a ground plane is linearly polarised.
+    ``noise_figure_db``: 2 dB, active antenna LNA and front end (typical).
+    ``cn0_threshold_dbhz``: 25 dB-Hz, conventional-receiver tracking threshold (Kaplan &
+    Hegarty 2006 §5.6: the PLL's thermal jitter of a 15–18 Hz, 20 ms loop reaches the 15° 1σ
+    rule of thumb at 24–25 dB-Hz).
+    ``dll_bandwidth_hz``, ``dll_spacing_chips``, ``integration_s``: 1 Hz carrier-aided code
+    loop, 0.1-chip narrow correlator (Van Dierendonck, Fenton & Ford 1992), 20 ms (one
+    navigation bit).
+    """
+
+    reception: str = "cn0"
+    rx_power_dbw: float = -158.5
+    gain_zenith_dbic: float = 3.0
+    gain_5deg_dbic: float = -5.5
+    axial_ratio_zenith_db: float = 3.0
+    noise_figure_db: float = 2.0
+    cn0_threshold_dbhz: float = 25.0
+    dll_bandwidth_hz: float = 1.0
+    dll_spacing_chips: float = 0.1
+    integration_s: float = 0.02
+
+    def __post_init__(self):
+        if self.reception not in ("cn0", "geometric"):
+            raise ValueError(f"gps reception {self.reception!r}: expected 'cn0' or 'geometric'")
+
+
+DEFAULT_RECEIVER = GpsReceiver()
+
+
+def rhcp_gain_dbic(el_deg, rx: GpsReceiver = DEFAULT_RECEIVER) -> np.ndarray:
+    """RHCP antenna gain (dBic) at elevation ``el_deg``: G_z + 10 q log10(sin el), q through
+    the 5° point (see :class:`GpsReceiver`); elevations under 5° keep the 5° gain's slope."""
+    q = (rx.gain_5deg_dbic - rx.gain_zenith_dbic) / (10.0 * np.log10(np.sin(np.radians(5.0))))
+    sin_el = np.sin(np.radians(np.clip(np.asarray(el_deg, dtype=float), 0.1, 90.0)))
+    return rx.gain_zenith_dbic + 10.0 * q * np.log10(sin_el)
+
+
+def lhcp_rejection_db(el_deg, rx: GpsReceiver = DEFAULT_RECEIVER) -> np.ndarray:
+    """Cross-polar (LHCP) rejection (dB, ≥ 0) at elevation ``el_deg``: the zenith axial
+    ratio's 20 log10((AR + 1)/(AR − 1)) scaled by sin el (0 dB at the horizon)."""
+    ar = 10.0 ** (rx.axial_ratio_zenith_db / 20.0)
+    zenith_db = 20.0 * np.log10((ar + 1.0) / (ar - 1.0))
+    return zenith_db * np.sin(np.radians(np.clip(np.asarray(el_deg, dtype=float), 0.0, 90.0)))
+
+
+def signal_cn0_dbhz(el_deg, co_loss_db=0.0, cross_loss_db=np.inf,
+                    rx: GpsReceiver = DEFAULT_RECEIVER) -> np.ndarray:
+    """C/N0 (dB-Hz) of a GPS L1 C/A signal arriving at elevation ``el_deg``.
+
+    Parameters
+    ----------
+    el_deg : array_like
+        Arrival elevation (a wall reflection arrives at the satellite's elevation), degrees.
+    co_loss_db, cross_loss_db : array_like
+        Co-polar (RHCP → RHCP) and cross-polar (RHCP → LHCP) power losses of the path, dB
+        (+inf: that part absent). The direct signal: 0 and +inf (the defaults).
+    rx : GpsReceiver
+        Receiver and antenna.
+
+    Returns
+    -------
+    ndarray
+        C/N0 (dB-Hz), broadcast shape of the inputs; −inf where no power arrives.
+    """
+    g_r = rhcp_gain_dbic(el_deg, rx)
+    g_l = g_r - lhcp_rejection_db(el_deg, rx)
+    co = 10.0 ** ((g_r - np.asarray(co_loss_db, dtype=float)) / 10.0)
+    cross = 10.0 ** ((g_l - np.asarray(cross_loss_db, dtype=float)) / 10.0)
+    with np.errstate(divide="ignore"):
+        gain_db = 10.0 * np.log10(co + cross)
+    return cn0_dbhz(rx.rx_power_dbw + 30.0 + gain_db, rx.noise_figure_db)
+
+
+def sigma_gps_m(el_deg, sigma_ura_m: float = 1.0) -> np.ndarray:
+    """GPS range σ (m): √(σ_URA² + σ_tropo² + σ_MP² + σ_noise²) (WG-C ADD v3.0 / RTCA DO-229
+    airborne L1 model; no ionospheric term: the seed assumes iono/tropo corrected):
+    σ_tropo = 0.12·1.001/√(0.002001 + sin² el), σ_MP = 0.13 + 0.53 e^(−el/10°),
+    σ_noise = 0.15 + 0.43 e^(−el/6.9°)."""
+    el = np.asarray(el_deg, dtype=float)
+    noise = 0.15 + 0.43 * np.exp(-el / 6.9)
+    return np.sqrt(_sigma_sq_without_noise(el, sigma_ura_m) + noise**2)
+
+
+def sigma_tracked_m(el_deg, cn0_dbhz_, sigma_ura_m: float = 1.0,
+                    rx: GpsReceiver = DEFAULT_RECEIVER) -> np.ndarray:
+    """Range σ (m) of a tracked signal: σ_URA, σ_tropo and σ_MP of :func:`sigma_gps_m` with the
+    noise term replaced by the DLL thermal noise at its C/N0 (Kaplan & Hegarty 2006 eq. 5.65,
+    C/A chip 293.05 m); ``el_deg`` and ``cn0_dbhz_`` broadcast."""
+    el = np.asarray(el_deg, dtype=float)
+    dll_m = CA_CHIP_M * dll_sigma_chips(cn0_dbhz_, rx.dll_bandwidth_hz, rx.integration_s,
+                                        rx.dll_spacing_chips)
+    return np.sqrt(_sigma_sq_without_noise(el, sigma_ura_m) + dll_m**2)
+
+
+def _sigma_sq_without_noise(el: np.ndarray, sigma_ura_m: float) -> np.ndarray:
+    """σ_URA² + σ_tropo² + σ_MP² (m²) of the ADD v3.0 / DO-229 model."""
+    tropo = 0.12 * 1.001 / np.sqrt(0.002001 + np.sin(np.radians(el)) ** 2)
+    mp = 0.13 + 0.53 * np.exp(-el / 10.0)
+    return sigma_ura_m**2 + tropo**2 + mp**2
+
+
+@dataclass
+class GpsSignals:
+    """GPS measurements of K nodes over T epochs and S satellites, all [K, T, S]:
+    ``valid`` (a measurement), ``sigma_m``, ``bias_m`` (NLOS excess, 0 for LOS), ``los``
+    (tracked direct signal), ``nlos`` (tracked reflection only), ``dropped`` (a reflection
+    exists but its C/N0 is under the threshold), ``cn0_dbhz`` (NaN: no signal)."""
+
+    valid: np.ndarray
+    sigma_m: np.ndarray
+    bias_m: np.ndarray
+    los: np.ndarray
+    nlos: np.ndarray
+    dropped: np.ndarray
+    cn0_dbhz: np.ndarray
+
+
+def gps_signals(los, excess_m, co_loss_db, cross_loss_db, sat_el_deg, sat_usable,
+                sigma_ura_m: float = 1.0, rx: GpsReceiver = DEFAULT_RECEIVER) -> GpsSignals:
+    """Which satellites are measurements, with what σ and bias (DESIGN.md §3 "integrity").
+
+    Parameters
+    ----------
+    los, excess_m, co_loss_db, cross_loss_db : ndarray [K, T, S]
+        The atlas at each node and satellite direction: line of sight, the reflection's excess
+        path (m, NaN: none) and its co/cross-polar power losses (dB).
+    sat_el_deg, sat_usable : ndarray [T, S]
+        Satellite elevation and healthy-above-mask flag.
+    sigma_ura_m : float
+        User range accuracy.
+    rx : GpsReceiver
+        ``rx.reception == "geometric"``: every LOS or reflected satellite, σ from elevation
+        (the seed); ``"cn0"``: only signals at or above the tracking threshold, σ from C/N0.
+
+    Returns
+    -------
+    GpsSignals
+    """
+    el = np.broadcast_to(sat_el_deg[None], los.shape)
+    usable = np.broadcast_to(sat_usable[None], los.shape)
+    reflected = usable & ~los & np.isfinite(excess_m)
+    direct = usable & los
+    bias = np.where(los, 0.0, np.nan_to_num(excess_m))
+    cn0 = np.where(direct, signal_cn0_dbhz(el, rx=rx),
+                   np.where(reflected, signal_cn0_dbhz(el, co_loss_db, cross_loss_db, rx),
+                            np.nan))
+    if rx.reception == "geometric":
+        valid = direct | reflected
+        return GpsSignals(valid, np.broadcast_to(sigma_gps_m(el, sigma_ura_m), los.shape),
+                          bias, direct, reflected, np.zeros_like(valid), cn0)
+    tracked = np.nan_to_num(cn0, nan=-np.inf) >= rx.cn0_threshold_dbhz
+    sigma = sigma_tracked_m(el, np.where(tracked, cn0, rx.cn0_threshold_dbhz), sigma_ura_m, rx)
+    return GpsSignals(tracked, sigma, bias, direct & tracked, reflected & tracked,
+                      reflected & ~tracked, cn0)

@@ -1,0 +1,106 @@
+"""GPS reception: circular-polarisation reflection, C/N0 link budget, tracking threshold."""
+
+import numpy as np
+import pytest
+
+from stages.atlas import Atlas, SkyGrid
+from stages.frames import F_L1_HZ
+from stages.materials import circular_reflection, relative_permittivity
+from stages.mhss import build_measurements
+from stages.reception import (
+    GpsReceiver,
+    lhcp_rejection_db,
+    rhcp_gain_dbic,
+    sigma_gps_m,
+    sigma_tracked_m,
+    signal_cn0_dbhz,
+)
+
+ETA = relative_permittivity(F_L1_HZ)
+
+
+def _snell_fresnel(cos_i, eta):
+    """r_s, r_p from Snell's law (sin θ_t = sin θ_i / n), the textbook forms."""
+    n = np.sqrt(eta)
+    cos_t = np.sqrt(1 - (1 - cos_i**2) / n**2)
+    return ((cos_i - n * cos_t) / (cos_i + n * cos_t),
+            (n * cos_i - cos_t) / (n * cos_i + cos_t))
+
+
+def test_circular_reflection_closed_forms():
+    co, cross = circular_reflection(1.0, ETA)
+    n = np.sqrt(ETA)
+    assert abs(co) < 1e-12  # normal incidence: all of it changes handedness
+    assert abs(cross) == pytest.approx(abs((1 - n) / (1 + n)), rel=1e-12)
+    co, cross = circular_reflection(1e-9, ETA)  # grazing: all co-polar, phase π
+    assert co == pytest.approx(-1.0, abs=1e-6) and abs(cross) < 1e-6
+
+
+def test_circular_reflection_conserves_the_mean_power():
+    cos_i = np.linspace(0.0, 1.0, 101)
+    co, cross = circular_reflection(cos_i, ETA)
+    r_s, r_p = _snell_fresnel(cos_i, ETA)
+    np.testing.assert_allclose(np.abs(co) ** 2 + np.abs(cross) ** 2,
+                               (np.abs(r_s) ** 2 + np.abs(r_p) ** 2) / 2, rtol=1e-10)
+    np.testing.assert_allclose(np.abs(co), np.abs(r_s + r_p) / 2, rtol=1e-9, atol=1e-15)
+
+
+def test_zenith_los_link_budget_by_hand():
+    rx = GpsReceiver()
+    # −158.5 dBW = −128.5 dBm, +3 dBic zenith gain, noise −174 dBm/Hz + 2 dB NF
+    assert signal_cn0_dbhz(90.0) == pytest.approx(-128.5 + 3.0 - (-174.0 + 2.0), abs=1e-9)
+    assert rhcp_gain_dbic(5.0) == pytest.approx(rx.gain_5deg_dbic)
+    ar = 10 ** (3.0 / 20)  # 3 dB axial ratio → cross-polar discrimination 15.34 dB
+    assert lhcp_rejection_db(90.0) == pytest.approx(20 * np.log10((ar + 1) / (ar - 1)))
+    assert lhcp_rejection_db(90.0) == pytest.approx(15.34, abs=0.01)
+
+
+def _one_reflection_atlas(co_loss_db, el_deg=89.5):
+    """One node whose whole sky is blocked; one cell holds a purely co-polar reflection."""
+    grid = SkyGrid()
+    shape = (1, *grid.shape)
+    los = np.zeros(shape, bool)
+    nan = np.full(shape, np.nan, np.float32)
+    excess, co, cross, total = nan.copy(), nan.copy(), nan.copy(), nan.copy()
+    i_el, i_az, _ = grid.cell_of(10.5, el_deg)
+    excess[0, i_el, i_az], co[0, i_el, i_az] = 7.0, co_loss_db
+    cross[0, i_el, i_az] = total[0, i_el, i_az] = 99.0
+    return Atlas(grid, los, excess, total, co, cross)
+
+
+def _measure(atlas, rx, el_deg=89.5):
+    sky = np.array([[10.5]]), np.array([[el_deg]]), np.array([[True]])
+    none = np.zeros((1, 0))
+    return build_measurements(atlas, np.array([0]), *sky, 1.0, np.zeros((1, 3)),
+                              np.zeros((0, 3)), none.astype(bool), none, none, rx)
+
+
+def test_reflection_just_under_the_threshold_is_dropped_just_over_it_is_tracked():
+    rx = GpsReceiver()
+    el = 89.5
+    los_cn0 = -128.5 + rhcp_gain_dbic(el) + 174.0 - 2.0  # the hand budget at this elevation
+    margin = los_cn0 - rx.cn0_threshold_dbhz
+    under = _measure(_one_reflection_atlas(margin + 0.05), rx)
+    over = _measure(_one_reflection_atlas(margin - 0.05), rx)
+    assert not under.valid[0, 0, 0] and under.n_gps_dropped[0, 0] == 1
+    assert over.valid[0, 0, 0] and over.n_gps_nlos[0, 0] == 1 and over.bias_m[0, 0, 0] == 7.0
+    # its σ: the code loop at 25.05 dB-Hz (K&H eq. 5.65 by hand) on top of URA, tropo, MP
+    cn0 = 10 ** ((rx.cn0_threshold_dbhz + 0.05) / 10)
+    d = rx.dll_spacing_chips
+    dll_m = 299792458.0 / 1.023e6 * np.sqrt(
+        rx.dll_bandwidth_hz * d / (2 * cn0) * (1 + 2 / (rx.integration_s * cn0 * (2 - d))))
+    rest_sq = sigma_gps_m(el) ** 2 - (0.15 + 0.43 * np.exp(-el / 6.9)) ** 2
+    assert over.sigma_m[0, 0, 0] == pytest.approx(np.sqrt(rest_sq + dll_m**2), rel=1e-6)
+    assert over.sigma_m[0, 0, 0] > sigma_tracked_m(el, los_cn0) + 1.0  # noisier than LOS
+
+
+def test_geometric_reception_keeps_every_reflection_with_the_elevation_sigma():
+    rx = GpsReceiver(reception="geometric")
+    m = _measure(_one_reflection_atlas(90.0), rx)  # far under any threshold
+    assert m.valid[0, 0, 0] and m.n_gps_dropped[0, 0] == 0
+    assert m.sigma_m[0, 0, 0] == pytest.approx(sigma_gps_m(89.5))
+
+
+def test_unknown_reception_is_refused():
+    with pytest.raises(ValueError, match="reception 'magic'"):
+        GpsReceiver(reception="magic")
