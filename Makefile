@@ -3,6 +3,7 @@ SHELL := /bin/bash
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
+CLI := $(VENV)/bin/integroute
 STAMP := $(VENV)/.integroute-installed
 SCENARIO ?= data/scenarios/helsinki.toml
 STAGES := city scene nodes sky atlas lte integrity route report
@@ -59,10 +60,10 @@ validate-lte: setup
 	$(PY) -m bench.lte_vs_sionna
 
 $(STAGES): setup
-	$(PY) -m pipeline run $@ --scenario $(SCENARIO) $(OVERRIDES)
+	$(CLI) run $@ --scenario $(SCENARIO) $(OVERRIDES)
 
 demo: setup
-	$(PY) -m pipeline demo --scenario data/scenarios/helsinki.toml $(OVERRIDES)
+	$(CLI) demo --scenario data/scenarios/helsinki.toml $(OVERRIDES)
 
 clean:
 	rm -rf cache reports

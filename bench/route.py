@@ -13,8 +13,13 @@ import numpy as np
 
 from pipeline.config import load_config
 from pipeline.runner import Runner
-from pipeline.steps import edge_cost_bounds, snap_to_intersection, timed_samples
 from stages.route import best_path, k_shortest_paths
+from stages.trip import (
+    arrival_samples,
+    detour_limit_m,
+    edge_cost_lower_bounds,
+    snap_to_intersection,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -52,13 +57,13 @@ def run() -> dict:
         out["demo_warm_s"] = round(_demo_seconds(cache), 1)
         runner = Runner(cfg, cache, echo=lambda s: None)
         city, rn, integ = (runner.artifact(s) for s in ("city", "nodes", "integrity"))
-        src, _ = snap_to_intersection(cfg, city, rn, "start")
-        dst, _ = snap_to_intersection(cfg, city, rn, "target")
-        samples = timed_samples(rn, integ, cfg.gps.epoch_step_s, 40 / 3.6)
-        limit = 2.0 * sum(city.graph.edges[e]["length"] for e in
-                          k_shortest_paths(city.graph, src, dst, 1)[0])
+        src, _ = snap_to_intersection(rn.nodes, city.frame, *cfg.trip.start, 150.0)
+        dst, _ = snap_to_intersection(rn.nodes, city.frame, *cfg.trip.target, 150.0)
+        samples = arrival_samples(rn.edge_samples, integ.hpl_m, integ.fault,
+                                  cfg.gps.epoch_step_s, 40 / 3.6)
+        limit = detour_limit_m(city.graph, k_shortest_paths(city.graph, src, dst, 1)[0], 2.0)
         t0 = time.perf_counter()
-        lb = edge_cost_bounds(rn, integ)
+        lb = edge_cost_lower_bounds(rn.edge_samples, integ.hpl_m)
         r = best_path(city.graph, src, dst, samples, max_distance_m=limit, edge_cost_lb=lb)
         out["helsinki"] = {"graph_nodes": city.graph.number_of_nodes(),
                            "graph_edges": city.graph.number_of_edges(),

@@ -1,4 +1,5 @@
-"""Command line: ``python -m pipeline run STAGE --scenario FILE [--set key=value ...]``."""
+"""Command line: ``integroute run STAGE --scenario FILE [--set key=value ...]``, ``integroute
+demo`` (also ``python -m pipeline ...``)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from pipeline.steps import STEPS, USER_ERRORS
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m pipeline", description=__doc__)
+    p = argparse.ArgumentParser(prog="integroute", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
     for name, help_ in (("run", "run one stage and whatever it needs"),
                         ("demo", "run every stage and print the route table")):

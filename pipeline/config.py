@@ -176,6 +176,7 @@ class Config:
 
 
 SECTIONS = [f.name for f in dataclasses.fields(Config) if f.name not in ("base_dir", "path")]
+PATH_SETTINGS = ("area.source", "gps.ephemeris", "lte.base_stations")  # input files
 
 
 def _section_class(name: str):

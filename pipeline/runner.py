@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pipeline.cache import Cache, cache_key, file_sha256
-from pipeline.config import Config
+from pipeline.config import PATH_SETTINGS, Config
 from pipeline.steps import STEPS, Context
 from stages.report import json_safe
 
@@ -44,14 +44,18 @@ def plan(target: str) -> list[str]:
 
 
 def _setting(cfg: Config, name: str):
-    """A whole section ("trip") or one of its settings ("trip.departure_utc")."""
+    """A whole section ("trip") or one of its settings ("trip.departure_utc"); file-path
+    settings left out (their file's content enters the key of the step that reads it)."""
     section, _, key = name.partition(".")
-    values = cfg.section(section)
+    values = {k: v for k, v in cfg.section(section).items()
+              if f"{section}.{k}" not in PATH_SETTINGS}
     return values[key] if key else values
 
 
 def stage_keys(cfg: Config, stages: list[str]) -> dict[str, str]:
-    """Cache key of every stage of a plan (config-only: nothing needs to run to know them)."""
+    """Cache key of every stage of a plan (config-only: nothing needs to run to know them):
+    its settings, upstream keys, input file contents and the source of its step and stage
+    modules (:meth:`Step.code_version`)."""
     keys: dict[str, str] = {}
     for name in stages:
         step = STEPS[name]

@@ -31,6 +31,7 @@ import numba
 import numpy as np
 from scipy.stats import norm
 
+from stages.frames import azel_from_enu, unit_from_azel
 from stages.reception import DEFAULT_RECEIVER, GpsReceiver, gps_signals
 
 SOLVABLE_TOL = 1e-9  # det(I − H_EE) below this: the subset geometry is singular
@@ -56,41 +57,75 @@ class Measurements:
     n_gps_dropped: np.ndarray
 
 
-def build_measurements(atlas, node_idx: np.ndarray, sat_az_deg: np.ndarray,
-                       sat_el_deg: np.ndarray, sat_usable: np.ndarray, sigma_ura_m: float,
-                       nodes_enu_m: np.ndarray, bs_enu_m: np.ndarray, lte_received: np.ndarray,
-                       lte_bias_m: np.ndarray, lte_sigma_m: np.ndarray,
-                       receiver: GpsReceiver = DEFAULT_RECEIVER) -> Measurements:
-    """The measurement model at K nodes over T epochs.
+@dataclass
+class SatelliteSky:
+    """GPS satellites seen from the area centre over T epochs, all [T, S]: ``az_deg``,
+    ``el_deg``, ``usable`` (healthy and above the mask)."""
 
-    GPS (sky [T, S] seen from the area centre, the atlas looked up per node), by
-    :func:`stages.reception.gps_signals`: LOS → bias 0; blocked with a reflection → bias = its
-    excess path, a measurement if tracked (``receiver.reception``: always in the seed's
-    "geometric" model, at C/N0 ≥ the threshold in "cn0"); blocked, none → absent.
-    LTE (``lte_*`` [K, B]): received base stations with their predicted bias and σ; the line
-    of sight direction is the geometric one from the node to the antenna.
+    az_deg: np.ndarray
+    el_deg: np.ndarray
+    usable: np.ndarray
+
+
+@dataclass
+class LteRanging:
+    """LTE base stations and what K nodes measure of them: ``bs_enu_m`` [B, 3] (antenna ENU
+    m); ``received``, ``bias_m``, ``sigma_m`` [K, B] (NaN where not received)."""
+
+    bs_enu_m: np.ndarray
+    received: np.ndarray
+    bias_m: np.ndarray
+    sigma_m: np.ndarray
+
+
+def build_measurements(atlas, node_idx: np.ndarray, nodes_enu_m: np.ndarray,
+                       sky: SatelliteSky, lte: LteRanging, sigma_ura_m: float = 1.0,
+                       receiver: GpsReceiver = DEFAULT_RECEIVER) -> Measurements:
+    """The measurement sets of K nodes over T epochs (DESIGN.md §3 "integrity").
+
+    Parameters
+    ----------
+    atlas : stages.atlas.Atlas
+        Looked up at ``node_idx`` [K] toward each satellite.
+    node_idx : ndarray [K]
+        Rows of the atlas.
+    nodes_enu_m : ndarray [K, 3]
+        Receiver positions (ENU m), for the LTE line-of-sight rows.
+    sky : SatelliteSky
+        Satellite directions [T, S].
+    lte : LteRanging
+        LTE measurements [K, B].
+    sigma_ura_m : float
+        GPS user range accuracy.
+    receiver : GpsReceiver
+        GPS reception model (:func:`stages.reception.gps_signals`): LOS → bias 0; blocked
+        with a reflection → bias = its excess path, a measurement if tracked; blocked, none →
+        absent.
+
+    Returns
+    -------
+    Measurements
+        GPS slots first, then LTE; the LTE row is the geometric direction node → antenna.
     """
-    k, (t, s) = len(node_idx), sat_az_deg.shape
-    where = (node_idx[:, None, None], sat_az_deg[None], sat_el_deg[None])
+    k, (t, s) = len(node_idx), sky.az_deg.shape
+    where = (node_idx[:, None, None], sky.az_deg[None], sky.el_deg[None])
     los, excess = atlas.lookup(*where)
     co_db, cross_db = atlas.polar_losses(*where)
-    gps = gps_signals(los, excess, co_db, cross_db, sat_el_deg, sat_usable, sigma_ura_m,
+    gps = gps_signals(los, excess, co_db, cross_db, sky.el_deg, sky.usable, sigma_ura_m,
                       receiver)
-    g_gps = np.broadcast_to(geometry_rows(sat_az_deg, sat_el_deg)[None], (k, t, s, 4))
-    d = bs_enu_m[None, :, :] - nodes_enu_m[:, None, :]  # [K, B, 3]
-    az = np.degrees(np.arctan2(d[..., 0], d[..., 1])) % 360
-    el = np.degrees(np.arctan2(d[..., 2], np.hypot(d[..., 0], d[..., 1])))
-    b = bs_enu_m.shape[0]
+    g_gps = np.broadcast_to(geometry_rows(sky.az_deg, sky.el_deg)[None], (k, t, s, 4))
+    az, el = azel_from_enu(lte.bs_enu_m[None, :, :] - nodes_enu_m[:, None, :])  # [K, B]
+    b = lte.bs_enu_m.shape[0]
     g_lte = np.broadcast_to(geometry_rows(az, el)[:, None], (k, t, b, 4))
     rep = (k, t, b)
     return Measurements(
         G=np.concatenate([g_gps, g_lte], axis=2),
-        sigma_m=np.concatenate([gps.sigma_m, np.broadcast_to(lte_sigma_m[:, None], rep)],
+        sigma_m=np.concatenate([gps.sigma_m, np.broadcast_to(lte.sigma_m[:, None], rep)],
                                axis=2),
-        bias_m=np.concatenate([gps.bias_m, np.broadcast_to(np.nan_to_num(lte_bias_m)[:, None],
+        bias_m=np.concatenate([gps.bias_m, np.broadcast_to(np.nan_to_num(lte.bias_m)[:, None],
                                                            rep)], axis=2),
-        valid=np.concatenate([gps.valid, np.broadcast_to(lte_received[:, None], rep)], axis=2),
-        n_gps=gps.valid.sum(-1), n_lte=np.broadcast_to(lte_received.sum(-1)[:, None], (k, t)),
+        valid=np.concatenate([gps.valid, np.broadcast_to(lte.received[:, None], rep)], axis=2),
+        n_gps=gps.valid.sum(-1), n_lte=np.broadcast_to(lte.received.sum(-1)[:, None], (k, t)),
         n_gps_los=gps.los.sum(-1), n_gps_nlos=gps.nlos.sum(-1),
         n_gps_dropped=gps.dropped.sum(-1))
 
@@ -124,11 +159,10 @@ class MHSSResult:
 
 
 def geometry_rows(az_deg, el_deg) -> np.ndarray:
-    """Geometry-matrix rows [..., 4] = [−cos el sin az, −cos el cos az, −sin el, 1] (seed)."""
-    az, el = np.radians(az_deg), np.radians(el_deg)
-    az, el = np.broadcast_arrays(az, el)
-    return np.stack([-np.cos(el) * np.sin(az), -np.cos(el) * np.cos(az), -np.sin(el),
-                     np.ones_like(az)], axis=-1)
+    """Geometry-matrix rows [..., 4] = [−u_E, −u_N, −u_U, 1] (seed), u the ENU unit vector
+    toward (az, el) (:func:`stages.frames.unit_from_azel`)."""
+    u = unit_from_azel(az_deg, el_deg)
+    return np.concatenate([-u, np.ones((*u.shape[:-1], 1))], axis=-1)
 
 
 @lru_cache(maxsize=64)

@@ -47,8 +47,8 @@ class GpsReceiver:
     the horizon, where a patch over a ground plane is linearly polarised.
     ``noise_figure_db``: 2 dB, active antenna LNA and front end (typical).
     ``cn0_threshold_dbhz``: 25 dB-Hz, conventional-receiver tracking threshold (Kaplan &
-    Hegarty 2006 §5.6: the PLL's thermal jitter of a 15–18 Hz, 20 ms loop reaches the 15° 1σ
-    rule of thumb at 24–25 dB-Hz).
+    Hegarty 2006 §5.6: at 25 dB-Hz the thermal jitter of a 15–18 Hz, 20 ms PLL is 13–14°,
+    just inside the 3σ ≤ 45° rule of thumb).
     ``dll_bandwidth_hz``, ``dll_spacing_chips``, ``integration_s``: 1 Hz carrier-aided code
     loop, 0.1-chip narrow correlator (Van Dierendonck, Fenton & Ford 1992), 20 ms (one
     navigation bit).

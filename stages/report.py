@@ -195,3 +195,16 @@ figure{{margin:1em 0}}</style></head>
 <h2>Figures</h2>{figs}
 </body></html>
 """)
+
+
+def verdict(optimal: dict) -> str:
+    """One sentence on the route request, from ``route.json``'s ``optimal`` record."""
+    if optimal["feasible"]:
+        return (f"optimal path: {optimal['distance_m']:.0f} m, cost {optimal['cost']:.4g} m², "
+                f"fault ratio {optimal['fault_ratio']:.3f}, max HPL "
+                f"{optimal['max_hpl_m']:.1f} m")
+    diag = optimal["diagnosis"]
+    return ("no path satisfies the constraints; binding: " + " and ".join(diag["binding"])
+            + (" (jointly)" if diag.get("jointly") else " (each alone)")
+            + f"; the shortest path exceeds the HAL at {diag['shortest_path_nodes_over_hal']} "
+              f"nodes")

@@ -20,6 +20,7 @@ import heapq
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import networkx as nx
 import numpy as np
@@ -177,6 +178,21 @@ def _distance_bounds(graph, target, max_distance_m, edge_samples):
     return max_distance_m, to_target, spacing
 
 
+class _Label(NamedTuple):
+    """A partial path in the search heap, ordered by ``priority`` (cost + cost-to-go), then
+    ``tie`` (insertion order); ``visited`` is the bitmask of its graph nodes."""
+
+    priority: float
+    tie: int
+    node: object
+    slack: float
+    t_s: float
+    visited: int
+    parent: _Label | None
+    edge: tuple | None
+    cost: float
+
+
 def _search(graph, source, target, edge_samples, fault_max, hal_m, speed_mps, max_labels,
             bounds=None, to_go=None):
     """(edges of the optimum or None, labels expanded, proven). Labels are ordered by cost +
@@ -191,13 +207,14 @@ def _search(graph, source, target, edge_samples, fault_max, hal_m, speed_mps, ma
     def remaining(node):
         return 0.0 if to_go is None else to_go.get(node, np.inf)
 
-    # label: (cost + h, tie, node, slack, t_s, visited bitmask, parent label, edge, cost)
-    heap = [(remaining(source), next(tie), source, 0.0, 0.0, 1 << index[source], None, None, 0.0)]
+    heap = [_Label(remaining(source), next(tie), source, 0.0, 0.0, 1 << index[source], None,
+                   None, 0.0)]
     popped: dict = {}
     labels = 0
     while heap:
         label = heapq.heappop(heap)
-        _, _, node, slack, t_s, visited, parent, edge, cost = label
+        node, slack, t_s, visited, cost = (label.node, label.slack, label.t_s, label.visited,
+                                           label.cost)
         kept = popped.setdefault(node, [])
         if any(s <= slack + 1e-12 and (vis & ~visited) == 0 and (not timed or tt == t_s)
                for s, vis, tt in kept):
@@ -232,9 +249,9 @@ def _search(graph, source, target, edge_samples, fault_max, hal_m, speed_mps, ma
             h_v = remaining(v)
             if not np.isfinite(h_v):
                 continue
-            heapq.heappush(heap, (cost + c + h_v, next(tie), v, slack + s,
-                                  t_s + dd / speed_mps, visited | 1 << index[v], label, key,
-                                  cost + c))
+            heapq.heappush(heap, _Label(cost + c + h_v, next(tie), v, slack + s,
+                                        t_s + dd / speed_mps, visited | 1 << index[v], label,
+                                        key, cost + c))
     return None, labels, True
 
 
@@ -245,11 +262,11 @@ def _edge_terms(samples, fault_max: float, hal_m: float) -> tuple[float, float, 
             bool(np.all(h <= hal_m)))
 
 
-def _unwind(label) -> list:
+def _unwind(label: _Label) -> list:
     edges = []
-    while label[6] is not None:
-        edges.append(label[7])
-        label = label[6]
+    while label.parent is not None:
+        edges.append(label.edge)
+        label = label.parent
     return edges[::-1]
 
 

@@ -1,6 +1,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 from pipeline.cache import Cache
 from pipeline.config import load_config
@@ -63,3 +64,61 @@ def test_cli_summary_and_errors(tmp_path):
                          cwd=ROOT)
     assert bad.returncode == 2 and "roads.bogus: unknown key" in bad.stderr
     assert "Traceback" not in bad.stderr
+
+
+def _keys_with_edit(monkeypatch, tmp_path, edited: str | None) -> dict:
+    """Every stage's key with the project's sources copied to tmp_path, ``edited`` (a path
+    relative to the root) appended a comment."""
+    import shutil
+
+    from pipeline.runner import plan, stage_keys
+    from pipeline.steps import base
+
+    root = tmp_path / "src"
+    if not root.exists():
+        for d in ("stages", "pipeline"):
+            shutil.copytree(ROOT / d, root / d, ignore=shutil.ignore_patterns("__pycache__"))
+    if edited:
+        with open(root / edited, "a") as fh:
+            fh.write("\n# an edit\n")
+    monkeypatch.setattr(base, "ROOT", root)
+    return stage_keys(load_config(HELSINKI), plan("report"))
+
+
+def test_key_follows_only_the_code_a_stage_runs(monkeypatch, tmp_path):
+    before = _keys_with_edit(monkeypatch, tmp_path, None)
+    after_report = _keys_with_edit(monkeypatch, tmp_path, "pipeline/steps/report.py")
+    changed = {s for s in before if before[s] != after_report[s]}
+    assert changed == {"report"}
+    after_atlas = _keys_with_edit(monkeypatch, tmp_path, "stages/atlas.py")
+    changed = {s for s in before if after_report[s] != after_atlas[s]}
+    assert changed == {"atlas", "integrity", "route", "report"}
+    after_lte = _keys_with_edit(monkeypatch, tmp_path, "stages/lte/rooftop.py")
+    changed = {s for s in before if after_atlas[s] != after_lte[s]}
+    assert changed == {"lte", "integrity", "route", "report"}
+
+
+def test_key_follows_input_contents_not_their_path(tmp_path):
+    import shutil
+
+    from pipeline.runner import stage_keys
+
+    cfg = load_config(HELSINKI)
+    csv = cfg.input_file("lte.base_stations")
+    moved = tmp_path / "elsewhere.csv"
+    shutil.copy(csv, moved)
+    same = load_config(HELSINKI, [f"lte.base_stations={moved}"])
+    stages = ["city", "scene", "nodes", "lte"]
+    assert stage_keys(cfg, stages) == stage_keys(same, stages)
+    moved.write_text(moved.read_text().replace(",46.0,", ",43.0,", 1))  # one station power
+    assert stage_keys(cfg, stages)["lte"] != stage_keys(same, stages)["lte"]
+
+
+def test_console_script(tmp_path):
+    script = Path(sys.executable).with_name("integroute")
+    out = subprocess.run([script, "--help"], capture_output=True, text=True, check=True).stdout
+    assert "integroute run STAGE" in out and "{run,demo}" in out
+    bad = subprocess.run([script, "run", "city", "--scenario", str(HELSINKI), "--cache",
+                          str(tmp_path / "c"), "--set", "gps.reception=magic"],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert bad.returncode == 2 and "gps.reception" in bad.stderr

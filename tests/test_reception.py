@@ -6,7 +6,7 @@ import pytest
 from stages.atlas import Atlas, SkyGrid
 from stages.frames import F_L1_HZ
 from stages.materials import circular_reflection, relative_permittivity
-from stages.mhss import build_measurements
+from stages.mhss import LteRanging, SatelliteSky, build_measurements
 from stages.reception import (
     GpsReceiver,
     lhcp_rejection_db,
@@ -69,10 +69,10 @@ def _one_reflection_atlas(co_loss_db, el_deg=89.5):
 
 
 def _measure(atlas, rx, el_deg=89.5):
-    sky = np.array([[10.5]]), np.array([[el_deg]]), np.array([[True]])
+    sky = SatelliteSky(np.array([[10.5]]), np.array([[el_deg]]), np.array([[True]]))
     none = np.zeros((1, 0))
-    return build_measurements(atlas, np.array([0]), *sky, 1.0, np.zeros((1, 3)),
-                              np.zeros((0, 3)), none.astype(bool), none, none, rx)
+    lte = LteRanging(np.zeros((0, 3)), none.astype(bool), none, none)
+    return build_measurements(atlas, np.array([0]), np.zeros((1, 3)), sky, lte, 1.0, rx)
 
 
 def test_reflection_just_under_the_threshold_is_dropped_just_over_it_is_tracked():

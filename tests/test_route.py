@@ -143,20 +143,17 @@ def test_k_shortest_are_distinct_and_ordered():
 
 
 def test_snapping_start_and_target(helsinki_city, helsinki_nodes):
-    from pipeline.config import load_config
-    from pipeline.steps import snap_to_intersection
-    from tests.conftest import ROOT
+    from stages.trip import TripError, snap_to_intersection
 
-    scenario = ROOT / "data/scenarios/helsinki.toml"
-    cfg = load_config(scenario)
-    node, dist = snap_to_intersection(cfg, helsinki_city, helsinki_nodes, "start")
-    assert node in helsinki_city.graph and dist < 1.0  # the demo trip starts on a node
-    far = load_config(scenario, ["trip.start=60.30,24.94"])
-    with pytest.raises(RouteError, match=r"trip.start 60.300000, 24.940000 is outside the map"):
-        snap_to_intersection(far, helsinki_city, helsinki_nodes, "start")
-    strict = load_config(scenario, ["trip.target=60.1700,24.9450", "trip.snap_max_m=1"])
+    nodes, frame = helsinki_nodes.nodes, helsinki_city.frame
+    inter = nodes[nodes["kind"] == "intersection"].iloc[7]
+    lon, lat = frame.map_lonlat(inter["e_m"] + 3.0, inter["n_m"] - 4.0)  # 5 m off a node
+    node, dist = snap_to_intersection(nodes, frame, float(lat), float(lon), 150.0)
+    assert node == inter["osm_node"] and dist == pytest.approx(5.0, abs=0.01)
+    with pytest.raises(TripError, match=r"trip.start 60.300000, 24.940000 is outside the map"):
+        snap_to_intersection(nodes, frame, 60.30, 24.94, 150.0, "trip.start")
     with pytest.raises(RouteError, match=r"m from the nearest road node \(trip.snap_max_m"):
-        snap_to_intersection(strict, helsinki_city, helsinki_nodes, "target")
+        snap_to_intersection(nodes, frame, float(lat), float(lon), 1.0, "trip.target")
 
 
 def test_cost_lower_bounds_keep_the_optimum_and_save_labels():

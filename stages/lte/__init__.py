@@ -23,6 +23,7 @@ from stages.lte.discriminator import (
     discriminator_bias_m,
     multipath_error_envelope,
     sigma_lte_m,
+    sigma_received_m,
     tracking_error_ts,
 )
 from stages.lte.paths import PathGroup, Paths, free_space_gain
@@ -35,7 +36,13 @@ from stages.lte.rooftop import (
     rooftop_paths,
     taut_string,
 )
-from stages.lte.stations import BaseStationError, BaseStations, read_base_stations
+from stages.lte.stations import (
+    BaseStationError,
+    BaseStations,
+    in_range_rows,
+    place_in_frame,
+    read_base_stations,
+)
 from stages.lte.walls import (
     WallQuads,
     fibonacci_sphere,
@@ -51,7 +58,8 @@ __all__ = [
     "cn0_dbhz", "bullington_loss_db", "discriminator", "discriminator_bias_m", "fibonacci_sphere",
     "free_space_gain", "fresnel_parameter", "knife_edge_loss_db", "legs_clear",
     "multipath_error_envelope", "path_gain", "propagation_paths", "read_base_stations",
-    "reflect_field", "rooftop_paths", "sigma_lte_m", "subset_rows", "taut_string",
+    "reflect_field", "rooftop_paths", "sigma_lte_m", "sigma_received_m", "in_range_rows",
+    "place_in_frame", "subset_rows", "taut_string",
     "tracking_error_ts", "transition_function", "utd_coefficients", "walls_lit_from",
     "walls_seen_from_points",
 ]

@@ -156,3 +156,25 @@ def sigma_lte_m(cn0_dbhz, loop_bandwidth_hz: float = DLL_BANDWIDTH_HZ,
 def cn0_dbhz(rx_power_dbm, noise_figure_db: float = NOISE_FIGURE_DB):
     """C/N0 (dB-Hz) of a received power against thermal noise plus the UE's noise figure."""
     return tracking_cn0_dbhz(rx_power_dbm, noise_figure_db)
+
+
+def sigma_received_m(power_dbm, received) -> np.ndarray:
+    """σ_LTE (m) of each received node × base-station pair from its first-arrival power.
+
+    Parameters
+    ----------
+    power_dbm : array_like
+        Received power of the first arrival (dBm; NaN where nothing is received).
+    received : array_like of bool
+        Which pairs are measurements.
+
+    Returns
+    -------
+    ndarray
+        :func:`sigma_lte_m` of :func:`cn0_dbhz` where received, NaN elsewhere.
+    """
+    power = np.asarray(power_dbm, dtype=float)
+    ok = np.asarray(received, dtype=bool) & np.isfinite(power)
+    out = np.full(power.shape, np.nan)
+    out[ok] = sigma_lte_m(cn0_dbhz(power[ok]))
+    return out

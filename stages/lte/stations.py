@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from stages.frames import EnuFrame
+
 PROJECT_HEADER = ["id", "lat", "lon", "height_m", "tx_power_dbm", "frequency_hz"]
 OPENCELLID_HEADER = ["radio", "mcc", "net", "area", "cell", "unit", "lon", "lat", "range",
                      "samples", "changeable", "created", "updated", "averageSignal"]
@@ -101,3 +103,47 @@ def read_base_stations(path: str | Path, default_height_m: float = 30.0,
     ids = list(sites)
     arr = np.array([sites[i] for i in ids], dtype=float).reshape(-1, 5)
     return BaseStations(ids, *arr.T, counts=counts)
+
+
+def place_in_frame(bs: BaseStations, frame: EnuFrame, max_range_m: float, source: str = ""
+                   ) -> tuple[BaseStations, np.ndarray]:
+    """The base stations within range of the area and their antenna positions.
+
+    Parameters
+    ----------
+    bs : BaseStations
+        As read (:func:`read_base_stations`).
+    frame : EnuFrame
+        The city's ENU frame (origin: the area centre, on the ground).
+    max_range_m : float
+        Stations farther (horizontally) from the area centre are dropped: no node of the
+        area can receive them (the same gate as :func:`in_range_rows`).
+    source : str
+        File name for the error message.
+
+    Returns
+    -------
+    (BaseStations, ndarray [B, 3])
+        The kept stations and their antenna ENU positions (m; up = ``height_m`` above the
+        frame's ground).
+
+    Raises
+    ------
+    BaseStationError
+        No station is within range.
+    """
+    enu = frame.geodetic_to_enu(bs.lat_deg, bs.lon_deg, 0.0).reshape(-1, 3)
+    near = np.hypot(enu[:, 0], enu[:, 1]) <= max_range_m
+    bs, enu = bs.subset(near), enu[near]
+    if not bs.ids:
+        raise BaseStationError(f"{source}: no base station within lte.max_range_m = "
+                               f"{max_range_m} m of the area")
+    enu[:, 2] = bs.height_m
+    return bs, enu
+
+
+def in_range_rows(rx_enu_m: np.ndarray, tx_enu_m: np.ndarray, max_range_m: float
+                  ) -> np.ndarray:
+    """Indices of the receivers [N, 3] within ``max_range_m`` (horizontal) of one antenna [3];
+    farther ones are not traced and count as not received."""
+    return np.flatnonzero(np.linalg.norm(rx_enu_m[:, :2] - tx_enu_m[:2], axis=1) <= max_range_m)

@@ -1,0 +1,23 @@
+"""The stage graph: one step module per stage, each holding that artifact's build, load and
+summary (``STEP``), registered here in build order.
+
+city → scene, nodes, sky; scene + nodes → atlas; city + scene + nodes → lte;
+atlas + lte + sky + nodes → integrity; integrity → route → report.
+"""
+
+from __future__ import annotations
+
+from pipeline.steps import atlas, city, integrity, lte, nodes, report, route, scene, sky
+from pipeline.steps.base import Context, Step
+from stages.city import CityError
+from stages.lte import BaseStationError
+from stages.route import RouteError
+from stages.sky import EphemerisError
+
+STEPS: dict[str, Step] = {m.STEP.name: m.STEP for m in (city, scene, nodes, sky, atlas, lte,
+                                                         integrity, route, report)}
+
+USER_ERRORS: tuple[type[Exception], ...] = (CityError, EphemerisError, BaseStationError,
+                                            RouteError)
+
+__all__ = ["STEPS", "USER_ERRORS", "Context", "Step"]

@@ -1,0 +1,77 @@
+"""What every step is made of: :class:`Step` (the stage graph's node) and :class:`Context`."""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pipeline.config import Config
+
+ROOT = Path(__file__).resolve().parents[2]  # the project: stages/ and pipeline/ below it
+
+
+@dataclass
+class Context:
+    """What a step's build function gets: the config, its folder, and its upstream artifacts."""
+
+    cfg: Config
+    out_dir: Path
+    loaders: dict[str, Callable[[], object]]
+    paths: dict[str, Path] = field(default_factory=dict)
+    scheduler: str | None = None
+    history: dict = field(default_factory=dict)  # stage → key, status, seconds of this run
+
+    def upstream(self, name: str):
+        return self.loaders[name]()
+
+
+@dataclass(frozen=True)
+class Step:
+    """One stage of the graph.
+
+    ``upstream`` steps; ``sections`` the config sections or dotted settings its key depends
+    on; ``sources`` the files whose content is its code version, relative to the project root
+    (its step module, its stage modules or packages, shared helpers it calls); ``build``
+    writes the artifact into ``Context.out_dir`` and returns the summary; ``load`` reads it
+    back; ``inputs`` the input files by the dotted setting that names them (their *content*
+    is hashed, their path string is not).
+    """
+
+    name: str
+    upstream: tuple[str, ...]
+    sections: tuple[str, ...]
+    sources: tuple[str, ...]
+    build: Callable[[Context], dict]
+    load: Callable[[Path], object]
+    inputs: Callable[[Config], dict[str, Path]] = field(default=lambda cfg: {})
+    describe: Callable[[dict], str] = field(default=lambda s: "")
+    resumable: bool = False
+    present: Callable[[object], None] = field(default=lambda runner: None)
+
+    def source_files(self) -> list[Path]:
+        """Every file of ``sources`` (a folder: its ``*.py``), sorted within each entry."""
+        files = []
+        for rel in self.sources:
+            p = ROOT / rel
+            files += sorted(p.glob("*.py")) if p.is_dir() else [p]
+        return files
+
+    def code_version(self) -> str:
+        """Hash of the source files (names and contents)."""
+        h = hashlib.sha256()
+        for f in self.source_files():
+            h.update(str(f.relative_to(ROOT)).encode())
+            h.update(f.read_bytes())
+        return h.hexdigest()[:16]
+
+
+def step_sources(step_module: str, *stages: str, helpers: tuple[str, ...] = ()) -> tuple:
+    """``sources`` of a step: its own module file (``__name__`` of the step module), the stage
+    modules or packages (``"atlas"`` → ``stages/atlas.py``, ``"lte"`` → ``stages/lte/``), and
+    pipeline helpers (``"parallel"`` → ``pipeline/parallel.py``)."""
+    own = step_module.replace(".", "/") + ".py"
+    staged = [f"stages/{s}" if (ROOT / "stages" / s).is_dir() else f"stages/{s}.py"
+              for s in stages]
+    return (own, *staged, *(f"pipeline/{h}.py" for h in helpers))

@@ -1,0 +1,145 @@
+"""lte step: base stations × road nodes → the ray-traced multipath channel and its bias."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.config import Config
+from pipeline.parallel import open_chunked_group, run_resumable_chunks, worker_cached
+from pipeline.steps.base import Context, Step, step_sources
+from pipeline.steps.nodes import load_nodes, node_positions
+from pipeline.steps.scene import warm_scene
+from stages import lte as lte_mod
+
+MAX_PATHS = 24  # path slots per node × base station (strongest kept, then by delay)
+
+
+def base_station_source(cfg: Config) -> Path:
+    """The base-station file ``lte.base_stations`` names."""
+    return cfg.input_file("lte.base_stations")
+
+
+def _chunk(i0: int, i1: int, done_dir: str, zarr_path: str, scene_dir: str, nodes_dir: str,
+           tx_enu: np.ndarray, tx_power_dbm: np.ndarray, frequency_hz: np.ndarray,
+           lte: dict) -> dict:
+    """Nodes i0..i1 against every base station in range: paths, channel table, done mark."""
+    import zarr
+
+    scene = worker_cached(("scene", scene_dir), lambda: warm_scene(Path(scene_dir)))
+    geometry = worker_cached(("geometry", scene_dir), lambda: lte_mod.SceneGeometry(scene))
+    rx = worker_cached(("nodes", nodes_dir), lambda: node_positions(Path(nodes_dir)))[i0:i1]
+    seen = lte_mod.walls_seen_from_points(scene, geometry.quads, rx)
+    paths_by_bs = []
+    for j in range(len(tx_enu)):
+        rows = lte_mod.in_range_rows(rx, tx_enu[j], lte["max_range_m"])
+        paths = [None] * len(rx)
+        paths_by_bs.append(paths)
+        if len(rows) == 0:
+            continue
+        lit = worker_cached(("lit", scene_dir, tuple(tx_enu[j]), lte["rays"]),
+                            lambda j=j: lte_mod.walls_lit_from(scene, geometry.quads, tx_enu[j],
+                                                               lte["rays"]))
+        found = lte_mod.propagation_paths(
+            scene, tx_enu[j], rx[rows], frequency_hz[j], lte["max_reflections"],
+            lte["path_loss_threshold_db"], lte["rays"], geometry,
+            lte_mod.subset_rows(*seen, rows), lit, lte["diffraction"], lte["max_diffractions"],
+            lte["tx_polarization"], lte["rx_polarization"])
+        for r, path in zip(rows, found, strict=True):
+            paths[r] = path
+    table = lte_mod.channel_table(paths_by_bs, rx, tx_enu, tx_power_dbm, MAX_PATHS)
+    root = zarr.open_group(zarr_path, mode="r+")
+    for name, arr in table.items():
+        root[name][i0:i1] = arr
+    (Path(done_dir) / f"{i0:09d}").touch()
+    return {"pairs": table["n_paths"].size, "paths": int(table["n_paths"].sum())}
+
+
+def _open_group(zpath: Path, bs: lte_mod.BaseStations, enu: np.ndarray, n_nodes: int,
+                c: int) -> None:
+    b, p = len(bs.ids), MAX_PATHS
+    attrs = {"build": {"nodes": n_nodes, "bs": bs.ids, "chunk": c},
+             "bs_ids": bs.ids, "bs_enu_m": enu.tolist(), "bs_lat_deg": bs.lat_deg.tolist(),
+             "bs_lon_deg": bs.lon_deg.tolist(), "tx_power_dbm": bs.tx_power_dbm.tolist(),
+             "frequency_hz": bs.frequency_hz.tolist(), "read_counts": bs.counts}
+    nan = float("nan")
+    open_chunked_group(zpath, {
+        "received": ((n_nodes, b), (c, b), "bool", False),
+        "first_excess_m": ((n_nodes, b), (c, b), "float64", nan),
+        "bias_m": ((n_nodes, b), (c, b), "float64", nan),
+        "power_dbm": ((n_nodes, b), (c, b), "float64", nan),
+        "n_paths": ((n_nodes, b), (c, b), "int16", 0),
+        "path_delay_s": ((n_nodes, b, p), (c, b, p), "float64", nan),
+        "path_gain": ((n_nodes, b, p), (c, b, p), "complex64", 0j)}, attrs)
+
+
+def build(ctx: Context) -> dict:
+    """Trace every node chunk (resuming finished ones); returns coverage and path figures."""
+    lc = ctx.cfg.lte
+    source = base_station_source(ctx.cfg)
+    bs = lte_mod.read_base_stations(source, lc.default_height_m, lc.tx_power_dbm,
+                                    lc.frequency_hz)
+    bs, enu = lte_mod.place_in_frame(bs, ctx.upstream("city").frame, lc.max_range_m,
+                                     str(source))
+    n_nodes, c = len(load_nodes(ctx.paths["nodes"]).nodes), lc.chunk_nodes
+    zpath = ctx.out_dir / "lte.zarr"
+    _open_group(zpath, bs, enu, n_nodes, c)
+    t0 = time.perf_counter()
+    ran, resumed, res = run_resumable_chunks(
+        ctx.out_dir, "lte", n_nodes, c, _chunk,
+        (str(zpath), str(ctx.paths["scene"]), str(ctx.paths["nodes"]), enu, bs.tx_power_dbm,
+         bs.frequency_hz, ctx.cfg.section("lte")), ctx.scheduler, "lte")
+    seconds = time.perf_counter() - t0
+    lte = load_lte(ctx.out_dir)
+    rec = lte.received
+    return {"base_stations": len(bs.ids), "nodes": n_nodes, "chunks_ran": ran,
+            "chunks_reused": resumed, "seconds": round(seconds, 2),
+            "pairs_per_s": round(sum(r["pairs"] for r in res) / max(seconds, 1e-9), 1),
+            "received_fraction": float(rec.mean()),
+            "median_paths": float(np.median(lte.n_paths[rec])) if rec.any() else 0.0,
+            "median_abs_bias_m": float(np.nanmedian(np.abs(lte.bias_m))) if rec.any() else 0.0,
+            "bad_rows_skipped": bs.counts["bad_rows_count"]}
+
+
+@dataclass
+class LteArtifact:
+    """Per node × base station arrays of the lte stage (numpy, loaded whole)."""
+
+    bs_ids: list
+    bs_enu_m: np.ndarray
+    received: np.ndarray
+    first_excess_m: np.ndarray
+    bias_m: np.ndarray
+    power_dbm: np.ndarray
+    n_paths: np.ndarray
+    zarr_path: Path
+
+
+def load_lte(d: Path) -> LteArtifact:
+    """The lte artifact of folder ``d``."""
+    import zarr
+
+    root = zarr.open_group(d / "lte.zarr", mode="r")
+    return LteArtifact(root.attrs["bs_ids"], np.array(root.attrs["bs_enu_m"]),
+                       *(root[n][:] for n in ("received", "first_excess_m", "bias_m",
+                                              "power_dbm", "n_paths")), d / "lte.zarr")
+
+
+def describe(s: dict) -> str:
+    """The summary line."""
+    return (f"{s['base_stations']} base stations × {s['nodes']} nodes "
+            f"({s['pairs_per_s']:,.0f} pairs/s), received {s['received_fraction']:.1%}, median "
+            f"{s['median_paths']:g} paths, median |bias| {s['median_abs_bias_m']:.2f} m, "
+            f"{s['bad_rows_skipped']} bad rows skipped; chunks {s['chunks_ran']} ran, "
+            f"{s['chunks_reused']} resumed")
+
+
+STEP = Step("lte", ("city", "scene", "nodes"), ("lte",),
+            step_sources(__name__, "lte", "materials", "tracking", "frames",
+                         helpers=("parallel",)),
+            build, load_lte, resumable=True,
+            inputs=lambda cfg: {"lte.base_stations": base_station_source(cfg)},
+            describe=describe)

@@ -1,0 +1,39 @@
+"""nodes step: the road graph resampled into receiver nodes at ``roads.node_spacing_m``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from pipeline.steps.base import Context, Step, step_sources
+from stages import nodes as nodes_mod
+
+
+def build(ctx: Context) -> dict:
+    """Resample every drivable edge; returns node and edge-sample counts."""
+    city = ctx.upstream("city")
+    r = ctx.cfg.roads
+    rn = nodes_mod.resample_graph(city.graph, city.frame, list(city.buildings.geometry),
+                                  r.node_spacing_m, r.receiver_height_m)
+    rn.nodes.to_parquet(ctx.out_dir / "nodes.parquet")
+    rn.edge_samples.to_parquet(ctx.out_dir / "edge_samples.parquet")
+    return {"nodes": len(rn.nodes), "in_building": rn.n_in_building,
+            "edge_samples": len(rn.edge_samples)}
+
+
+def load_nodes(d: Path) -> nodes_mod.RoadNodes:
+    """The nodes artifact of folder ``d``."""
+    return nodes_mod.RoadNodes(pd.read_parquet(d / "nodes.parquet"),
+                               pd.read_parquet(d / "edge_samples.parquet"))
+
+
+def node_positions(d: Path) -> np.ndarray:
+    """Receiver positions [N, 3] (ENU m, antenna height included) of the artifact in ``d``."""
+    return load_nodes(d).enu_m
+
+
+STEP = Step("nodes", ("city",), ("roads",), step_sources(__name__, "nodes"), build, load_nodes,
+            describe=lambda s: f"{s['nodes']} nodes, {s['in_building']} inside a footprint "
+                               f"(flagged)")

@@ -1,0 +1,56 @@
+"""sky step: the ephemeris → GPS positions and az/el over the departure window (zarr)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.config import Config
+from pipeline.steps.base import Context, Step, step_sources
+from stages import sky as sky_mod
+
+
+def ephemeris_source(cfg: Config) -> Path:
+    """The ephemeris file ``gps.ephemeris`` names."""
+    return cfg.input_file("gps.ephemeris")
+
+
+def build(ctx: Context) -> dict:
+    """Propagate the ephemeris over ``trip.window_s``; writes sky.zarr and sky.png."""
+    import zarr
+
+    g, t = ctx.cfg.gps, ctx.cfg.trip
+    eph = sky_mod.load_ephemeris(ephemeris_source(ctx.cfg))
+    sky = sky_mod.sky_window(eph, ctx.upstream("city").frame, t.departure_utc, t.window_s,
+                             g.epoch_step_s, g.el_mask_deg)
+    root = zarr.open_group(ctx.out_dir / "sky.zarr", mode="w")
+    root.attrs.update({"ids": sky.ids, "source": eph.source, "skipped": eph.skipped,
+                       "el_mask_deg": g.el_mask_deg, "departure_utc": t.departure_utc})
+    root.create_array("times_utc_ns", data=sky.times_utc.astype(np.int64))
+    for name in ("xyz_m", "az_deg", "el_deg", "usable"):
+        root.create_array(name, data=getattr(sky, name))
+    sky_mod.plot_sky(sky, ctx.out_dir / "sky.png",
+                     f"GPS sky over the area centre, {str(sky.times_utc[0])[:19]} UTC "
+                     f"+{t.window_s:.0f} s")
+    n_use = sky.usable.sum(axis=1)
+    return {"epochs": len(sky.times_utc), "satellites": len(sky.ids),
+            "usable_min": int(n_use.min()), "usable_max": int(n_use.max()),
+            "skipped": sum(eph.skipped.values())}
+
+
+def load_sky(d: Path) -> sky_mod.Sky:
+    """The sky artifact of folder ``d``."""
+    import zarr
+
+    root = zarr.open_group(d / "sky.zarr", mode="r")
+    return sky_mod.Sky(root["times_utc_ns"][:].astype("datetime64[ns]"), root.attrs["ids"],
+                       *(root[n][:] for n in ("xyz_m", "az_deg", "el_deg", "usable")))
+
+
+STEP = Step("sky", ("city",), ("gps.epoch_step_s", "gps.el_mask_deg", "trip.departure_utc",
+                               "trip.window_s"),
+            step_sources(__name__, "sky", "frames"), build, load_sky,
+            inputs=lambda cfg: {"gps.ephemeris": ephemeris_source(cfg)},
+            describe=lambda s: f"{s['satellites']} satellites × {s['epochs']} epochs, "
+                               f"{s['usable_min']}–{s['usable_max']} above the mask")
