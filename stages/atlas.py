@@ -52,15 +52,18 @@ class SkyGrid:
 
     @property
     def az_deg(self) -> np.ndarray:
+        """Cell-centre azimuths [A], degrees clockwise from north."""
         return (np.arange(int(round(360.0 / self.az_step_deg))) + 0.5) * self.az_step_deg
 
     @property
     def el_deg(self) -> np.ndarray:
+        """Cell-centre elevations [E], degrees, from the mask up."""
         n = int(np.ceil((90.0 - self.el_mask_deg) / self.el_step_deg - 1e-9))
         return np.minimum(self.el_mask_deg + (np.arange(n) + 0.5) * self.el_step_deg, 90.0)
 
     @property
     def shape(self) -> tuple[int, int]:
+        """(E, A): elevation rows × azimuth columns."""
         return len(self.el_deg), len(self.az_deg)
 
     def directions(self) -> np.ndarray:
@@ -94,27 +97,51 @@ class Atlas:
 
     @property
     def az_deg(self) -> np.ndarray:
+        """Cell-centre azimuths [A] of the grid, degrees."""
         return self.grid.az_deg
 
     @property
     def el_deg(self) -> np.ndarray:
+        """Cell-centre elevations [E] of the grid, degrees."""
         return self.grid.el_deg
 
     @property
     def n_nodes(self) -> int:
+        """Number of nodes N."""
         return self.los.shape[0]
 
     def lookup(self, node_idx, az_deg, el_deg) -> tuple[np.ndarray, np.ndarray]:
-        """(los, excess_m) at the nearest cell for broadcastable node indices and directions.
+        """Line of sight and reflection excess at the nearest cell.
 
-        Directions below the mask give los False and excess NaN.
+        Parameters
+        ----------
+        node_idx : array_like of int
+            Atlas rows (nodes); broadcast with the directions.
+        az_deg, el_deg : array_like
+            Directions (satellite azimuth, elevation), degrees.
+
+        Returns
+        -------
+        (los, excess_m) : tuple of ndarray
+            bool and float (NaN: no reflection), the broadcast shape; directions below the mask
+            give los False and excess NaN.
         """
         los, exc = self._select(("los", "nlos_excess_m"), node_idx, az_deg, el_deg)
         return los.astype(bool), exc
 
     def polar_losses(self, node_idx, az_deg, el_deg) -> tuple[np.ndarray, np.ndarray]:
-        """(co_loss_db, cross_loss_db) of the reflection at the nearest cell (NaN: none), for
-        broadcastable node indices and directions, like :meth:`lookup`."""
+        """Co- and cross-polar losses of the reflection at the nearest cell.
+
+        Parameters
+        ----------
+        node_idx, az_deg, el_deg : array_like
+            As :meth:`lookup`.
+
+        Returns
+        -------
+        (co_loss_db, cross_loss_db) : tuple of ndarray
+            dB (NaN: no reflection, or below the mask).
+        """
         return self._select(("co_loss_db", "cross_loss_db"), node_idx, az_deg, el_deg)
 
     def _select(self, names: tuple[str, ...], node_idx, az_deg, el_deg) -> list[np.ndarray]:
@@ -152,6 +179,7 @@ class QuantisedView:
 
     @property
     def shape(self) -> tuple:
+        """Shape of the stored array."""
         return self.raw.shape
 
     def _decode(self, q) -> np.ndarray:
@@ -166,6 +194,7 @@ class QuantisedView:
             self.raw[...]).astype(dtype)
 
     def get_coordinate_selection(self, selection) -> np.ndarray:
+        """Decoded values at a zarr-style coordinate selection (tuple of index arrays)."""
         raw = self.raw
         picked = (raw.get_coordinate_selection(selection) if hasattr(
             raw, "get_coordinate_selection") else raw[selection])
@@ -186,11 +215,23 @@ _BUFFERS = threading.local()
 
 
 def primary_rays(nodes_enu_m: np.ndarray, grid: SkyGrid):
-    """Rays [K·C, 6] from each of K nodes toward every cell centre (node-major).
+    """Rays from each of K nodes toward every cell centre (node-major).
 
     The buffer is kept per thread and grid, directions written once: the next chunk only
-    rewrites the origins (a fresh 50 MB buffer per chunk costs more in page faults than the
-    ray casting of its LOS rays). Valid until the same thread's next call.
+    rewrites the origins (a fresh 50 MB buffer per chunk costs more in page faults than the ray
+    casting of its LOS rays). Valid until the same thread's next call.
+
+    Parameters
+    ----------
+    nodes_enu_m : ndarray [K, 3]
+        Ray origins (antenna positions), ENU m.
+    grid : SkyGrid
+        The sky cells (C of them).
+
+    Returns
+    -------
+    open3d.core.Tensor [K·C, 6]
+        float32 (origin, unit direction).
     """
     import open3d as o3d
 
@@ -213,9 +254,24 @@ def _fill_origins(buf, nodes):  # pragma: no cover (compiled)
 
 
 def wall_planes(scene: Scene) -> dict:
-    """Per triangle: outward-normal azimuth ``az_deg`` and plane ``n_x``, ``n_y``, ``offset_m``
-    (a point p lies on the plane where p·n = offset). Walls are vertical by construction
-    (extruded footprints); ValueError otherwise."""
+    """The plane of every triangle, for the mirror construction.
+
+    Parameters
+    ----------
+    scene : Scene
+        Walls vertical by construction (extruded footprints).
+
+    Returns
+    -------
+    dict of ndarray [T]
+        ``az_deg`` (outward-normal azimuth), ``n_x``, ``n_y`` (normal), ``offset_m`` (p·n of the
+        plane's points).
+
+    Raises
+    ------
+    ValueError
+        A wall triangle is not vertical.
+    """
     walls = scene.kind == WALL
     if walls.any() and np.abs(scene.normal[walls, 2]).max() > 1e-9:
         raise ValueError("atlas reflections assume vertical walls (n_z = 0)")
@@ -293,7 +349,18 @@ def specular_candidates(scene: Scene, nodes_enu_m: np.ndarray, grid: SkyGrid, hi
 
 
 def validation_rays(cand: dict):
-    """Open3D tensors of the candidates' (node → specular point, specular point → sky) rays."""
+    """Open3D tensors of the candidates' validation rays.
+
+    Parameters
+    ----------
+    cand : dict
+        :func:`specular_candidates`.
+
+    Returns
+    -------
+    (to_wall, to_sky) : tuple of open3d.core.Tensor [M, 6]
+        Node → specular point, and specular point → satellite.
+    """
     import open3d as o3d
 
     return (o3d.core.Tensor.from_numpy(cand["to_wall"]),
@@ -356,12 +423,27 @@ def _best_buffers(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 def compute_chunk(scene: Scene, nodes_enu_m: np.ndarray, grid: SkyGrid,
                   planes: dict | None = None, quantised: bool = False):
-    """Atlas arrays of K nodes and the ray counts: ``(los [K, E, A], excess [K, E, A],
-    losses [3, K, E, A], rays)``, ``losses`` = (total, co-polar, cross-polar) dB.
+    """Atlas arrays of K nodes, and the ray counts.
 
-    ``planes``: :func:`wall_planes` of the scene, when the caller keeps it between chunks.
-    ``quantised``: excess and losses in the storage encoding (uint16 cm; uint8 in 0.05 dB for
-    the total, 0.2 dB for co/cross) instead of float32 with NaN.
+    Parameters
+    ----------
+    scene : Scene
+        With its ray-casting scene.
+    nodes_enu_m : ndarray [K, 3]
+        Antenna positions, ENU m.
+    grid : SkyGrid
+        Sky cells [E, A].
+    planes : dict, optional
+        :func:`wall_planes` of the scene, when the caller keeps it between chunks.
+    quantised : bool
+        Excess and losses in the storage encoding (uint16 cm; uint8 in 0.05 dB for the total,
+        0.2 dB for co/cross) instead of float32 with NaN.
+
+    Returns
+    -------
+    (los, excess, losses, rays)
+        ``los`` bool [K, E, A]; ``excess`` [K, E, A] (m, NaN: none); ``losses`` [3, K, E, A]
+        (total, co-polar, cross-polar, dB); ``rays`` counts by kind.
     """
     rc = scene.raycasting
     planes = wall_planes(scene) if planes is None else planes
@@ -400,7 +482,24 @@ def compute_chunk(scene: Scene, nodes_enu_m: np.ndarray, grid: SkyGrid,
 def compute(scene: Scene, nodes_enu_m: np.ndarray, az_step_deg: float = 1.0,
             el_step_deg: float = 1.0, el_mask_deg: float = 5.0,
             chunk_nodes: int = 64) -> Atlas:
-    """In-memory atlas of N nodes [N, 3] (ENU m, antenna height included); see module doc."""
+    """In-memory atlas of N nodes (see the module docstring).
+
+    Parameters
+    ----------
+    scene : Scene
+        The city mesh.
+    nodes_enu_m : ndarray [N, 3]
+        Antenna positions, ENU m (antenna height included).
+    az_step_deg, el_step_deg, el_mask_deg : float
+        Sky grid, degrees (DESIGN.md defaults 1°, 1°, 5°).
+    chunk_nodes : int
+        Nodes per ray-casting batch.
+
+    Returns
+    -------
+    Atlas
+        numpy arrays, float encoding.
+    """
     grid = SkyGrid(az_step_deg, el_step_deg, el_mask_deg)
     nodes = np.asarray(nodes_enu_m, dtype=float).reshape(-1, 3)
     planes = wall_planes(scene)
@@ -416,7 +515,18 @@ def compute(scene: Scene, nodes_enu_m: np.ndarray, az_step_deg: float = 1.0,
 def plot_node_sky(atlas: Atlas, node: int, path, tracks=None, title: str = "") -> None:
     """Polar map of one node's sky: LOS / reflected only / blocked, with satellite tracks.
 
-    ``tracks``: optional (ids [S], az_deg [T, S], el_deg [T, S]) from the sky stage.
+    Parameters
+    ----------
+    atlas : Atlas
+        The atlas.
+    node : int
+        Atlas row.
+    path : Path
+        PNG to write.
+    tracks : tuple, optional
+        (ids [S], az_deg [T, S], el_deg [T, S]) from the sky stage.
+    title : str
+        Figure title.
     """
     import matplotlib
 

@@ -88,11 +88,20 @@ class City:
 
 
 def parse_height_m(value) -> float | None:
-    """Height in metres from an OSM ``height``-like tag value, or None when unparseable.
+    """Height in metres from an OSM ``height``-like tag value.
 
-    Accepts "12", "12.5", "12,5", "12 m", "12m", "40'", "40 ft", "12'6\"", and lists
-    "3;5" (the largest value: a building is as tall as its tallest part). Non-positive and
-    non-finite values are None.
+    Accepts "12", "12.5", "12,5", "12 m", "12m", "40'", "40 ft", "12'6\"", and lists "3;5" (the
+    largest value: a building is as tall as its tallest part).
+
+    Parameters
+    ----------
+    value : object
+        The tag value (str, number or None).
+
+    Returns
+    -------
+    float or None
+        Metres; None when unparseable, non-positive or non-finite.
     """
     if value is None or (isinstance(value, float) and not np.isfinite(value)):
         return None
@@ -171,7 +180,23 @@ def building_heights(
 # --------------------------------------------------------------------------- reading files
 
 def sniff_osm_format(path: Path) -> str:
-    """"pbf", "xml" or "xml.bz2" by the file's first bytes; CityError otherwise."""
+    """The OSM file format by the file's first bytes.
+
+    Parameters
+    ----------
+    path : Path
+        An OSM extract.
+
+    Returns
+    -------
+    str
+        "pbf", "xml" or "xml.bz2".
+
+    Raises
+    ------
+    CityError
+        The file is none of these (or cannot be read); the message names it.
+    """
     path = Path(path)
     if not path.is_file():
         raise CityError(f"{path}: no such OSM file")
@@ -277,7 +302,18 @@ def _drivable_subgraph(graph: nx.MultiDiGraph) -> nx.MultiDiGraph:
 # --------------------------------------------------------------------------- projecting
 
 def map_proj_string(frame: EnuFrame) -> str:
-    """The ENU map as a PROJ CRS: the ellipsoidal orthographic projection is the tangent plane."""
+    """The ENU map as a PROJ CRS string.
+
+    Parameters
+    ----------
+    frame : EnuFrame
+        The city's frame.
+
+    Returns
+    -------
+    str
+        The ellipsoidal orthographic projection at the frame origin (the tangent plane).
+    """
     return f"+proj=ortho +lat_0={frame.lat0_deg} +lon_0={frame.lon0_deg} +ellps=WGS84 +units=m"
 
 
@@ -286,7 +322,20 @@ def _to_map(geom, frame: EnuFrame):
 
 
 def project_graph(graph: nx.MultiDiGraph, frame: EnuFrame) -> nx.MultiDiGraph:
-    """Copy of a lon/lat road graph in ENU metres; every edge gets a geometry and a length."""
+    """A lon/lat road graph in the ENU map.
+
+    Parameters
+    ----------
+    graph : networkx.MultiDiGraph
+        osmnx graph, nodes with ``x`` (lon) and ``y`` (lat).
+    frame : EnuFrame
+        The city's frame.
+
+    Returns
+    -------
+    networkx.MultiDiGraph
+        A copy in ENU metres; every edge gets a ``geometry`` (LineString) and a ``length`` (m).
+    """
     g = nx.MultiDiGraph()
     g.graph.update(graph.graph, crs=map_proj_string(frame), simplified=True)
     ids = list(graph.nodes)
@@ -387,7 +436,18 @@ def build_city(
 
 
 def drivable_length_m(graph: nx.MultiDiGraph) -> float:
-    """Total length of the road network, each two-way street counted once (m)."""
+    """Total length of the road network, each two-way street counted once.
+
+    Parameters
+    ----------
+    graph : networkx.MultiDiGraph
+        Road graph with edge ``length`` (m).
+
+    Returns
+    -------
+    float
+        Metres.
+    """
     seen: set = set()
     total = 0.0
     for u, v, k, d in graph.edges(keys=True, data=True):

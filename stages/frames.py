@@ -21,7 +21,20 @@ F_L1_HZ = 1575.42e6
 
 
 def geodetic_to_ecef(lat_deg, lon_deg, h_m=0.0) -> np.ndarray:
-    """ECEF position [..., 3] of geodetic coordinates (TR8350.2 eq. 4-14)."""
+    """ECEF position of geodetic coordinates (NIMA TR8350.2 eq. 4-14).
+
+    Parameters
+    ----------
+    lat_deg, lon_deg : array_like
+        WGS-84 geodetic latitude and longitude, degrees.
+    h_m : array_like
+        Ellipsoidal height, m.
+
+    Returns
+    -------
+    ndarray [..., 3]
+        ECEF x, y, z (m), the broadcast shape of the inputs.
+    """
     lat = np.radians(np.asarray(lat_deg, dtype=float))
     lon = np.radians(np.asarray(lon_deg, dtype=float))
     h = np.asarray(h_m, dtype=float)
@@ -33,7 +46,18 @@ def geodetic_to_ecef(lat_deg, lon_deg, h_m=0.0) -> np.ndarray:
 
 
 def ecef_to_geodetic(xyz_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(lat_deg, lon_deg, h_m) of ECEF points [..., 3]; Bowring iteration (< 1 mm)."""
+    """Geodetic coordinates of ECEF points, by Bowring's iteration (< 1 mm).
+
+    Parameters
+    ----------
+    xyz_m : array_like [..., 3]
+        ECEF positions, m.
+
+    Returns
+    -------
+    (lat_deg, lon_deg, h_m) : tuple of ndarray [...]
+        WGS-84 latitude, longitude (degrees) and ellipsoidal height (m).
+    """
     xyz = np.asarray(xyz_m, dtype=float)
     x, y, z = xyz[..., 0], xyz[..., 1], xyz[..., 2]
     lon = np.arctan2(y, x)
@@ -49,7 +73,18 @@ def ecef_to_geodetic(xyz_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def enu_rotation(lat_deg: float, lon_deg: float) -> np.ndarray:
-    """Rotation matrix [3, 3] whose rows are the E, N, U unit vectors in ECEF."""
+    """Rotation from ECEF to the local East-North-Up frame at a point.
+
+    Parameters
+    ----------
+    lat_deg, lon_deg : float
+        Geodetic latitude and longitude of the frame origin, degrees.
+
+    Returns
+    -------
+    ndarray [3, 3]
+        Rows are the E, N, U unit vectors in ECEF (``enu = R @ (xyz − origin)``).
+    """
     lat, lon = np.radians(lat_deg), np.radians(lon_deg)
     sl, cl, so, co = np.sin(lat), np.cos(lat), np.sin(lon), np.cos(lon)
     return np.array([[-so, co, 0.0], [-sl * co, -sl * so, cl], [cl * co, cl * so, sl]])
@@ -65,6 +100,7 @@ class EnuFrame:
 
     @property
     def origin_ecef_m(self) -> np.ndarray:
+        """ECEF position [3] (m) of the frame origin."""
         return geodetic_to_ecef(self.lat0_deg, self.lon0_deg, self.h0_m)
 
     def ecef_to_enu(self, xyz_m) -> np.ndarray:
@@ -78,9 +114,11 @@ class EnuFrame:
         return np.asarray(enu_m, dtype=float) @ r + self.origin_ecef_m
 
     def geodetic_to_enu(self, lat_deg, lon_deg, h_m=0.0) -> np.ndarray:
+        """ENU coordinates [..., 3] (m) of geodetic points (degrees, ellipsoidal m)."""
         return self.ecef_to_enu(geodetic_to_ecef(lat_deg, lon_deg, h_m))
 
     def enu_to_geodetic(self, enu_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(lat_deg, lon_deg, h_m) of ENU points [..., 3] (m)."""
         return ecef_to_geodetic(self.enu_to_ecef(enu_m))
 
     def map_en(self, lon_deg, lat_deg) -> tuple[np.ndarray, np.ndarray]:
@@ -105,7 +143,18 @@ class EnuFrame:
 
 
 def azel_from_enu(enu_m) -> tuple[np.ndarray, np.ndarray]:
-    """Azimuth (clockwise from north) and elevation in degrees of ENU vectors [..., 3]."""
+    """Azimuth and elevation of ENU direction vectors.
+
+    Parameters
+    ----------
+    enu_m : array_like [..., 3]
+        Vectors in the local frame (any length; m for positions).
+
+    Returns
+    -------
+    (az_deg, el_deg) : tuple of ndarray [...]
+        Azimuth clockwise from north in [0, 360), elevation above the horizontal, degrees.
+    """
     v = np.asarray(enu_m, dtype=float)
     az = np.degrees(np.arctan2(v[..., 0], v[..., 1])) % 360.0
     el = np.degrees(np.arctan2(v[..., 2], np.hypot(v[..., 0], v[..., 1])))
@@ -113,7 +162,18 @@ def azel_from_enu(enu_m) -> tuple[np.ndarray, np.ndarray]:
 
 
 def unit_from_azel(az_deg, el_deg) -> np.ndarray:
-    """ENU unit vectors [..., 3] pointing toward (az, el)."""
+    """ENU unit vectors toward azimuth/elevation directions (inverse of :func:`azel_from_enu`).
+
+    Parameters
+    ----------
+    az_deg, el_deg : array_like
+        Azimuth clockwise from north and elevation, degrees; broadcast together.
+
+    Returns
+    -------
+    ndarray [..., 3]
+        (E, N, U) = (cos el sin az, cos el cos az, sin el).
+    """
     az, el = np.radians(az_deg), np.radians(el_deg)
     az, el = np.broadcast_arrays(az, el)
     return np.stack([np.cos(el) * np.sin(az), np.cos(el) * np.cos(az), np.sin(el)], axis=-1)

@@ -13,7 +13,21 @@ CONCRETE = {"a": 5.24, "b": 0.0, "c": 0.0462, "d": 0.7822}  # ITU-R P.2040-1 Tab
 
 
 def relative_permittivity(frequency_hz: float, material: dict = CONCRETE) -> complex:
-    """Complex relative permittivity η = ε' − j 17.98 σ / f_GHz (ITU-R P.2040-1 eqs. 9a, 9b)."""
+    """Complex relative permittivity η = ε' − j 17.98 σ / f_GHz (ITU-R P.2040-1 eqs. 9a, 9b).
+
+    Parameters
+    ----------
+    frequency_hz : float
+        Carrier frequency, Hz (Table 3 holds for 1–100 GHz; L1 and LTE band 1 are extrapolated
+        slightly below, as ITU-R P.2040 practice).
+    material : dict
+        Table 3 coefficients ``a``, ``b`` (ε' = a f^b) and ``c``, ``d`` (σ = c f^d S/m).
+
+    Returns
+    -------
+    complex
+        η, the e^{jωt} convention's negative imaginary part for loss.
+    """
     f_ghz = frequency_hz / 1e9
     eps_real = material["a"] * f_ghz ** material["b"]
     sigma_s_m = material["c"] * f_ghz ** material["d"]
@@ -25,7 +39,19 @@ def fresnel_coefficients(cos_incidence, eta: complex) -> tuple[np.ndarray, np.nd
 
     TE (perpendicular, E normal to the plane of incidence): (cos θ − √(η − sin²θ)) /
     (cos θ + √(η − sin²θ)); TM (parallel): (η cos θ − √(η − sin²θ)) / (η cos θ + √(η − sin²θ)).
-    At normal incidence Γ_TE = (1 − √η)/(1 + √η); both tend to −1 at grazing incidence.
+    At normal incidence Γ_TE = (1 − √η)/(1 + √η) = −Γ_TM; both tend to −1 at grazing incidence.
+
+    Parameters
+    ----------
+    cos_incidence : array_like
+        cos θ, θ from the surface normal, in [0, 1].
+    eta : complex
+        Complex relative permittivity (:func:`relative_permittivity`).
+
+    Returns
+    -------
+    (te, tm) : tuple of ndarray of complex
+        Same shape as ``cos_incidence``.
     """
     c = np.asarray(cos_incidence, dtype=float)
     root = np.sqrt(eta - (1.0 - c**2) + 0j)
@@ -63,8 +89,22 @@ def circular_reflection(cos_incidence, eta: complex) -> tuple[np.ndarray, np.nda
 
 def circular_losses_db(cos_incidence, frequency_hz: float, material: dict = CONCRETE
                        ) -> tuple[np.ndarray, np.ndarray]:
-    """(co-polar, cross-polar) power losses (dB, ≥ 0; +inf where the part vanishes) of one
-    reflection of a circular wave: −20 log10 of |co| and |cross| of :func:`circular_reflection`.
+    """Co- and cross-polar power losses of one reflection of a circular wave.
+
+    Parameters
+    ----------
+    cos_incidence : array_like
+        cos θ of the incidence angle, in [0, 1].
+    frequency_hz : float
+        Carrier frequency, Hz.
+    material : dict
+        ITU-R P.2040 Table 3 coefficients (:func:`relative_permittivity`).
+
+    Returns
+    -------
+    (co_db, cross_db) : tuple of ndarray
+        −20 log10 |co| and −20 log10 |cross| of :func:`circular_reflection` (dB, ≥ 0; +inf where
+        that part vanishes: co at normal, cross at grazing incidence).
     """
     co, cross = circular_reflection(cos_incidence, relative_permittivity(frequency_hz, material))
     with np.errstate(divide="ignore"):
@@ -72,10 +112,24 @@ def circular_losses_db(cos_incidence, frequency_hz: float, material: dict = CONC
 
 
 def reflection_loss_db(cos_incidence, frequency_hz: float, material: dict = CONCRETE):
-    """Power loss (dB, ≥ 0) of one specular reflection of a circularly polarised wave.
+    """Power loss of one specular reflection of a circularly polarised wave.
 
     The reflected power fraction of a circular wave, co- plus cross-polar, is the mean of the
     TE and TM power coefficients: (|Γ_TE|² + |Γ_TM|²) / 2.
+
+    Parameters
+    ----------
+    cos_incidence : array_like
+        cos θ of the incidence angle, in [0, 1].
+    frequency_hz : float
+        Carrier frequency, Hz.
+    material : dict
+        ITU-R P.2040 Table 3 coefficients.
+
+    Returns
+    -------
+    ndarray
+        Loss in dB (≥ 0), same shape as ``cos_incidence``.
     """
     te, tm = fresnel_coefficients(cos_incidence, relative_permittivity(frequency_hz, material))
     return -10.0 * np.log10(0.5 * (np.abs(te) ** 2 + np.abs(tm) ** 2))

@@ -24,7 +24,7 @@ epochs. Fewer than 5 measurements or a singular all-in-view geometry: HPL = +inf
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numba
@@ -159,15 +159,39 @@ class MHSSResult:
 
 
 def geometry_rows(az_deg, el_deg) -> np.ndarray:
-    """Geometry-matrix rows [..., 4] = [−u_E, −u_N, −u_U, 1] (seed), u the ENU unit vector
-    toward (az, el) (:func:`stages.frames.unit_from_azel`)."""
+    """Geometry-matrix rows of the seed: [−u_E, −u_N, −u_U, 1].
+
+    Parameters
+    ----------
+    az_deg, el_deg : array_like
+        Line-of-sight azimuth and elevation, degrees (broadcast).
+
+    Returns
+    -------
+    ndarray [..., 4]
+        u the ENU unit vector toward (az, el) (:func:`stages.frames.unit_from_azel`); the last
+        column is the receiver clock.
+    """
     u = unit_from_azel(az_deg, el_deg)
     return np.concatenate([-u, np.ones((*u.shape[:-1], 1))], axis=-1)
 
 
 @lru_cache(maxsize=64)
 def fault_modes(n: int, max_faults: int) -> np.ndarray:
-    """Excluded-measurement sets [M, 3] (−1 padded) of every subset of 1..max_faults of n."""
+    """Every fault mode of up to ``max_faults`` simultaneous faults among n measurements.
+
+    Parameters
+    ----------
+    n : int
+        Measurements.
+    max_faults : int
+        Largest subset (the seed: 3).
+
+    Returns
+    -------
+    ndarray of int [M, 3]
+        Excluded-measurement indices, −1 padded; M = Σ_k C(n, k), k = 1..max_faults.
+    """
     modes = [c + (-1,) * (3 - len(c)) for k in range(1, max_faults + 1)
              for c in itertools.combinations(range(n), k)]
     return np.array(modes, dtype=np.int64).reshape(-1, 3)
@@ -395,20 +419,68 @@ def _solve_pl(sig0, b0, sig, thr, b, prior, rhs) -> float:
     return 0.5 * (lo + hi)
 
 
-def araim_baseline_pl(g_enu: np.ndarray, constellation: np.ndarray, c_int_m2: np.ndarray,
-                      c_acc_m2: np.ndarray, b_nom_m: np.ndarray, p_sat: np.ndarray,
-                      p_const: dict, p_hmi_vert: float, p_hmi_hor: float, p_fa_vert: float,
-                      p_fa_hor: float, p_thres: float, bias_m: np.ndarray | None = None) -> dict:
+@dataclass(frozen=True)
+class AddErrorModel:
+    """The ADD's per-satellite error model, all [n]: ``c_int_m2`` and ``c_acc_m2`` (range
+    variances for integrity and accuracy), ``b_nom_m`` (nominal bias bound), ``p_sat``
+    (satellite fault prior); ``p_const`` the constellation fault priors by name."""
+
+    c_int_m2: np.ndarray
+    c_acc_m2: np.ndarray
+    b_nom_m: np.ndarray
+    p_sat: np.ndarray
+    p_const: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class AddAllocation:
+    """Integrity and continuity budget of the ADD baseline: P_HMI and P_FA, vertical and
+    horizontal, and P_THRES (the unmonitored-fault threshold). Defaults: the ADD v3.0 LPV-200
+    allocation (its Appendix D example)."""
+
+    p_hmi_vert: float = 9.8e-8
+    p_hmi_hor: float = 2e-9
+    p_fa_vert: float = 3.9e-6
+    p_fa_hor: float = 9e-8
+    p_thres: float = 8e-8
+
+
+def araim_baseline_pl(g_enu: np.ndarray, constellation: np.ndarray, errors: AddErrorModel,
+                      allocation: AddAllocation = AddAllocation(),
+                      bias_m: np.ndarray | None = None) -> dict:
     """WG-C ARAIM ADD v3.0 baseline protection levels of one epoch.
 
-    ``g_enu`` [n, 3] line-of-sight rows (−e_E, −e_N, −e_U); a clock column per constellation
-    present. Fault events: each satellite (prior ``p_sat``) and each constellation
-    (``p_const[name]``, events with prior 0 are left out); monitored modes are all sets of up
-    to r events, r the smallest order with P(more than r events) ≤ ``p_thres``; that rest is
-    P_nm. Mode priors are exact products, Π p_in Π (1 − p_out). Returns ``hpl``, ``vpl``,
-    ``pl`` [3], ``n_modes``, ``p_nm``, ``modes`` (per mode: excluded rows, σ, σ_ss, b, T) and
-    ``fault`` (|Δx_k − Δx_0| > T_k for the biases ``bias_m``, when given).
+    Fault events: each satellite (prior ``p_sat``) and each constellation (``p_const[name]``,
+    events with prior 0 are left out); monitored modes are all sets of up to r events, r the
+    smallest order with P(more than r events) ≤ ``p_thres``; that rest is P_nm. Mode priors are
+    exact products, Π p_in Π (1 − p_out). The PL solves the ADD's allocation equation by
+    bisection (DESIGN.md §3 "integrity").
+
+    Parameters
+    ----------
+    g_enu : ndarray [n, 3]
+        Line-of-sight rows (−e_E, −e_N, −e_U); a clock column is added per constellation
+        present.
+    constellation : ndarray [n]
+        Constellation name of each satellite.
+    errors : AddErrorModel
+        Variances, nominal biases and priors.
+    allocation : AddAllocation
+        P_HMI, P_FA, P_THRES.
+    bias_m : ndarray [n], optional
+        Predicted range biases for the fault test.
+
+    Returns
+    -------
+    dict
+        ``hpl``, ``vpl`` (m), ``pl`` [3] (E, N, U), ``n_modes``, ``p_nm``, ``k_fa`` [3],
+        ``modes`` (per mode: excluded rows, prior, σ, σ_ss, b, T) and ``fault``
+        (|Δx_k − Δx_0| > T_k for ``bias_m``, when given).
     """
+    c_int_m2, c_acc_m2, b_nom_m = errors.c_int_m2, errors.c_acc_m2, errors.b_nom_m
+    p_sat, p_const = errors.p_sat, errors.p_const
+    p_hmi_vert, p_hmi_hor = allocation.p_hmi_vert, allocation.p_hmi_hor
+    p_fa_vert, p_fa_hor, p_thres = allocation.p_fa_vert, allocation.p_fa_hor, allocation.p_thres
     n = len(g_enu)
     consts = list(dict.fromkeys(constellation))
     events = [(float(p_sat[j]), {j}) for j in range(n)]
@@ -467,11 +539,32 @@ def araim_baseline_pl(g_enu: np.ndarray, constellation: np.ndarray, c_int_m2: np
 
 
 def araim_add_pl(G, sigma, bias, valid, params: IntegrityParams) -> MHSSResult:
-    """``solve(..., method="araim-add")``: the ADD baseline HPL per epoch (one clock, every
-    measurement a fault event of prior ``p_f``, σ² as both C_int and C_acc, b_nom = b_int,
-    horizontal allocation ``p_hmi``/``p_fa_hor``, P_thres 8e-8 as in the ADD's LPV-200)."""
+    """``solve(..., method="araim-add")``: the ADD baseline HPL per epoch.
+
+    One clock, every measurement a fault event of prior ``p_f``, σ² as both C_int and C_acc,
+    b_nom = b_int, horizontal allocation ``p_hmi`` / ``p_fa_hor``, P_THRES 8e-8 as the ADD's
+    LPV-200.
+
+    Parameters
+    ----------
+    G : ndarray [..., n, 4]
+        Geometry rows.
+    sigma, bias : ndarray [..., n]
+        Range σ and predicted bias, m.
+    valid : ndarray of bool [..., n]
+        Measurements present.
+    params : IntegrityParams
+        ``p_f``, ``p_hmi``, ``p_fa_hor``, ``b_int_m``.
+
+    Returns
+    -------
+    MHSSResult
+        Fewer than 5 measurements: HPL +inf, unavailable.
+    """
     lead = G.shape[:-2]
     g, s, b, v = (a.reshape(-1, *a.shape[len(lead):]) for a in (G, sigma, bias, valid))
+    allocation = AddAllocation(p_hmi_vert=0.0, p_hmi_hor=params.p_hmi, p_fa_vert=0.0,
+                               p_fa_hor=params.p_fa_hor)  # horizontal only; LPV-200 P_THRES
     out = {k: np.zeros(len(g)) for k in ("hpl", "pe", "pn", "modes")}
     fault, ok = np.zeros(len(g), bool), np.zeros(len(g), bool)
     for e in range(len(g)):
@@ -480,9 +573,9 @@ def araim_add_pl(G, sigma, bias, valid, params: IntegrityParams) -> MHSSResult:
             out["hpl"][e] = out["pe"][e] = out["pn"][e] = np.inf
             continue
         var = s[e, rows] ** 2
-        r = araim_baseline_pl(g[e, rows, :3], np.zeros(len(rows)), var, var,
-                              np.full(len(rows), params.b_int_m), np.full(len(rows), params.p_f),
-                              {}, 0.0, params.p_hmi, 0.0, params.p_fa_hor, 8e-8,
+        errors = AddErrorModel(var, var, np.full(len(rows), params.b_int_m),
+                               np.full(len(rows), params.p_f))
+        r = araim_baseline_pl(g[e, rows, :3], np.zeros(len(rows)), errors, allocation,
                               np.nan_to_num(b[e, rows]))
         out["hpl"][e], out["pe"][e], out["pn"][e] = r["hpl"], r["pl"][0], r["pl"][1]
         out["modes"][e], fault[e], ok[e] = r["n_modes"], r["fault"], True

@@ -45,6 +45,7 @@ class RoadNodes:
 
     @property
     def n_in_building(self) -> int:
+        """Nodes that fall inside a building footprint (flagged, kept)."""
         return int(self.nodes["in_building"].sum())
 
 
@@ -126,7 +127,20 @@ def resample_graph(
 
 
 def points_in_footprints(xy_m: np.ndarray, footprints: list[shapely.Polygon]) -> np.ndarray:
-    """Index of the footprint containing each point [N, 2], −1 where none (STRtree query)."""
+    """Which footprint contains each point (STRtree query).
+
+    Parameters
+    ----------
+    xy_m : ndarray [N, 2]
+        Map coordinates (east, north), m.
+    footprints : list of shapely.Polygon
+        Building footprints in the same frame.
+
+    Returns
+    -------
+    ndarray of int [N]
+        Index of the containing footprint, −1 where none.
+    """
     out = np.full(len(xy_m), -1, dtype=np.int64)
     if len(footprints) == 0 or len(xy_m) == 0:
         return out

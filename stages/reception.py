@@ -74,16 +74,46 @@ DEFAULT_RECEIVER = GpsReceiver()
 
 
 def rhcp_gain_dbic(el_deg, rx: GpsReceiver = DEFAULT_RECEIVER) -> np.ndarray:
-    """RHCP antenna gain (dBic) at elevation ``el_deg``: G_z + 10 q log10(sin el), q through
-    the 5° point (see :class:`GpsReceiver`); elevations under 5° keep the 5° gain's slope."""
+    """RHCP antenna gain at an arrival elevation: G_z + 10 q log10(sin el).
+
+    q is fitted through the zenith and 5° gains of ``rx`` (see :class:`GpsReceiver`); the same
+    law continues below 5°.
+
+    Parameters
+    ----------
+    el_deg : array_like
+        Arrival elevation, degrees (clipped to [0.1, 90]).
+    rx : GpsReceiver
+        Antenna gains.
+
+    Returns
+    -------
+    ndarray
+        Gain, dBic.
+    """
     q = (rx.gain_5deg_dbic - rx.gain_zenith_dbic) / (10.0 * np.log10(np.sin(np.radians(5.0))))
     sin_el = np.sin(np.radians(np.clip(np.asarray(el_deg, dtype=float), 0.1, 90.0)))
     return rx.gain_zenith_dbic + 10.0 * q * np.log10(sin_el)
 
 
 def lhcp_rejection_db(el_deg, rx: GpsReceiver = DEFAULT_RECEIVER) -> np.ndarray:
-    """Cross-polar (LHCP) rejection (dB, ≥ 0) at elevation ``el_deg``: the zenith axial
-    ratio's 20 log10((AR + 1)/(AR − 1)) scaled by sin el (0 dB at the horizon)."""
+    """Cross-polar (LHCP) rejection of the antenna at an arrival elevation.
+
+    The zenith axial ratio's 20 log10((AR + 1)/(AR − 1)) (Balanis, *Antenna Theory*, §2.12),
+    scaled by sin el to 0 dB at the horizon.
+
+    Parameters
+    ----------
+    el_deg : array_like
+        Arrival elevation, degrees.
+    rx : GpsReceiver
+        ``axial_ratio_zenith_db``.
+
+    Returns
+    -------
+    ndarray
+        Rejection, dB (≥ 0): G_L = G_R − rejection.
+    """
     ar = 10.0 ** (rx.axial_ratio_zenith_db / 20.0)
     zenith_db = 20.0 * np.log10((ar + 1.0) / (ar - 1.0))
     return zenith_db * np.sin(np.radians(np.clip(np.asarray(el_deg, dtype=float), 0.0, 90.0)))
@@ -118,10 +148,24 @@ def signal_cn0_dbhz(el_deg, co_loss_db=0.0, cross_loss_db=np.inf,
 
 
 def sigma_gps_m(el_deg, sigma_ura_m: float = 1.0) -> np.ndarray:
-    """GPS range σ (m): √(σ_URA² + σ_tropo² + σ_MP² + σ_noise²) (WG-C ADD v3.0 / RTCA DO-229
-    airborne L1 model; no ionospheric term: the seed assumes iono/tropo corrected):
-    σ_tropo = 0.12·1.001/√(0.002001 + sin² el), σ_MP = 0.13 + 0.53 e^(−el/10°),
-    σ_noise = 0.15 + 0.43 e^(−el/6.9°)."""
+    """GPS range σ of the WG-C ADD v3.0 / RTCA DO-229 airborne L1 model.
+
+    σ = √(σ_URA² + σ_tropo² + σ_MP² + σ_noise²), σ_tropo = 0.12·1.001/√(0.002001 + sin² el),
+    σ_MP = 0.13 + 0.53 e^(−el/10°), σ_noise = 0.15 + 0.43 e^(−el/6.9°); no ionospheric term (the
+    seed assumes iono/tropo corrected).
+
+    Parameters
+    ----------
+    el_deg : array_like
+        Satellite elevation, degrees.
+    sigma_ura_m : float
+        User range accuracy, m.
+
+    Returns
+    -------
+    ndarray
+        σ, m.
+    """
     el = np.asarray(el_deg, dtype=float)
     noise = 0.15 + 0.43 * np.exp(-el / 6.9)
     return np.sqrt(_sigma_sq_without_noise(el, sigma_ura_m) + noise**2)
@@ -129,9 +173,27 @@ def sigma_gps_m(el_deg, sigma_ura_m: float = 1.0) -> np.ndarray:
 
 def sigma_tracked_m(el_deg, cn0_dbhz_, sigma_ura_m: float = 1.0,
                     rx: GpsReceiver = DEFAULT_RECEIVER) -> np.ndarray:
-    """Range σ (m) of a tracked signal: σ_URA, σ_tropo and σ_MP of :func:`sigma_gps_m` with the
-    noise term replaced by the DLL thermal noise at its C/N0 (Kaplan & Hegarty 2006 eq. 5.65,
-    C/A chip 293.05 m); ``el_deg`` and ``cn0_dbhz_`` broadcast."""
+    """Range σ of a tracked signal from its C/N0.
+
+    σ_URA, σ_tropo and σ_MP of :func:`sigma_gps_m`, with the noise term replaced by the DLL
+    thermal noise at its C/N0 (Kaplan & Hegarty 2006 eq. 5.65, C/A chip 293.05 m).
+
+    Parameters
+    ----------
+    el_deg : array_like
+        Elevation, degrees.
+    cn0_dbhz_ : array_like
+        C/N0, dB-Hz; broadcast with ``el_deg``.
+    sigma_ura_m : float
+        User range accuracy, m.
+    rx : GpsReceiver
+        DLL bandwidth, correlator spacing, integration time.
+
+    Returns
+    -------
+    ndarray
+        σ, m.
+    """
     el = np.asarray(el_deg, dtype=float)
     dll_m = CA_CHIP_M * dll_sigma_chips(cn0_dbhz_, rx.dll_bandwidth_hz, rx.integration_s,
                                         rx.dll_spacing_chips)

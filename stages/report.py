@@ -20,8 +20,18 @@ TABLE_COLUMNS = ("path", "travel distance (m)", "average HPL (m)", "maximum HPL 
 
 
 def json_safe(obj):
-    """A copy with non-finite floats as None (JSON has no NaN or Infinity) and numpy scalars
-    as Python numbers."""
+    """A JSON-able copy: non-finite floats as None (JSON has no NaN or Infinity), numpy
+    scalars as Python numbers.
+
+    Parameters
+    ----------
+    obj : object
+        Nested dicts, lists, tuples and scalars.
+
+    Returns
+    -------
+    object
+    """
     if isinstance(obj, dict):
         return {k: json_safe(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
@@ -34,7 +44,18 @@ def json_safe(obj):
 
 
 def table_rows(paths: list[dict]) -> list[dict]:
-    """Seed Table 2 rows from route dicts (``name`` plus :meth:`Route.summary` fields)."""
+    """Seed Table 2 rows.
+
+    Parameters
+    ----------
+    paths : list of dict
+        ``name`` plus :meth:`Route.summary` fields, as in route.json.
+
+    Returns
+    -------
+    list of dict
+        One row per path, keyed by :data:`TABLE_COLUMNS`; ∞ for an unavailable node's HPL.
+    """
     def num(x, fmt, unavailable=False):
         if x is None or not np.isfinite(x):  # JSON carries ∞ as null
             return "∞" if unavailable or (x is not None and x > 0) else "—"
@@ -50,7 +71,20 @@ def table_rows(paths: list[dict]) -> list[dict]:
 
 
 def write_table(rows: list[dict], md_path: Path, csv_path: Path) -> str:
-    """table.md and table.csv; returns the markdown."""
+    """Write table.md and table.csv.
+
+    Parameters
+    ----------
+    rows : list of dict
+        :func:`table_rows`.
+    md_path, csv_path : Path
+        Files to write.
+
+    Returns
+    -------
+    str
+        The markdown.
+    """
     with open(csv_path, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=TABLE_COLUMNS)
         w.writeheader()
@@ -64,7 +98,17 @@ def write_table(rows: list[dict], md_path: Path, csv_path: Path) -> str:
 
 
 def paths_geojson(paths: list[dict], lonlat_of_path: dict, path: Path) -> None:
-    """paths.geojson: one LineString (lon, lat) per path with its Table 2 figures."""
+    """paths.geojson: one LineString (lon, lat) per path with its Table 2 figures.
+
+    Parameters
+    ----------
+    paths : list of dict
+        Route dicts with ``name``.
+    lonlat_of_path : dict
+        name → ndarray [n, 2] (lon, lat degrees) of the path's nodes.
+    path : Path
+        File to write.
+    """
     feats = []
     for p in paths:
         coords = lonlat_of_path.get(p["name"])
@@ -89,7 +133,17 @@ def _mpl():
 
 
 def plot_profiles(profiles: dict, hal_m: float, path: Path) -> None:
-    """The seed's Fig. 3: HPL and fault flags along each path, against distance travelled."""
+    """The seed's Fig. 3: HPL and fault flags along each path, against distance travelled.
+
+    Parameters
+    ----------
+    profiles : dict
+        name → (spacing_m [n], hpl_m [n], fault [n]) over the nodes after the start.
+    hal_m : float
+        The HAL line.
+    path : Path
+        PNG to write.
+    """
     plt = _mpl()
     n = max(len(profiles), 1)
     fig, axes = plt.subplots(n, 1, figsize=(8, 2.2 * n), sharex=True, squeeze=False)
@@ -112,7 +166,23 @@ def plot_profiles(profiles: dict, hal_m: float, path: Path) -> None:
 
 def plot_map(footprints: list, paths_xy: dict, hpl_of_path: dict, bs_xy: np.ndarray,
              hal_m: float, path: Path) -> None:
-    """Map PNG: footprints, each path's nodes coloured by HPL, base stations."""
+    """Map PNG: footprints, each path's nodes coloured by HPL, base stations.
+
+    Parameters
+    ----------
+    footprints : list of shapely.Polygon
+        ENU m.
+    paths_xy : dict
+        name → ndarray [n + 1, 2] of the nodes (start first), ENU m.
+    hpl_of_path : dict
+        name → HPL [n] of the nodes after the start, m.
+    bs_xy : ndarray [B, 2]
+        Base stations, ENU m.
+    hal_m : float
+        Colour scale reaches 2 × HAL.
+    path : Path
+        PNG to write.
+    """
     plt = _mpl()
     fig, ax = plt.subplots(figsize=(7, 8))
     for poly in footprints:
@@ -140,7 +210,29 @@ def plot_map(footprints: list, paths_xy: dict, hpl_of_path: dict, bs_xy: np.ndar
 def html_report(title: str, summary_lines: list[str], table_md_rows: list[dict],
                 footprints: list, paths_xy: dict, profile_of_path: dict, bs_xy: np.ndarray,
                 bs_ids: list, hal_m: float, images: dict, path: Path) -> None:
-    """A self-contained report.html: interactive map (plotly.js inlined), table, figures."""
+    """A self-contained report.html: interactive map (plotly.js inlined), table, figures.
+
+    Parameters
+    ----------
+    title : str
+        Page title.
+    summary_lines : list of str
+        The lines above the table.
+    table_md_rows : list of dict
+        :func:`table_rows`.
+    footprints, paths_xy, bs_xy :
+        As :func:`plot_map`.
+    profile_of_path : dict
+        As :func:`plot_profiles`.
+    bs_ids : list of str
+        Base-station ids for the hover text.
+    hal_m : float
+        The HAL.
+    images : dict
+        caption → PNG path, embedded as data URIs.
+    path : Path
+        File to write.
+    """
     import plotly.graph_objects as go
 
     fig = go.Figure()
@@ -198,7 +290,17 @@ figure{{margin:1em 0}}</style></head>
 
 
 def verdict(optimal: dict) -> str:
-    """One sentence on the route request, from ``route.json``'s ``optimal`` record."""
+    """One sentence on the route request.
+
+    Parameters
+    ----------
+    optimal : dict
+        route.json's ``optimal`` record (with ``diagnosis`` when infeasible).
+
+    Returns
+    -------
+    str
+    """
     if optimal["feasible"]:
         return (f"optimal path: {optimal['distance_m']:.0f} m, cost {optimal['cost']:.4g} m², "
                 f"fault ratio {optimal['fault_ratio']:.3f}, max HPL "

@@ -83,7 +83,26 @@ def _sampler(edge_samples) -> tuple[Callable, bool]:
 
 def evaluate_path(graph: nx.MultiDiGraph, edges: list, edge_samples, fault_max: float = 0.15,
                   hal_m: float = 40.0, speed_mps: float = 40 / 3.6) -> Route:
-    """The seed's figures of one path given as edges (u, v, key) (time from its start)."""
+    """The seed's figures of one path.
+
+    Parameters
+    ----------
+    graph : networkx.MultiDiGraph
+        Road graph.
+    edges : list of (u, v, key)
+        The path.
+    edge_samples : dict or callable
+        As :func:`best_path`.
+    fault_max, hal_m : float
+        The constraints (seed Table 1: 0.15, 40 m).
+    speed_mps : float
+        Travel speed; the time runs from the path's start.
+
+    Returns
+    -------
+    Route
+        With the per-node profiles (start node excluded).
+    """
     sample, _ = _sampler(edge_samples)
     dist, hpl, fault = [], [], []
     t = 0.0
@@ -312,7 +331,22 @@ def _shortest_edges(graph: nx.MultiDiGraph, source, target) -> list:
 
 
 def k_shortest_paths(graph: nx.MultiDiGraph, source, target, k: int) -> list[list]:
-    """The k shortest simple paths by length (Yen, networkx), as edge lists (u, v, key)."""
+    """The k shortest simple paths by length (Yen, networkx).
+
+    Parameters
+    ----------
+    graph : networkx.MultiDiGraph
+        Road graph with edge ``length`` (m); of parallel edges the shortest counts.
+    source, target : node
+        Graph nodes.
+    k : int
+        How many.
+
+    Returns
+    -------
+    list of list of (u, v, key)
+        Shortest first; fewer than k when fewer simple paths exist.
+    """
     g = _simple_digraph(graph)
     paths = itertools.islice(nx.shortest_simple_paths(g, source, target, weight="length"), k)
     return [[(u, v, g.edges[u, v]["key"]) for u, v in itertools.pairwise(p)] for p in paths]

@@ -43,6 +43,7 @@ class Scene:
 
     @property
     def n_triangles(self) -> int:
+        """Number of triangles T."""
         return len(self.triangles)
 
     @property
@@ -134,7 +135,21 @@ def _cap_triangles(polygon: shapely.Polygon) -> np.ndarray:
 
 
 def building_triangles(polygon: shapely.Polygon, base_m: float, top_m: float):
-    """Closed prism of one footprint: (triangles [T, 3, 3], normals [T, 3], kinds [T])."""
+    """Closed prism of one footprint, outward normals.
+
+    Parameters
+    ----------
+    polygon : shapely.Polygon
+        Footprint (ENU m; holes become courtyard walls).
+    base_m, top_m : float
+        Heights of the floor and the roof, m (ENU up).
+
+    Returns
+    -------
+    (triangles, normals, kinds) : tuple of ndarray
+        Vertices [T, 3, 3] (m), unit outward normals [T, 3], triangle kinds [T]
+        (``WALL``, ``ROOF``, ``FLOOR``).
+    """
     polygon = shapely.orient_polygons(shapely.remove_repeated_points(polygon))
     walls, wall_n = [], []
     for ring in [polygon.exterior, *polygon.interiors]:

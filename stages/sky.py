@@ -40,20 +40,52 @@ class EphemerisError(ValueError):
 # --------------------------------------------------------------------------- time
 
 def gps_minus_utc_s(times_utc) -> np.ndarray:
-    """GPS − UTC leap seconds at UTC instants (datetime64)."""
+    """GPS − UTC leap seconds at UTC instants.
+
+    Parameters
+    ----------
+    times_utc : array_like of datetime64
+        UTC instants (from 1980-01-06).
+
+    Returns
+    -------
+    ndarray of float
+        Seconds (18 since 2017).
+    """
     t = np.asarray(times_utc, dtype="datetime64[ns]")
     i = np.searchsorted(_LEAP_AT, t, side="right") - 1
     return np.where(i >= 0, _LEAP_S[np.clip(i, 0, None)], 0.0)
 
 
 def gps_seconds(times_utc) -> np.ndarray:
-    """GPS seconds since 1980-01-06 of UTC instants."""
+    """GPS seconds since 1980-01-06 00:00 of UTC instants.
+
+    Parameters
+    ----------
+    times_utc : array_like of datetime64
+        UTC instants.
+
+    Returns
+    -------
+    ndarray of float
+        GPS time, s (leap seconds added).
+    """
     t = np.asarray(times_utc, dtype="datetime64[ns]")
     return (t - GPS_EPOCH).astype("timedelta64[ns]").astype(np.int64) / 1e9 + gps_minus_utc_s(t)
 
 
 def utc_from_gps_seconds(t_gps) -> np.ndarray:
-    """UTC datetime64[ns] of GPS seconds (inverse of :func:`gps_seconds`)."""
+    """UTC instants of GPS times (inverse of :func:`gps_seconds`).
+
+    Parameters
+    ----------
+    t_gps : array_like
+        GPS seconds since 1980-01-06.
+
+    Returns
+    -------
+    ndarray of datetime64[ns]
+    """
     t_gps = np.asarray(t_gps, dtype=float)
     approx = GPS_EPOCH + (t_gps * 1e9).astype("timedelta64[ns]")
     leap = gps_minus_utc_s(approx - np.timedelta64(18, "s"))
@@ -61,7 +93,20 @@ def utc_from_gps_seconds(t_gps) -> np.ndarray:
 
 
 def civil_gps_seconds(y, mo, d, h, mi, s) -> float:
-    """GPS seconds of a calendar date written in GPS time (RINEX epochs, SP3 epochs)."""
+    """GPS seconds of a calendar date written in GPS time (RINEX, SP3 epochs).
+
+    Parameters
+    ----------
+    y, mo, d, h, mi : int
+        Year, month, day, hour, minute.
+    s : float
+        Seconds.
+
+    Returns
+    -------
+    float
+        GPS seconds since 1980-01-06 (no leap seconds: the date is already GPS time).
+    """
     t = np.datetime64(f"{int(y):04d}-{int(mo):02d}-{int(d):02d}T{int(h):02d}:{int(mi):02d}", "ns")
     return float((t - GPS_EPOCH).astype(np.int64) / 1e9 + float(s))
 
@@ -118,6 +163,7 @@ class KeplerEphemeris(Ephemeris):
     elements: np.ndarray = None
 
     def span_utc(self):
+        """First and last instant a healthy record's fit interval covers."""
         ok = self.healthy
         lo = (self.toe_gps_s - self.fit_s / 2)[ok].min()
         hi = (self.toe_gps_s + self.fit_s / 2)[ok].max()
@@ -145,6 +191,7 @@ class KeplerEphemeris(Ephemeris):
         return best
 
     def positions_ecef(self, times_utc):
+        """(ids, xyz_m [T, S, 3]) from the record nearest each epoch (NaN: none covers it)."""
         t_gps = gps_seconds(times_utc)
         rec = self.select_records(t_gps)
         xyz = np.full((*rec.shape, 3), np.nan)
@@ -155,9 +202,22 @@ class KeplerEphemeris(Ephemeris):
 
 
 def kepler_position_ecef(el: np.ndarray, tk_s: np.ndarray) -> np.ndarray:
-    """ECEF position [K, 3] of Kepler records [K, 16] at tk seconds from toe (IS-GPS-200 20-IV).
+    """ECEF positions of broadcast Kepler records (IS-GPS-200 Table 20-IV).
 
     Earth rotation is applied for the ECEF frame at the same instant (no signal transit time).
+
+    Parameters
+    ----------
+    el : ndarray [K, 16]
+        Records in :data:`KEPLER_FIELDS` order (√A, e, i0, Ω0, ω, M0, Δn, Ω̇, IDOT, Cuc, Cus,
+        Crc, Crs, Cic, Cis, toe).
+    tk_s : ndarray [K]
+        Time from each record's toe, s (week crossovers already removed).
+
+    Returns
+    -------
+    ndarray [K, 3]
+        ECEF positions, m.
     """
     (sqrt_a, e, i0, omega0, omega, m0, delta_n, omega_dot, idot,
      cuc, cus, crc, crs, cic, cis, toe_sow) = el.T
@@ -187,10 +247,12 @@ class TleEphemeris(Ephemeris):
     epochs_utc: np.ndarray = None
 
     def span_utc(self):
+        """The TLE epochs ± the validity assumed for a TLE set (``TLE_VALID_DAYS``)."""
         d = np.timedelta64(int(TLE_VALID_DAYS * 86400), "s")
         return self.epochs_utc.min() - d, self.epochs_utc.max() + d
 
     def positions_ecef(self, times_utc):
+        """(ids, xyz_m [T, S, 3]) by SGP4 (TEME → ECEF)."""
         from sgp4.api import SatrecArray
 
         t = np.atleast_1d(np.asarray(times_utc, dtype="datetime64[ns]"))
@@ -210,7 +272,18 @@ class TleEphemeris(Ephemeris):
 
 
 def gmst_rad(jd_ut1: np.ndarray, fr: np.ndarray) -> np.ndarray:
-    """Greenwich mean sidereal time (IAU 1982; Vallado, Fundamentals of Astrodynamics eq. 3-47)."""
+    """Greenwich mean sidereal time (IAU 1982; Vallado, *Fundamentals of Astrodynamics*, eq. 3-47).
+
+    Parameters
+    ----------
+    jd_ut1, fr : ndarray
+        Julian date (UT1) split into whole and fractional parts, days.
+
+    Returns
+    -------
+    ndarray
+        GMST, radians in [0, 2π).
+    """
     t = (jd_ut1 - 2451545.0 + fr) / 36525.0
     sec = (67310.54841 + (876600.0 * 3600 + 8640184.812866) * t + 0.093104 * t**2
            - 6.2e-6 * t**3)
@@ -223,8 +296,23 @@ def load_ephemeris(path: str | Path) -> Ephemeris:
     """Read a GPS ephemeris: RINEX 2/3 navigation, TLE set or YUMA almanac (by content).
 
     Corrupt records are skipped and counted in ``Ephemeris.skipped``; non-GPS records of a
-    mixed RINEX 3 file too. Raises EphemerisError when the file is none of these formats or
-    holds no usable GPS record.
+    mixed RINEX 3 file too.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ephemeris file.
+
+    Returns
+    -------
+    Ephemeris
+        Broadcast, TLE or almanac records with ``positions_ecef``, ``span_utc`` and
+        ``check_covers``.
+
+    Raises
+    ------
+    EphemerisError
+        The file is none of these formats or holds no usable GPS record; the message names it.
     """
     path = Path(path)
     try:
@@ -434,7 +522,32 @@ class Sky:
 
 def sky_window(eph: Ephemeris, frame: EnuFrame, departure_utc, window_s: float,
                step_s: float, el_mask_deg: float) -> Sky:
-    """Positions and az/el of every satellite at ``departure + k·step`` for k·step ≤ window."""
+    """Positions and az/el of every satellite at ``departure + k·step`` for k·step ≤ window.
+
+    Parameters
+    ----------
+    eph : Ephemeris
+        From :func:`load_ephemeris`.
+    frame : EnuFrame
+        Local frame whose origin is the viewpoint (the area centre).
+    departure_utc : str or datetime64
+        First epoch (ISO-8601 UTC).
+    window_s, step_s : float
+        Window length and epoch step, s.
+    el_mask_deg : float
+        Elevation mask, degrees.
+
+    Returns
+    -------
+    Sky
+        ``times_utc`` [T], ``ids`` [S], ``xyz_m`` [T, S, 3], ``az_deg``, ``el_deg``, ``usable``
+        [T, S] (healthy, positioned and above the mask).
+
+    Raises
+    ------
+    EphemerisError
+        The window falls outside every record's validity; the message names the covered span.
+    """
     t0 = np.datetime64(str(departure_utc).replace("Z", ""), "ns")
     times = t0 + (np.arange(0.0, window_s + 1e-9, step_s) * 1e9).astype("timedelta64[ns]")
     eph.check_covers(times)
@@ -450,7 +563,17 @@ def sky_window(eph: Ephemeris, frame: EnuFrame, departure_utc, window_s: float,
 
 
 def plot_sky(sky: Sky, path: Path, title: str = "") -> None:
-    """Polar sky plot of the satellite tracks (north up, azimuth clockwise), PRN-labelled."""
+    """Polar sky plot of the satellite tracks (north up, azimuth clockwise), PRN-labelled.
+
+    Parameters
+    ----------
+    sky : Sky
+        From :func:`sky_window`.
+    path : Path
+        PNG to write.
+    title : str
+        Figure title.
+    """
     import matplotlib
 
     matplotlib.use("Agg")

@@ -69,13 +69,27 @@ def snap_to_intersection(nodes: pd.DataFrame, frame: EnuFrame, lat_deg: float, l
 
 
 def arrival_epoch(t_s, step_s: float, n_epochs: int) -> np.ndarray:
-    """Index of the epoch nearest each arrival time ``t_s`` (s since departure).
+    """Index of the epoch nearest each arrival time.
+
+    Parameters
+    ----------
+    t_s : array_like
+        Arrival times, s since departure (epoch 0).
+    step_s : float
+        Epoch step, s.
+    n_epochs : int
+        Epochs in the integrity window.
+
+    Returns
+    -------
+    ndarray of int
+        Epoch indices, same shape as ``t_s``.
 
     Raises
     ------
     TripError
-        An arrival lies more than half a step after the last epoch: the integrity window
-        does not cover it (never clipped silently).
+        An arrival lies more than half a step after the last epoch: the integrity window does
+        not cover it (never clipped silently).
     """
     t = np.asarray(t_s, dtype=float)
     epoch = np.rint(t / step_s).astype(int)
@@ -142,7 +156,22 @@ def edge_cost_lower_bounds(edge_samples: pd.DataFrame, hpl_m: np.ndarray) -> dic
 
 
 def detour_limit_m(graph: nx.MultiDiGraph, shortest_edges: list, max_detour: float) -> float:
-    """Longest acceptable path: ``max_detour`` × the shortest path's length (m)."""
+    """Longest acceptable path length.
+
+    Parameters
+    ----------
+    graph : networkx.MultiDiGraph
+        Road graph with edge ``length`` (m).
+    shortest_edges : list of (u, v, key)
+        The shortest path.
+    max_detour : float
+        Allowed ratio to the shortest length (``route.max_detour``).
+
+    Returns
+    -------
+    float
+        ``max_detour`` × the shortest path's length, m.
+    """
     return max_detour * sum(graph.edges[e]["length"] for e in shortest_edges)
 
 
@@ -180,10 +209,27 @@ class NodeProfile:
 def node_profile(edge_samples: pd.DataFrame, start_node_id: int, edges: list,
                  hpl_m: np.ndarray, fault: np.ndarray, step_s: float,
                  speed_mps: float) -> NodeProfile:
-    """Per-node profile of a path given as edges (u, v, key), departing at epoch 0.
+    """Per-node profile of a path, departing at epoch 0.
 
-    The start node is evaluated at the departure epoch; every later node at its arrival
+    The start node is evaluated at the departure epoch; every later node at its own arrival
     epoch (:func:`arrival_epoch`), as in the search.
+
+    Parameters
+    ----------
+    edge_samples : DataFrame
+        The nodes stage's per-edge node table.
+    start_node_id : int
+        Row of the path's first road node in the nodes table.
+    edges : list of (u, v, key)
+        The path.
+    hpl_m, fault : ndarray [N, T]
+        Integrity per road node and epoch.
+    step_s, speed_mps : float
+        Epoch step (s) and travel speed (m/s).
+
+    Returns
+    -------
+    NodeProfile
     """
     groups = {k: (g["node_id"].to_numpy(), g["dist_m"].to_numpy())
               for k, g in edge_samples.groupby(["u", "v", "key"], sort=False)}

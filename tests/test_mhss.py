@@ -3,7 +3,15 @@ import json
 import numpy as np
 import pytest
 
-from stages.mhss import IntegrityParams, araim_baseline_pl, fault_modes, geometry_rows, solve
+from stages.mhss import (
+    AddAllocation,
+    AddErrorModel,
+    IntegrityParams,
+    araim_baseline_pl,
+    fault_modes,
+    geometry_rows,
+    solve,
+)
 from tests.conftest import SHARED_DATA
 from tests.mhss_reference import mhss_reference
 
@@ -125,10 +133,10 @@ ADD_CONST = np.array(["GPS"] * 5 + ["GAL"] * 5)
 
 
 def _add_example():
-    return araim_baseline_pl(ADD_G, ADD_CONST, ADD_C_INT, ADD_C_ACC, np.full(10, 0.5),
-                             np.full(10, 1e-5), {"GPS": 1e-4, "GAL": 1e-4},
-                             p_hmi_vert=9.8e-8, p_hmi_hor=2e-9, p_fa_vert=3.9e-6,
-                             p_fa_hor=9e-8, p_thres=8e-8)
+    errors = AddErrorModel(ADD_C_INT, ADD_C_ACC, np.full(10, 0.5), np.full(10, 1e-5),
+                           {"GPS": 1e-4, "GAL": 1e-4})
+    return araim_baseline_pl(ADD_G, ADD_CONST, errors, AddAllocation(
+        p_hmi_vert=9.8e-8, p_hmi_hor=2e-9, p_fa_vert=3.9e-6, p_fa_hor=9e-8, p_thres=8e-8))
 
 
 def test_araim_add_appendix_d():
@@ -160,6 +168,7 @@ def test_araim_method_through_solve():
     r = solve(G, s, np.zeros(10), params=IntegrityParams(method="araim-add"))
     # p_f = 2e-4 per measurement: P(≥ 2 faults) = 1.8e-6 > P_thres, P(≥ 3) ≈ 1e-9: pairs too
     assert r.available and np.isfinite(r.hpl_m) and r.n_modes == 10 + 45
-    direct = araim_baseline_pl(G[:, :3], np.zeros(10), s**2, s**2, np.full(10, 0.5),
-                               np.full(10, 2e-4), {}, 0.0, 0.01, 0.0, 9e-8, 8e-8)
+    direct = araim_baseline_pl(G[:, :3], np.zeros(10),
+                               AddErrorModel(s**2, s**2, np.full(10, 0.5), np.full(10, 2e-4)),
+                               AddAllocation(0.0, 0.01, 0.0, 9e-8, 8e-8))
     assert r.hpl_m == pytest.approx(direct["hpl"], rel=1e-12)

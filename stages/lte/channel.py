@@ -41,8 +41,26 @@ class SceneGeometry:
 
 def path_gain(group: PathGroup, frequency_hz: float, wedges: Wedges | None,
               tx_polarization: str = "V", rx_polarization: str = "V") -> np.ndarray:
-    """Received co-polar complex amplitude [M] of each path of ``group`` (at most one
-    diffraction per path), relative to an isotropic 1 W transmitter."""
+    """Received co-polar complex amplitude of each path of a group.
+
+    Relative to an isotropic 1 W transmitter; the field vector is tracked along the legs
+    (:mod:`stages.lte.polarization`), at most one diffraction per path.
+
+    Parameters
+    ----------
+    group : PathGroup
+        M paths with one interaction sequence.
+    frequency_hz : float
+        Carrier, Hz.
+    wedges : Wedges or None
+        The scene's wedges, for diffracted paths.
+    tx_polarization, rx_polarization : str
+        ``"V"`` or ``"H"``.
+
+    Returns
+    -------
+    ndarray of complex [M]
+    """
     legs = np.diff(group.points_m, axis=1)
     lengths = np.linalg.norm(legs, axis=2)
     k_dir = legs / lengths[..., None]
@@ -161,13 +179,28 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
 
 def channel_table(paths_by_bs: list[list[Paths]], rx_enu_m: np.ndarray, tx_enu_m: np.ndarray,
                   tx_power_dbm: np.ndarray, max_paths: int) -> dict:
-    """Per receiver × base station [K, B] arrays of the lte artifact from their paths.
+    """Per receiver × base station arrays of the lte artifact from their paths.
 
-    ``paths_by_bs[b][k]`` (None: not computed, e.g. out of range). Keeps the ``max_paths``
-    strongest paths, in delay order: ``path_delay_s``, ``path_gain`` [K, B, P];
-    ``n_paths``, ``received``, ``first_excess_m`` (c·τ0 − geometric range), ``bias_m``
-    (first excess + :func:`discriminator_bias_m`, the pseudorange bias), ``power_dbm``
-    (total received power).
+    Parameters
+    ----------
+    paths_by_bs : list of list of Paths
+        ``paths_by_bs[b][k]`` (None: not computed, e.g. out of range).
+    rx_enu_m : ndarray [K, 3]
+        Receivers, ENU m.
+    tx_enu_m : ndarray [B, 3]
+        Antennas, ENU m.
+    tx_power_dbm : ndarray [B]
+        Transmit powers, dBm.
+    max_paths : int
+        Path slots P: the strongest paths are kept, in delay order.
+
+    Returns
+    -------
+    dict of ndarray
+        ``path_delay_s``, ``path_gain`` [K, B, P]; ``n_paths``, ``received``,
+        ``first_excess_m`` (c·τ0 − geometric range), ``bias_m`` (first excess +
+        :func:`discriminator_bias_m`, the pseudorange bias) and ``power_dbm`` (total received
+        power) [K, B].
     """
     k, b = len(rx_enu_m), len(tx_enu_m)
     delay = np.full((k, b, max_paths), np.nan)

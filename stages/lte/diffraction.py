@@ -54,12 +54,25 @@ class Wedges:
 
     @property
     def length_m(self) -> np.ndarray:
+        """Edge lengths [W], m."""
         return np.linalg.norm(self.b_m - self.a_m, axis=1)
 
     @classmethod
     def from_scene(cls, scene: Scene, wall_of_triangle: np.ndarray) -> Wedges:
         """Convex mesh edges shared by exactly two faces, neither of them the ground or a floor
-        resting on it. ``wall_of_triangle`` [T] maps triangles to wall quads (−1: not a wall)."""
+        resting on it.
+
+        Parameters
+        ----------
+        scene : Scene
+            The city mesh.
+        wall_of_triangle : ndarray of int [T]
+            Triangle → wall quad (−1: not a wall).
+
+        Returns
+        -------
+        Wedges
+        """
         tri = scene.triangles.astype(np.int64)
         t = len(tri)
         edges = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), 1)
@@ -120,9 +133,21 @@ class Wedges:
 # --------------------------------------------------------------------------- UTD coefficient
 
 def transition_function(x) -> np.ndarray:
-    """UTD transition function F(x) = 2j √x e^{jx} ∫_{√x}^∞ e^{−jτ²} dτ (Kouyoumjian–Pathak
-    eq. 27), x ≥ 0, through the Fresnel integrals: ∫_u^∞ e^{−jτ²} dτ = √(π/2) [(½ − C(z)) −
-    j(½ − S(z))], z = u √(2/π)."""
+    """UTD transition function F(x) = 2j √x e^{jx} ∫_{√x}^∞ e^{−jτ²} dτ (Kouyoumjian–Pathak eq. 27).
+
+    Through the Fresnel integrals: ∫_u^∞ e^{−jτ²} dτ = √(π/2) [(½ − C(z)) − j(½ − S(z))],
+    z = u √(2/π).
+
+    Parameters
+    ----------
+    x : array_like
+        Argument, ≥ 0.
+
+    Returns
+    -------
+    ndarray of complex
+        F(x) → 1 for large x.
+    """
     x = np.asarray(x, dtype=float)
     u = np.sqrt(x)
     s, c = fresnel(u * np.sqrt(2.0 / np.pi))
@@ -146,13 +171,28 @@ def _cot_f(arg: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 def utd_coefficients(phi, phi_prime, sin_beta0, n, distance_l_m, wavenumber: float,
                      r0_soft, r0_hard, rn_soft, rn_hard) -> tuple[np.ndarray, np.ndarray]:
-    """Soft and hard UTD diffraction coefficients D_s, D_h (√m) of a wedge.
+    """Soft and hard UTD diffraction coefficients of a wedge (Kouyoumjian–Pathak eq. 25,
+    Luebbers' face coefficients).
 
-    ``phi`` / ``phi_prime`` [M] observer / source angles from the 0-face (rad), ``sin_beta0``
-    the sine of the angle between the incident ray and the edge, ``n`` the exterior angle / π,
-    ``distance_l_m`` the distance parameter L = s s' sin²β0 / (s + s') for spherical waves,
-    ``r0_*`` / ``rn_*`` the 0-face / n-face reflection coefficients (−1 / +1 for a perfect
-    conductor). Kouyoumjian–Pathak eq. 25 with Luebbers' face coefficients.
+    Parameters
+    ----------
+    phi, phi_prime : ndarray [M]
+        Observer and source angles from the 0-face, rad.
+    sin_beta0 : ndarray [M]
+        Sine of the angle between the incident ray and the edge.
+    n : ndarray [M]
+        Exterior wedge angle / π.
+    distance_l_m : ndarray [M]
+        Distance parameter L = s s′ sin²β0 / (s + s′) (spherical waves), m.
+    wavenumber : float
+        k = 2π/λ, rad/m.
+    r0_soft, r0_hard, rn_soft, rn_hard : ndarray [M]
+        0-face and n-face reflection coefficients (−1 / +1 for a perfect conductor).
+
+    Returns
+    -------
+    (d_soft, d_hard) : tuple of ndarray of complex [M]
+        √m.
     """
     phi, phi_p, n = (np.asarray(a, dtype=float) for a in (phi, phi_prime, n))
     kl = wavenumber * np.asarray(distance_l_m, dtype=float)
@@ -169,12 +209,29 @@ def utd_coefficients(phi, phi_prime, sin_beta0, n, distance_l_m, wavenumber: flo
 def diffract_field(field: np.ndarray, k_in: np.ndarray, k_out: np.ndarray, wedges: Wedges,
                    idx: np.ndarray, s_prime_m: np.ndarray, s_m: np.ndarray, wavenumber: float,
                    face_coefficients) -> np.ndarray:
-    """Diffracted field [M, 3] at unit distance scale: E_d = −D_s (E·β̂0') β̂0 − D_h (E·φ̂') φ̂
-    (Kouyoumjian–Pathak eq. 24, edge-fixed unit vectors), without the spreading factor.
+    """Diffracted field at unit distance scale, without the spreading factor.
 
-    ``k_in`` / ``k_out`` unit directions of the incident and diffracted rays [M, 3],
-    ``s_prime_m`` / ``s_m`` the unfolded distances source → edge and edge → observer,
-    ``face_coefficients(cos_incidence) -> (Γ_TE, Γ_TM)`` the wedge material's Fresnel law.
+    E_d = −D_s (E·β̂0′) β̂0 − D_h (E·φ̂′) φ̂ (Kouyoumjian–Pathak eq. 24, edge-fixed unit
+    vectors).
+
+    Parameters
+    ----------
+    field : ndarray of complex [M, 3]
+        Incident field at the edge.
+    k_in, k_out : ndarray [M, 3]
+        Unit directions of the incident and diffracted rays.
+    wedges : Wedges
+        The scene's wedges; ``idx`` [M] which.
+    s_prime_m, s_m : ndarray [M]
+        Unfolded distances source → edge and edge → observer, m.
+    wavenumber : float
+        k, rad/m.
+    face_coefficients : callable
+        ``cos_incidence -> (Γ_TE, Γ_TM)``, the wedge material's Fresnel law.
+
+    Returns
+    -------
+    ndarray of complex [M, 3]
     """
     e = wedges.e[idx]
     phi_p = wedges.phi(idx, -k_in)
@@ -257,11 +314,29 @@ def _ground_point(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
                       with_ground: bool) -> list[PathGroup]:
-    """Candidates (not yet checked for occlusion) of the first-order diffracted paths D and,
-    with ``with_ground``, GD (ground bounce before the edge) and DG (after it), from one
-    transmitter [3] to receivers [N, 3]; wedges are those of the walls each receiver sees
-    (``seen``, CSR). Ground bounces are solved by imaging the transmitter or the receiver in
-    z = 0, so the diffraction point is exact for the unfolded path."""
+    """Candidate first-order diffracted paths (not yet checked for occlusion).
+
+    D and, with ``with_ground``, GD (ground bounce before the edge) and DG (after it); ground
+    bounces are solved by imaging the transmitter or the receiver in z = 0, so the diffraction
+    point (Fermat's principle on the edge) is exact for the unfolded path.
+
+    Parameters
+    ----------
+    tx_m : ndarray [3]
+        Transmitter, ENU m.
+    rx_m : ndarray [N, 3]
+        Receivers.
+    wedges : Wedges
+        The scene's wedges; only those of the walls each receiver sees are tried.
+    seen : tuple
+        CSR (offsets [N + 1], wall ids) of :func:`walls_seen_from_points`.
+    with_ground : bool
+        Add GD and DG.
+
+    Returns
+    -------
+    list of PathGroup
+    """
     tx, rx = np.asarray(tx_m, float), np.asarray(rx_m, float).reshape(-1, 3)
     offsets, seen_ids = seen
     mirror = np.array([1.0, 1.0, -1.0])

@@ -31,8 +31,25 @@ def _subcarrier_sum(x: np.ndarray, n_sub: int) -> np.ndarray:
 
 
 def discriminator(e, tau_ts, alpha, n_sub: int = N_SUBCARRIERS, xi: float = XI) -> np.ndarray:
-    """D(e) of paths with delays ``tau_ts`` (in T_s, relative to the first) and complex
-    amplitudes ``alpha`` (relative to the first), both [..., L]; ``e`` [..., M] → D [..., M]."""
+    """Early-minus-late power discriminator D(e) of a path set (module docstring).
+
+    Parameters
+    ----------
+    e : array_like [..., M]
+        Code-phase offsets, T_s.
+    tau_ts : array_like [..., L]
+        Path delays relative to the first, T_s.
+    alpha : array_like of complex [..., L]
+        Path amplitudes relative to the first.
+    n_sub : int
+        Subcarriers B.
+    xi : float
+        Early-late half spacing, T_s.
+
+    Returns
+    -------
+    ndarray [..., M]
+    """
     e = np.asarray(e, dtype=float)[..., :, None]
     tau = np.asarray(tau_ts, dtype=float)[..., None, :]
     a = np.asarray(alpha, dtype=complex)[..., None, :]
@@ -94,11 +111,27 @@ def _stable_roots(tau, alpha, n_sub, xi, search, step):  # pragma: no cover (com
 
 def tracking_error_ts(tau_ts, alpha, n_sub: int = N_SUBCARRIERS, xi: float = XI,
                       search: float = 1.5, step: float = 0.005) -> np.ndarray:
-    """Stable root e* of D(e) = 0 nearest 0 (dD/de > 0), in T_s, for path sets [..., L].
+    """Stable root e* of D(e) = 0 nearest 0 (dD/de > 0), for path sets.
 
-    A scan over ±``search`` at ``step`` brackets the sign changes from − to +; 40 bisection
-    steps refine the one nearest 0 (to < 1e-12 T_s). NaN where no stable root lies in the
-    scan. Paths past the last non-zero amplitude of a set (padding) are not evaluated.
+    A scan over ±``search`` at ``step`` brackets the sign changes from − to +; 40 bisection steps
+    refine the one nearest 0 (to < 1e-12 T_s). Paths past the last non-zero amplitude of a set
+    (padding) are not evaluated.
+
+    Parameters
+    ----------
+    tau_ts : array_like [..., L]
+        Delays relative to the first path, T_s.
+    alpha : array_like of complex [..., L]
+        Amplitudes relative to the first path (0: padding).
+    n_sub, xi : int, float
+        As :func:`discriminator`.
+    search, step : float
+        Scan half-width and step, T_s.
+
+    Returns
+    -------
+    ndarray [...]
+        e*, T_s; NaN where no stable root lies in the scan.
     """
     tau = np.asarray(tau_ts, dtype=float)
     alpha = np.asarray(alpha, dtype=complex)
@@ -110,10 +143,21 @@ def tracking_error_ts(tau_ts, alpha, n_sub: int = N_SUBCARRIERS, xi: float = XI,
 
 
 def discriminator_bias_m(delay_s, gain, n_sub: int = N_SUBCARRIERS, xi: float = XI):
-    """Range bias −c·T_s·e* (m) of the tracked peak relative to the first arrival.
+    """Range bias −c·T_s·e* of the tracked peak relative to the first arrival.
 
-    ``delay_s`` and complex ``gain`` [..., L], first arrival first; padded slots carry gain 0.
-    Positive for a delayed in-phase echo. A single path gives 0.
+    Parameters
+    ----------
+    delay_s : array_like [..., L]
+        Path delays, first arrival first, s.
+    gain : array_like of complex [..., L]
+        Path amplitudes; padded slots carry 0.
+    n_sub, xi : int, float
+        As :func:`discriminator`.
+
+    Returns
+    -------
+    ndarray [...]
+        m; positive for a delayed in-phase echo, 0 for a single path.
     """
     delay = np.asarray(delay_s, dtype=float)
     g = np.asarray(gain, dtype=complex)
@@ -124,8 +168,20 @@ def discriminator_bias_m(delay_s, gain, n_sub: int = N_SUBCARRIERS, xi: float = 
 
 
 def multipath_error_envelope(tau_ts, alpha: complex) -> np.ndarray:
-    """Range bias (m) of one echo of relative amplitude ``alpha`` at each delay ``tau_ts``
-    (in T_s) behind a unit direct path: the discriminator's multipath error envelope."""
+    """The discriminator's multipath error envelope.
+
+    Parameters
+    ----------
+    tau_ts : array_like
+        Echo delays behind a unit direct path, T_s.
+    alpha : complex
+        Echo amplitude relative to the direct path.
+
+    Returns
+    -------
+    ndarray
+        Range bias, m, same shape as ``tau_ts``.
+    """
     tau = np.asarray(tau_ts, dtype=float)
     delays = np.stack([np.zeros_like(tau), tau * T_S_S], axis=-1)
     gains = np.stack([np.ones_like(tau, dtype=complex), np.full(tau.shape, alpha, complex)], -1)
@@ -143,18 +199,45 @@ SIGMA_FLOOR_M = 1.0
 def sigma_lte_m(cn0_dbhz, loop_bandwidth_hz: float = DLL_BANDWIDTH_HZ,
                 integration_s: float = INTEGRATION_S, spacing_ts: float = 2 * XI,
                 floor_m: float = SIGMA_FLOOR_M) -> np.ndarray:
-    """Code-tracking σ (m) of the early-minus-late power DLL at carrier-to-noise density C/N0.
+    """Code-tracking σ of the early-minus-late power DLL at C/N0, with a floor.
 
     Kaplan & Hegarty, *Understanding GPS* (2nd ed., 2006) eq. 5.65 with the LTE sample period
     T_s as the chip (:func:`stages.tracking.dll_sigma_chips`, d = 2ξ), combined with a floor
     (unmodelled residuals: base-station clock and position errors), σ = √(σ_DLL² + floor²).
+
+    Parameters
+    ----------
+    cn0_dbhz : array_like
+        C/N0, dB-Hz.
+    loop_bandwidth_hz, integration_s, spacing_ts : float
+        B_L (Hz), T (s), d (T_s).
+    floor_m : float
+        Residual floor, m.
+
+    Returns
+    -------
+    ndarray
+        σ, m.
     """
     sigma_ts = dll_sigma_chips(cn0_dbhz, loop_bandwidth_hz, integration_s, spacing_ts)
     return np.sqrt((sigma_ts * C_M_S * T_S_S) ** 2 + floor_m**2)
 
 
 def cn0_dbhz(rx_power_dbm, noise_figure_db: float = NOISE_FIGURE_DB):
-    """C/N0 (dB-Hz) of a received power against thermal noise plus the UE's noise figure."""
+    """C/N0 of a received LTE power against thermal noise plus the UE's noise figure.
+
+    Parameters
+    ----------
+    rx_power_dbm : array_like
+        Received power, dBm.
+    noise_figure_db : float
+        UE noise figure, dB.
+
+    Returns
+    -------
+    ndarray
+        dB-Hz.
+    """
     return tracking_cn0_dbhz(rx_power_dbm, noise_figure_db)
 
 

@@ -30,6 +30,7 @@ class PathGroup:
         return len(self.node)
 
     def subset(self, keep: np.ndarray) -> PathGroup:
+        """The paths where ``keep`` (bool [M] or indices) holds."""
         return PathGroup(self.node[keep], self.points_m[keep], self.normal[keep],
                          self.wedge[keep], self.label[keep])
 
@@ -54,5 +55,17 @@ class Paths:
 
 
 def free_space_gain(length_m, frequency_hz: float) -> np.ndarray:
-    """Amplitude gain λ / (4π L) of free space (Friis)."""
+    """Amplitude gain λ / (4π L) of free space (Friis).
+
+    Parameters
+    ----------
+    length_m : array_like
+        Unfolded path length, m.
+    frequency_hz : float
+        Carrier, Hz.
+
+    Returns
+    -------
+    ndarray
+    """
     return (C_M_S / frequency_hz) / (4.0 * np.pi * np.asarray(length_m, dtype=float))

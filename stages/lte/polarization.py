@@ -29,8 +29,20 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 
 def antenna_vector(direction: np.ndarray, polarization: str) -> np.ndarray:
-    """Polarisation unit vector [M, 3] of a ``"V"`` (θ̂) or ``"H"`` (φ̂) antenna for unit
-    directions [M, 3]; at the zenith/nadir (θ̂ undefined) the limit from the east is used."""
+    """Polarisation unit vectors of a ``"V"`` (θ̂) or ``"H"`` (φ̂) antenna.
+
+    Parameters
+    ----------
+    direction : ndarray [M, 3]
+        Unit directions of departure or arrival.
+    polarization : str
+        ``"V"`` or ``"H"``.
+
+    Returns
+    -------
+    ndarray [M, 3]
+        At the zenith/nadir (θ̂ undefined) the limit from the east.
+    """
     d = np.atleast_2d(np.asarray(direction, dtype=float))
     rho = np.hypot(d[:, 0], d[:, 1])
     ux = np.where(rho > 1e-12, d[:, 0] / np.maximum(rho, 1e-300), 1.0)
@@ -43,8 +55,20 @@ def antenna_vector(direction: np.ndarray, polarization: str) -> np.ndarray:
 
 
 def te_basis(k_in: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """TE unit vector s = k_i × n / |k_i × n| [M, 3]; at normal incidence any unit vector ⊥ k_i
-    (then TE and TM coincide physically and the choice does not change the result)."""
+    """TE unit vectors s = k_i × n / |k_i × n|.
+
+    Parameters
+    ----------
+    k_in : ndarray [M, 3]
+        Unit incident directions.
+    normal : ndarray [M, 3]
+        Unit surface normals.
+
+    Returns
+    -------
+    ndarray [M, 3]
+        At normal incidence any unit vector ⊥ k_i (TE and TM then coincide physically).
+    """
     s = np.cross(k_in, normal)
     small = np.linalg.norm(s, axis=1) < 1e-9
     if small.any():
@@ -55,10 +79,23 @@ def te_basis(k_in: np.ndarray, normal: np.ndarray) -> np.ndarray:
 
 def reflect_field(field: np.ndarray, k_in: np.ndarray, normal: np.ndarray,
                   eta: complex) -> tuple[np.ndarray, np.ndarray]:
-    """Field [M, 3] (complex) after a specular reflection, and the reflected direction [M, 3].
+    """Field and direction after a specular reflection (TE/TM split, ITU-R P.2040).
 
-    ``k_in`` unit incident directions, ``normal`` unit surface normals (either side), ``eta``
-    the complex relative permittivity of the half-space.
+    Parameters
+    ----------
+    field : ndarray of complex [M, 3]
+        Incident field.
+    k_in : ndarray [M, 3]
+        Unit incident directions.
+    normal : ndarray [M, 3]
+        Unit surface normals (either side).
+    eta : complex
+        Complex relative permittivity of the half-space.
+
+    Returns
+    -------
+    (field, k_out) : tuple of ndarray [M, 3]
+        Reflected field (complex) and direction.
     """
     cos_i = np.abs(np.einsum("ij,ij->i", k_in, normal))
     te, tm = fresnel_coefficients(cos_i, eta)

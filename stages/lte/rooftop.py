@@ -41,22 +41,58 @@ NU_MIN = -0.78  # J(ν) = 0 below (ITU-R P.526-15 §4.1)
 
 
 def knife_edge_loss_db(nu) -> np.ndarray:
-    """Single knife-edge diffraction loss J(ν) (dB), ITU-R P.526-15 eq. 31."""
+    """Single knife-edge diffraction loss J(ν), ITU-R P.526-15 eq. 31.
+
+    Parameters
+    ----------
+    nu : array_like
+        Fresnel–Kirchhoff parameter ν (:func:`fresnel_parameter`).
+
+    Returns
+    -------
+    ndarray
+        dB (0 for ν ≤ −0.78).
+    """
     nu = np.asarray(nu, dtype=float)
     j = 6.9 + 20 * np.log10(np.sqrt((nu - 0.1) ** 2 + 1) + nu - 0.1)
     return np.where(nu > NU_MIN, j, 0.0)
 
 
 def fresnel_parameter(h_m, d1_m, d2_m, wavelength_m: float) -> np.ndarray:
-    """ν = h √(2 (d1 + d2) / (λ d1 d2)) of an edge h metres above the line joining end points
-    d1 and d2 metres away (ITU-R P.526-15 eq. 26)."""
+    """ν = h √(2 (d1 + d2) / (λ d1 d2)) of an edge (ITU-R P.526-15 eq. 26).
+
+    Parameters
+    ----------
+    h_m : array_like
+        Edge height above the line joining the end points, m.
+    d1_m, d2_m : array_like
+        Distances of the end points from the edge, m.
+    wavelength_m : float
+        λ, m.
+
+    Returns
+    -------
+    ndarray
+    """
     return np.asarray(h_m) * np.sqrt(2 * (np.asarray(d1_m) + d2_m)
                                      / (wavelength_m * np.asarray(d1_m) * d2_m))
 
 
 def taut_string(d_m: np.ndarray, z_m: np.ndarray) -> np.ndarray:
-    """Indices of the upper convex hull of profile points sorted by ``d_m`` [P], from the first
-    point (transmitter) to the last (receiver), both included: the taut string."""
+    """The taut string over a profile: its upper convex hull.
+
+    Parameters
+    ----------
+    d_m : ndarray [P]
+        Distances from the transmitter, sorted.
+    z_m : ndarray [P]
+        Heights; the terminals first and last.
+
+    Returns
+    -------
+    ndarray of int
+        Indices of the hull points, both terminals included.
+    """
     hull: list[int] = []
     for i in range(len(d_m)):
         while len(hull) >= 2:
@@ -71,11 +107,26 @@ def taut_string(d_m: np.ndarray, z_m: np.ndarray) -> np.ndarray:
 
 
 def bullington_loss_db(d_m: np.ndarray, z_m: np.ndarray, wavelength_m: float) -> float:
-    """Multiple-edge diffraction loss (dB) of a profile [P] (distances ``d_m`` from the
-    transmitter, heights ``z_m``; the terminals first and last) by the Bullington construction
-    with its empirical correction, ITU-R P.526-15 §4.5.1 eqs. (47)–(54) without the Earth
-    curvature terms (paths of a few km). The equivalent edge is where the steepest ray from
-    each terminal over the profile meet; L = L_uc + (1 − e^{−L_uc/6}) (10 + 0.02 d_km)."""
+    """Multiple-edge diffraction loss of a profile (ITU-R P.526-15 §4.5.1 eqs. 47–54).
+
+    The Bullington construction with its empirical correction, without the Earth curvature terms
+    (paths of a few km): the equivalent edge is where the steepest ray from each terminal over
+    the profile meet; L = L_uc + (1 − e^{−L_uc/6}) (10 + 0.02 d_km).
+
+    Parameters
+    ----------
+    d_m : ndarray [P]
+        Distances from the transmitter, m.
+    z_m : ndarray [P]
+        Heights, m; the terminals first and last.
+    wavelength_m : float
+        λ, m.
+
+    Returns
+    -------
+    float
+        dB.
+    """
     d, h_ts, h_rs = d_m[-1], z_m[0], z_m[-1]
     di, hi = d_m[1:-1], z_m[1:-1]
     s_tim = np.max((hi - h_ts) / di)
@@ -102,8 +153,20 @@ class RoofIndex:
         self.tree = shapely.STRtree(shapely.linestrings(np.stack([self.p, self.q], 1)))
 
     def crossings(self, tx_xy: np.ndarray, rx_xy: np.ndarray):
-        """Where the ground tracks tx → rx [N, 2] cross walls: (track index [C], fraction along
-        the track [C], wall top height [C])."""
+        """Where ground tracks cross walls.
+
+        Parameters
+        ----------
+        tx_xy : ndarray [2]
+            Transmitter, map m.
+        rx_xy : ndarray [N, 2]
+            Receivers.
+
+        Returns
+        -------
+        (track, fraction, top_m) : tuple of ndarray [C]
+            Track index, fraction along it from the transmitter, wall top height (m).
+        """
         tracks = shapely.linestrings(np.stack([np.broadcast_to(tx_xy, rx_xy.shape), rx_xy], 1))
         k, w = self.tree.query(tracks, predicate="intersects")
         a = np.broadcast_to(tx_xy, rx_xy.shape)[k]
@@ -134,10 +197,34 @@ class RooftopPaths:
 def rooftop_paths(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray, frequency_hz: float,
                   max_diffractions: int = 8, first_order: bool = True,
                   tx_polarization: str = "V", rx_polarization: str = "V") -> RooftopPaths:
-    """The over-rooftop path of each receiver [N, 3] from one transmitter [3] whose vertical
-    plane is blocked by roofs; none where the plane is clear (line of sight over the roofs),
-    where the string touches more than ``max_diffractions`` edges, or — with ``first_order``
-    (first-order UTD diffraction computed elsewhere) — where it touches a single edge."""
+    """The over-rooftop path of each receiver whose vertical plane to the transmitter is
+    blocked by roofs.
+
+    None where the plane is clear (line of sight over the roofs), where the string touches more
+    than ``max_diffractions`` edges, or, with ``first_order`` (first-order UTD diffraction
+    computed elsewhere), where it touches a single edge.
+
+    Parameters
+    ----------
+    roofs : RoofIndex
+        Wall tops of the scene.
+    tx_m : ndarray [3]
+        Transmitter, ENU m.
+    rx_m : ndarray [N, 3]
+        Receivers.
+    frequency_hz : float
+        Carrier, Hz.
+    max_diffractions : int
+        Most roof edges on a path.
+    first_order : bool
+        Skip single-edge strings.
+    tx_polarization, rx_polarization : str
+        ``"V"`` or ``"H"``; the co-polar projection of the antennas' vectors.
+
+    Returns
+    -------
+    RooftopPaths
+    """
     tx, rx = np.asarray(tx_m, float), np.asarray(rx_m, float).reshape(-1, 3)
     wavelength = C_M_S / frequency_hz
     track_m = np.hypot(*(rx[:, :2] - tx[:2]).T)

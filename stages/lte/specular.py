@@ -38,6 +38,7 @@ class Planes:
 
     @classmethod
     def from_quads(cls, quads: WallQuads) -> Planes:
+        """The walls' planes followed by the ground plane z = 0."""
         w = len(quads)
         normal = np.zeros((w + 1, 3))
         normal[:w, :2], normal[w] = quads.n, (0.0, 0.0, 1.0)
@@ -159,11 +160,28 @@ def _group(tx, rx, node, plane_ids: list[np.ndarray], points: list[np.ndarray],
 
 def specular_paths(tx_m: np.ndarray, rx_m: np.ndarray, planes: Planes, seen, lit: np.ndarray,
                    max_reflections: int) -> list[PathGroup]:
-    """Direct and specular path candidates (not yet checked for occlusion) from one
-    transmitter [3] to receivers [N, 3]: a :class:`PathGroup` per number of bounces.
+    """Direct and specular path candidates (not yet checked for occlusion), by the image
+    method.
 
-    ``seen`` is the CSR (offsets [N+1], wall ids) of walls each receiver sees, ``lit`` the
-    walls the transmitter lights; ``max_reflections`` counts every bounce, ground included.
+    Parameters
+    ----------
+    tx_m : ndarray [3]
+        Transmitter, ENU m.
+    rx_m : ndarray [N, 3]
+        Receivers.
+    planes : Planes
+        Walls and the ground.
+    seen : tuple
+        CSR (offsets [N + 1], wall ids) of the walls each receiver sees.
+    lit : ndarray of int
+        Walls the transmitter lights.
+    max_reflections : int
+        Bounces per path, ground included.
+
+    Returns
+    -------
+    list of PathGroup
+        One per number of bounces.
     """
     tx, rx = np.asarray(tx_m, float), np.asarray(rx_m, float).reshape(-1, 3)
     offsets, seen_ids = seen

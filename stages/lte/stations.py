@@ -35,6 +35,7 @@ class BaseStations:
     counts: dict = field(default_factory=dict)
 
     def subset(self, keep: np.ndarray) -> BaseStations:
+        """The stations where ``keep`` (bool [B]) holds, counts kept."""
         idx = np.flatnonzero(keep)
         return BaseStations([self.ids[i] for i in idx], *(getattr(self, a)[idx] for a in (
             "lat_deg", "lon_deg", "height_m", "tx_power_dbm", "frequency_hz")),
@@ -48,10 +49,29 @@ def _valid_coordinate(lat: float, lon: float) -> bool:
 
 def read_base_stations(path: str | Path, default_height_m: float = 30.0,
                        tx_power_dbm: float = 46.0, frequency_hz: float = 2.1e9) -> BaseStations:
-    """Read a project CSV (``id,lat,lon,height_m,tx_power_dbm,frequency_hz``; '#' comments) or
-    an OpenCelliD CSV (LTE rows only, cells of one site merged by position, the defaults for
-    what the format lacks). Rows with bad coordinates are skipped and counted with their line
-    numbers in ``counts["bad_rows"]``."""
+    """Read a project CSV or an OpenCelliD CSV of base stations.
+
+    Project CSV: ``id,lat,lon,height_m,tx_power_dbm,frequency_hz`` ('#' comments). OpenCelliD:
+    LTE rows only, cells of one site merged by position, the defaults for what the format lacks.
+    Rows with bad coordinates are skipped and counted with their line numbers in
+    ``counts["bad_rows"]``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    default_height_m, tx_power_dbm, frequency_hz : float
+        For what the file lacks (m, dBm, Hz).
+
+    Returns
+    -------
+    BaseStations
+
+    Raises
+    ------
+    BaseStationError
+        Unreadable or empty file, or an unknown header; the message names the file.
+    """
     path = Path(path)
     try:
         lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
@@ -144,6 +164,20 @@ def place_in_frame(bs: BaseStations, frame: EnuFrame, max_range_m: float, source
 
 def in_range_rows(rx_enu_m: np.ndarray, tx_enu_m: np.ndarray, max_range_m: float
                   ) -> np.ndarray:
-    """Indices of the receivers [N, 3] within ``max_range_m`` (horizontal) of one antenna [3];
-    farther ones are not traced and count as not received."""
+    """Receivers within range of one antenna (horizontal distance).
+
+    Parameters
+    ----------
+    rx_enu_m : ndarray [N, 3]
+        Receivers, ENU m.
+    tx_enu_m : ndarray [3]
+        Antenna.
+    max_range_m : float
+        ``lte.max_range_m``.
+
+    Returns
+    -------
+    ndarray of int
+        Row indices; the others are not traced and count as not received.
+    """
     return np.flatnonzero(np.linalg.norm(rx_enu_m[:, :2] - tx_enu_m[:2], axis=1) <= max_range_m)

@@ -32,6 +32,8 @@ class WallQuads:
 
     @classmethod
     def from_scene(cls, scene: Scene) -> WallQuads:
+        """The scene's wall rectangles (triangles merged by their corners), with the triangle →
+        quad map ``of_triangle``."""
         walls = np.flatnonzero(scene.kind == WALL)
         v = scene.vertices_m[scene.triangles[walls]]  # [W, 3, 3]
         z0, z1 = v[:, :, 2].min(1), v[:, :, 2].max(1)
@@ -52,11 +54,21 @@ class WallQuads:
         return len(self.z0)
 
     def arrays(self):
+        """(p, q, z0, z1, n, offset): the arrays the Numba kernels take."""
         return (self.p, self.q, self.z0, self.z1, self.n, self.offset)
 
 
 def fibonacci_sphere(n: int) -> np.ndarray:
-    """n nearly uniform unit vectors [n, 3] (golden-angle spiral)."""
+    """n nearly uniform unit vectors (golden-angle spiral).
+
+    Parameters
+    ----------
+    n : int
+
+    Returns
+    -------
+    ndarray [n, 3]
+    """
     k = np.arange(n) + 0.5
     z = 1.0 - 2.0 * k / n
     phi = np.pi * (1.0 + 5.0**0.5) * k
@@ -79,7 +91,26 @@ def _first_hit_quads(scene: Scene, quads: WallQuads, origins: np.ndarray,
 def walls_seen_from_points(scene: Scene, quads: WallQuads, points_m: np.ndarray,
                            n_azimuths: int = 360,
                            elevations_deg=(0.0, 5.0, 12.0, 22.0, 35.0, 55.0)):
-    """Walls each point sees: CSR (offsets [N+1], quad ids) from a fan of rays around it."""
+    """Walls each point sees, from a fan of rays around it.
+
+    Parameters
+    ----------
+    scene : Scene
+        The city mesh.
+    quads : WallQuads
+        Its walls.
+    points_m : ndarray [N, 3]
+        Viewpoints, ENU m.
+    n_azimuths : int
+        Rays per elevation ring.
+    elevations_deg : sequence of float
+        Ring elevations, degrees.
+
+    Returns
+    -------
+    (offsets, ids) : tuple of ndarray of int
+        CSR: offsets [N + 1], quad ids.
+    """
     az = np.radians((np.arange(n_azimuths) + 0.5) * 360.0 / n_azimuths)
     el = np.radians(np.asarray(elevations_deg))
     e, a = np.meshgrid(el, az, indexing="ij")
@@ -94,14 +125,43 @@ def walls_seen_from_points(scene: Scene, quads: WallQuads, points_m: np.ndarray,
 
 
 def walls_lit_from(scene: Scene, quads: WallQuads, tx_m: np.ndarray, n_rays: int) -> np.ndarray:
-    """Walls a transmitter illuminates: first hits of ``n_rays`` rays over its sphere."""
+    """Walls a transmitter illuminates: first hits of rays over its sphere.
+
+    Parameters
+    ----------
+    scene : Scene
+        The city mesh.
+    quads : WallQuads
+        Its walls.
+    tx_m : ndarray [3]
+        Transmitter, ENU m.
+    n_rays : int
+        Rays (:func:`fibonacci_sphere`).
+
+    Returns
+    -------
+    ndarray of int
+        Quad ids, unique.
+    """
     dirs = fibonacci_sphere(n_rays)
     q = _first_hit_quads(scene, quads, np.repeat(tx_m[None], n_rays, 0), dirs)
     return np.unique(q[q >= 0])
 
 
 def legs_clear(scene: Scene, starts: list[np.ndarray], ends: list[np.ndarray]) -> np.ndarray:
-    """True where every leg start → end [M, 3] of a path is unobstructed (one batched call)."""
+    """Whether every leg of each path is unobstructed (one batched occlusion call).
+
+    Parameters
+    ----------
+    scene : Scene
+        The city mesh.
+    starts, ends : list of ndarray [M, 3]
+        Leg end points, one array per leg.
+
+    Returns
+    -------
+    ndarray of bool [M]
+    """
     import open3d as o3d
 
     if not starts or len(starts[0]) == 0:
@@ -119,7 +179,19 @@ def legs_clear(scene: Scene, starts: list[np.ndarray], ends: list[np.ndarray]) -
 
 
 def subset_rows(offsets: np.ndarray, ids: np.ndarray, rows: np.ndarray):
-    """The CSR rows ``rows`` of (offsets, ids), e.g. of :func:`walls_seen_from_points`."""
+    """Rows of a CSR structure (e.g. of :func:`walls_seen_from_points`).
+
+    Parameters
+    ----------
+    offsets : ndarray of int [N + 1]
+    ids : ndarray of int
+    rows : ndarray of int
+        Rows to keep, in order.
+
+    Returns
+    -------
+    (offsets, ids) : tuple of ndarray of int
+    """
     parts = [ids[offsets[r]:offsets[r + 1]] for r in rows]
     lengths = np.array([len(p) for p in parts], dtype=np.int64)
     return (np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
