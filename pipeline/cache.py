@@ -22,6 +22,7 @@ MANIFEST = "manifest.json"
 
 
 def file_sha256(path: Path, chunk: int = 1 << 20) -> str:
+    """SHA-256 hex digest of a file's content (read in 1 MiB blocks)."""
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         while block := fh.read(chunk):
@@ -53,9 +54,11 @@ class Cache:
         self.root = Path(root)
 
     def final_dir(self, stage: str, key: str) -> Path:
+        """Folder of a committed entry: ``root/<stage>/<key>``."""
         return self.root / stage / key
 
     def partial_dir(self, stage: str, key: str) -> Path:
+        """Folder an entry is built in before its commit: ``root/<stage>/.partial-<key>``."""
         return self.root / stage / f".partial-{key}"
 
     def verify(self, stage: str, key: str) -> tuple[bool, str]:

@@ -31,6 +31,11 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Parse ``argv`` and run; the exit status.
+
+    0 on success, 2 on a user error (config, input file, route request), printed without a
+    traceback (``--debug`` shows it).
+    """
     args = _parser().parse_args(argv)
     try:
         cfg = load_config(args.scenario, args.overrides)

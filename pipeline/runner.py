@@ -22,6 +22,7 @@ class StageReport:
     path: Path
 
     def line(self) -> str:
+        """The stage's one summary line for the terminal."""
         text = STEPS[self.stage].describe(self.summary) if self.summary else ""
         return (f"{self.stage:<10} {self.status:<7} {self.seconds:7.1f} s  {self.key}  "
                 f"{text}")
@@ -79,6 +80,10 @@ class Runner:
         self.reports: dict[str, StageReport] = {}
 
     def run(self, target: str) -> list[StageReport]:
+        """Build ``target`` and whatever it needs.
+
+        Returns the reports of every stage of its plan, upstream first.
+        """
         stages = plan(target)
         keys = stage_keys(self.cfg, stages)
         for name in stages:

@@ -24,6 +24,7 @@ class Context:
     history: dict = field(default_factory=dict)  # stage → key, status, seconds of this run
 
     def upstream(self, name: str):
+        """The loaded artifact of upstream stage ``name`` (loaded once)."""
         return self.loaders[name]()
 
 
