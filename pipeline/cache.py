@@ -6,15 +6,23 @@ upstream keys, the content of its input files and its code version, so any chang
 exactly what depends on it. A stage builds into ``<root>/<stage>/.partial-<key>/`` and the
 folder is renamed into place only after its manifest is written: an entry is either complete
 and verified, or absent. A stage may resume from what its partial folder already holds.
+
+Concurrent runs: building an entry holds an exclusive lock on ``<root>/<stage>/.lock-<key>``
+(``fcntl.flock``, released by the kernel when a process dies). A second run that needs the
+same entry waits for it and then reuses it; the partial folder is only ever touched under the
+lock, so a resumed build never meets another process's files.
 """
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
 import os
 import shutil
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -61,8 +69,9 @@ class Cache:
         """Folder an entry is built in before its commit: ``root/<stage>/.partial-<key>``."""
         return self.root / stage / f".partial-{key}"
 
-    def verify(self, stage: str, key: str) -> tuple[bool, str]:
-        """(ok, reason): is the entry present, complete and unchanged byte for byte?"""
+    def verify(self, stage: str, key: str, required: tuple[str, ...] = ()) -> tuple[bool, str]:
+        """(ok, reason): is the entry present, complete (every ``required`` file in its
+        manifest) and unchanged byte for byte?"""
         d = self.final_dir(stage, key)
         mpath = d / MANIFEST
         if not d.is_dir():
@@ -71,7 +80,11 @@ class Cache:
             manifest = json.loads(mpath.read_text())
         except (OSError, json.JSONDecodeError):
             return False, "manifest missing or unreadable"
-        for rel, digest in manifest.get("files", {}).items():
+        listed = manifest.get("files", {})
+        for rel in required:
+            if rel not in listed:
+                return False, f"{rel} not in its manifest"
+        for rel, digest in listed.items():
             f = d / rel
             if not f.is_file():
                 return False, f"{rel} missing"
@@ -79,18 +92,39 @@ class Cache:
                 return False, f"{rel} checksum mismatch"
         return True, "ok"
 
-    def get(self, stage: str, key: str) -> Entry | None:
-        """The verified entry, or None; a corrupt entry is moved aside so that it is rebuilt."""
-        ok, reason = self.verify(stage, key)
+    def get(self, stage: str, key: str, required: tuple[str, ...] = (),
+            notice: Callable[[str], None] = lambda msg: None) -> Entry | None:
+        """The verified entry, or None; a corrupt entry is removed (with a ``notice`` naming
+        it and why) so that it is rebuilt."""
+        ok, reason = self.verify(stage, key, required)
         d = self.final_dir(stage, key)
         if not ok:
             if d.exists():
+                notice(f"{stage}: cache entry {d} is corrupt ({reason}); rebuilding it")
                 shutil.rmtree(d)
             return None
         return Entry(stage, key, d, json.loads((d / MANIFEST).read_text()))
 
+    @contextmanager
+    def lock(self, stage: str, key: str,
+             notice: Callable[[str], None] = lambda msg: None) -> Iterator[None]:
+        """Hold the exclusive build lock of an entry; ``notice`` says so when it must wait."""
+        path = self.root / stage / f".lock-{key}"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "a") as fh:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                notice(f"{stage}: another run is building {key}; waiting for it")
+                fcntl.flock(fh, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(fh, fcntl.LOCK_UN)
+
     def begin(self, stage: str, key: str, resume: bool) -> Path:
-        """The partial folder to build in; emptied unless the stage can resume from it."""
+        """The partial folder to build in (call under :meth:`lock`); emptied unless the stage
+        can resume from it."""
         p = self.partial_dir(stage, key)
         if p.exists() and not resume:
             shutil.rmtree(p)

@@ -7,6 +7,7 @@ so nothing heavy travels to the workers; each worker loads what it needs once
 
 from __future__ import annotations
 
+import json
 import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -98,16 +99,25 @@ def open_chunked_group(path: Path, arrays: dict, attrs: dict):
     return root
 
 
+def _run_marked(fn: Callable, i0: int, i1: int, done_dir: str, *args) -> dict:
+    """Run one chunk, then mark it done with its result (JSON) for a resumed build's totals."""
+    result = fn(i0, i1, *args)
+    (Path(done_dir) / f"{i0:09d}").write_text(json.dumps(result))
+    return result
+
+
 def run_resumable_chunks(out_dir: Path, name: str, n_items: int, chunk: int, fn, args,
                          scheduler: str | None = None, desc: str = ""):
-    """Run ``fn(i0, i1, done_dir, *args)`` over the item chunks not yet marked done in
-    ``<out_dir>/<name>.done/`` (the chunk function marks its chunk when its output is written).
+    """Run ``fn(i0, i1, *args) -> dict`` over the item chunks not yet marked done in
+    ``<out_dir>/<name>.done/``; a chunk is marked, with its result, once ``fn`` returns (its
+    output written).
 
-    Returns (chunks run, chunks found done, results of the chunks run)."""
+    Returns (chunks run, chunks found done, results of every chunk, in chunk order)."""
     done_dir = out_dir / f"{name}.done"
     done_dir.mkdir(exist_ok=True)
-    todo = [(i0, min(i0 + chunk, n_items)) for i0 in range(0, n_items, chunk)
-            if not (done_dir / f"{i0:09d}").exists()]
-    results = map_chunks(fn, [(i0, i1, str(done_dir), *args) for i0, i1 in todo],
-                         scheduler, desc=desc)
-    return len(todo), -(-n_items // chunk) - len(todo), results
+    spans = [(i0, min(i0 + chunk, n_items)) for i0 in range(0, n_items, chunk)]
+    todo = [(i0, i1) for i0, i1 in spans if not (done_dir / f"{i0:09d}").exists()]
+    map_chunks(_run_marked, [(fn, i0, i1, str(done_dir), *args) for i0, i1 in todo],
+               scheduler, desc=desc)
+    results = [json.loads((done_dir / f"{i0:09d}").read_text() or "{}") for i0, _ in spans]
+    return len(todo), len(spans) - len(todo), results

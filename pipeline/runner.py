@@ -95,24 +95,30 @@ class Runner:
             return
         step, key = STEPS[name], keys[name]
         t0 = time.perf_counter()
-        entry = self.cache.get(name, key)
+        entry = self.cache.get(name, key, step.files, self.echo)
         status = "reused"
         if entry is None:
-            status = "ran"
-            out = self.cache.begin(name, key, resume=step.resumable)
-            loaders = {u: (lambda u=u: self.artifact(u, keys)) for u in step.upstream}
             for u in step.upstream:  # upstream first, so its summary line prints first
                 self._ensure(u, keys)
-            paths = {u: self.reports[u].path for u in step.upstream}
-            history = {s: {"key": r.key, "status": r.status, "seconds": round(r.seconds, 3)}
-                       for s, r in self.reports.items()}
-            summary = step.build(Context(self.cfg, out, loaders, paths, self.scheduler,
-                                         history))
-            entry = self.cache.commit(name, key, {"summary": json_safe(summary)})
+            with self.cache.lock(name, key, self.echo):
+                entry = self.cache.get(name, key, step.files, self.echo)  # built meanwhile?
+                if entry is None:
+                    status = "ran"
+                    entry = self._build(step, key, keys)
         report = StageReport(name, key, status, time.perf_counter() - t0,
                              entry.manifest.get("summary", {}), entry.path)
         self.reports[name] = report
         self.echo(report.line())
+
+    def _build(self, step, key: str, keys: dict[str, str]):
+        """Build one entry into its partial folder and commit it (under its lock)."""
+        out = self.cache.begin(step.name, key, resume=step.resumable)
+        loaders = {u: (lambda u=u: self.artifact(u, keys)) for u in step.upstream}
+        paths = {u: self.reports[u].path for u in step.upstream}
+        history = {s: {"key": r.key, "status": r.status, "seconds": round(r.seconds, 3)}
+                   for s, r in self.reports.items()}
+        summary = step.build(Context(self.cfg, out, loaders, paths, self.scheduler, history))
+        return self.cache.commit(step.name, key, {"summary": json_safe(summary)})
 
     def artifact(self, name: str, keys: dict[str, str] | None = None):
         """The loaded artifact of a stage (built first if needed)."""

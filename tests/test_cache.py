@@ -122,3 +122,54 @@ def test_console_script(tmp_path):
                           str(tmp_path / "c"), "--set", "gps.reception=magic"],
                          capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2 and "gps.reception" in bad.stderr
+
+
+RACE = r"""
+import dataclasses, sys, time
+from pathlib import Path
+from pipeline import steps
+from pipeline.config import load_config
+from pipeline.runner import Runner
+scenario, cache, role, sync = sys.argv[1:5]
+if role == "slow":  # builds city, then holds its finished files 2 s before the commit
+    step = steps.STEPS["city"]
+    def slow(ctx, build=step.build):
+        out = build(ctx)
+        Path(sync).write_text("built")
+        time.sleep(2.0)
+        return out
+    steps.STEPS["city"] = dataclasses.replace(step, build=slow)
+else:  # starts once the other run has built (and still holds) the entry
+    while not Path(sync).exists():
+        time.sleep(0.02)
+print(Runner(load_config(scenario), cache).run("city")[0].status)
+"""
+
+
+def test_concurrent_runs_wait_and_reuse(tmp_path):
+    from pipeline.runner import stage_keys
+    from pipeline.steps import STEPS
+
+    cache, sync = tmp_path / "c", tmp_path / "sync"
+    procs = [subprocess.Popen([sys.executable, "-c", RACE, str(HELSINKI), str(cache), role,
+                               str(sync)], cwd=ROOT, stdout=subprocess.PIPE, text=True)
+             for role in ("slow", "fast")]
+    outs = [p.communicate(timeout=120)[0] for p in procs]
+    assert all(p.returncode == 0 for p in procs), outs
+    assert outs[0].strip().endswith("ran")
+    assert "another run is building" in outs[1] and outs[1].strip().endswith("reused")
+    key = stage_keys(load_config(HELSINKI), ["city"])["city"]
+    assert Cache(cache).verify("city", key, STEPS["city"].files) == (True, "ok")
+
+
+def test_entry_missing_a_declared_file_is_rebuilt_with_a_notice(tmp_path):
+    lines: list[str] = []
+    first = _runner(tmp_path, lines).run("city")[0]
+    manifest = json.loads((first.path / "manifest.json").read_text())
+    manifest["files"] = {"frame.json": manifest["files"]["frame.json"]}  # the race's leftover
+    (first.path / "manifest.json").write_text(json.dumps(manifest))
+    (first.path / "roads.graphml").unlink()
+    again = _runner(tmp_path, lines).run("city")[0]
+    assert again.status == "ran"
+    assert any("is corrupt (buildings.parquet not in its manifest); rebuilding" in ln
+               for ln in lines)

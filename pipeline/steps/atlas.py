@@ -18,9 +18,9 @@ LOSS_STEPS_DB = (atlas_mod.LOSS_STEP_DB, atlas_mod.POLAR_LOSS_STEP_DB,
                  atlas_mod.POLAR_LOSS_STEP_DB)
 
 
-def _chunk(i0: int, i1: int, done_dir: str, zarr_path: str, scene_dir: str, nodes_dir: str,
+def _chunk(i0: int, i1: int, zarr_path: str, scene_dir: str, nodes_dir: str,
            grid: tuple) -> dict:
-    """Nodes i0..i1: ray-cast, write their rows, mark the chunk done."""
+    """Nodes i0..i1: ray-cast, write their rows."""
     import zarr
 
     t0 = time.perf_counter()
@@ -34,7 +34,6 @@ def _chunk(i0: int, i1: int, done_dir: str, zarr_path: str, scene_dir: str, node
     root["nlos_excess_cm"][i0:i1] = exc
     for name, loss in zip(LOSS_ARRAYS, losses, strict=True):
         root[name][i0:i1] = loss
-    (Path(done_dir) / f"{i0:09d}").touch()
     return {**rays, "seconds": time.perf_counter() - t0}
 
 
@@ -105,4 +104,5 @@ def describe(s: dict) -> str:
 
 STEP = Step("atlas", ("scene", "nodes"), ("atlas", "gps.el_mask_deg"),
             step_sources(__name__, "atlas", "materials", "frames", helpers=("parallel",)),
-            build, load_atlas, resumable=True, describe=describe)
+            build, load_atlas, resumable=True, files=("atlas.zarr/zarr.json",),
+            describe=describe)

@@ -37,7 +37,8 @@ class Step:
     (its step module, its stage modules or packages, shared helpers it calls); ``build``
     writes the artifact into ``Context.out_dir`` and returns the summary; ``load`` reads it
     back; ``inputs`` the input files by the dotted setting that names them (their *content*
-    is hashed, their path string is not).
+    is hashed, their path string is not); ``files`` the artifact files an entry must hold (an
+    entry whose manifest lacks one is corrupt).
     """
 
     name: str
@@ -50,6 +51,7 @@ class Step:
     describe: Callable[[dict], str] = field(default=lambda s: "")
     resumable: bool = False
     present: Callable[[object], None] = field(default=lambda runner: None)
+    files: tuple[str, ...] = ()
 
     def source_files(self) -> list[Path]:
         """Every file of ``sources`` (a folder: its ``*.py``), sorted within each entry."""

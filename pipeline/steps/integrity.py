@@ -49,10 +49,10 @@ def _lte_ranging(lte_dir: str, i0: int, i1: int) -> mhss_mod.LteRanging:
                                np.isfinite(sigma), lte["bias_m"][i0:i1], sigma)
 
 
-def _chunk(i0: int, i1: int, done_dir: str, zarr_path: str, atlas_dir: str, lte_dir: str,
+def _chunk(i0: int, i1: int, zarr_path: str, atlas_dir: str, lte_dir: str,
            nodes_dir: str, sky: mhss_mod.SatelliteSky, params: mhss_mod.IntegrityParams,
            sigma_ura_m: float, receiver: reception_mod.GpsReceiver) -> dict:
-    """Nodes i0..i1: measurements, MHSS, write their rows, mark the chunk done."""
+    """Nodes i0..i1: measurements, MHSS, write their rows."""
     import zarr
 
     full = load_atlas(Path(atlas_dir))
@@ -68,7 +68,6 @@ def _chunk(i0: int, i1: int, done_dir: str, zarr_path: str, atlas_dir: str, lte_
                       ("n_modes", r.n_modes), ("kmd_clamped", r.kmd_clamped),
                       *((n, getattr(m, n)) for n in COUNTS)):
         root[name][i0:i1] = arr
-    (Path(done_dir) / f"{i0:09d}").touch()
     return {"node_epochs": int(r.hpl_m.size)}
 
 
@@ -156,4 +155,5 @@ def describe(s: dict) -> str:
 STEP = Step("integrity", ("atlas", "lte", "sky", "nodes"), ("integrity", "gps"),
             step_sources(__name__, "mhss", "reception", "tracking", "frames",
                          helpers=("parallel",)),
-            build, load_integrity, resumable=True, describe=describe)
+            build, load_integrity, resumable=True, files=("integrity.zarr/zarr.json",),
+            describe=describe)

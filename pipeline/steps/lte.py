@@ -23,10 +23,10 @@ def base_station_source(cfg: Config) -> Path:
     return cfg.input_file("lte.base_stations")
 
 
-def _chunk(i0: int, i1: int, done_dir: str, zarr_path: str, scene_dir: str, nodes_dir: str,
+def _chunk(i0: int, i1: int, zarr_path: str, scene_dir: str, nodes_dir: str,
            tx_enu: np.ndarray, tx_power_dbm: np.ndarray, frequency_hz: np.ndarray,
            lte: dict) -> dict:
-    """Nodes i0..i1 against every base station in range: paths, channel table, done mark."""
+    """Nodes i0..i1 against every base station in range: paths, their channel table rows."""
     import zarr
 
     scene = worker_cached(("scene", scene_dir), lambda: warm_scene(Path(scene_dir)))
@@ -54,7 +54,6 @@ def _chunk(i0: int, i1: int, done_dir: str, zarr_path: str, scene_dir: str, node
     root = zarr.open_group(zarr_path, mode="r+")
     for name, arr in table.items():
         root[name][i0:i1] = arr
-    (Path(done_dir) / f"{i0:09d}").touch()
     return {"pairs": table["n_paths"].size, "paths": int(table["n_paths"].sum())}
 
 
@@ -142,4 +141,5 @@ STEP = Step("lte", ("city", "scene", "nodes"), ("lte",),
                          helpers=("parallel",)),
             build, load_lte, resumable=True,
             inputs=lambda cfg: {"lte.base_stations": base_station_source(cfg)},
+            files=("lte.zarr/zarr.json",),
             describe=describe)

@@ -110,4 +110,5 @@ def present(runner) -> None:
 STEP = Step("report", ("route", "city", "nodes", "integrity", "lte", "sky", "atlas"),
             ("route", "trip", "scenario"), step_sources(__name__, "report"), build,
             lambda d: d, present=present,
+            files=FILES,
             describe=lambda s: f"{s['paths']} paths; {s['verdict']}")

@@ -92,4 +92,5 @@ def describe(s: dict) -> str:
 
 
 STEP = Step("route", ("city", "nodes", "integrity"), ("route", "trip", "gps.epoch_step_s"),
-            step_sources(__name__, "route", "trip"), build, load_route, describe=describe)
+            step_sources(__name__, "route", "trip"), build, load_route, files=("route.json",),
+            describe=describe)

@@ -30,5 +30,6 @@ def warm_scene(d: Path) -> scene_mod.Scene:
 
 
 STEP = Step("scene", ("city",), ("scene",), step_sources(__name__, "scene"), build, load_scene,
+            files=("scene.ply", "scene.npz"),
             describe=lambda s: f"{s['triangles']} triangles ({s['wall']} wall, "
                                f"{s['roof']} roof)")

@@ -52,5 +52,6 @@ STEP = Step("sky", ("city",), ("gps.epoch_step_s", "gps.el_mask_deg", "trip.depa
                                "trip.window_s"),
             step_sources(__name__, "sky", "frames"), build, load_sky,
             inputs=lambda cfg: {"gps.ephemeris": ephemeris_source(cfg)},
+            files=("sky.zarr/zarr.json", "sky.png"),
             describe=lambda s: f"{s['satellites']} satellites × {s['epochs']} epochs, "
                                f"{s['usable_min']}–{s['usable_max']} above the mask")
