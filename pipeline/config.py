@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import re
 import tomllib
 import types
 import typing
@@ -20,13 +21,28 @@ class ConfigError(ValueError):
     """A scenario setting that cannot be used; the message names the file and the key."""
 
 
-def _opt(default, lo=None, hi=None, choices=None, doc=""):
-    return field(default=default, metadata={"lo": lo, "hi": hi, "choices": choices, "doc": doc})
+def _opt(default, lo=None, hi=None, choices=None, doc="", check=None):
+    """A setting: default, range or choices, its source (``doc``), and ``check`` — a callable
+    that raises ValueError with the reason for a value it refuses."""
+    return field(default=default, metadata={"lo": lo, "hi": hi, "choices": choices, "doc": doc,
+                                            "check": check})
+
+
+def _safe_name(value: str) -> None:
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}", value):
+        raise ValueError(f"{value!r} is not a safe folder name (letters, digits, '.', '_', '-'; "
+                         f"at most 64, not starting with '.' or '-')")
+
+
+def _utc(value: str) -> None:
+    from stages.sky import utc_instant
+
+    utc_instant(value)
 
 
 @dataclass(frozen=True)
 class ScenarioSection:
-    name: str = _opt("scenario", doc="report folder name: reports/<name>/")
+    name: str = _opt("scenario", doc="report folder name: reports/<name>/", check=_safe_name)
 
 
 @dataclass(frozen=True)
@@ -58,7 +74,7 @@ class RoadsSection:
 
 @dataclass(frozen=True)
 class TripSection:
-    departure_utc: str = _opt("2020-12-01T16:23:00Z", doc="ISO-8601 UTC")
+    departure_utc: str = _opt("2020-12-01T16:23:00Z", doc="ISO-8601 UTC", check=_utc)
     window_s: float = _opt(1800.0, 1.0, 86400.0 * 7, doc="sky window from departure")
     speed_kmh: float = _opt(40.0, 1.0, 200.0, doc="seed: 40 km/h")
     start: tuple[float, float] | None = _opt(None, doc="lat, lon")
@@ -153,6 +169,7 @@ class Config:
     route: RouteSection = field(default_factory=RouteSection)
     base_dir: Path = field(default=Path("."), compare=False)
     path: Path | None = field(default=None, compare=False)
+    overrides: tuple[str, ...] = field(default=(), compare=False)  # the --set items applied
 
     def section(self, name: str) -> dict:
         """A section as a plain dict (for cache keys)."""
@@ -175,7 +192,8 @@ class Config:
         return p
 
 
-SECTIONS = [f.name for f in dataclasses.fields(Config) if f.name not in ("base_dir", "path")]
+SECTIONS = [f.name for f in dataclasses.fields(Config)
+            if f.name not in ("base_dir", "path", "overrides")]
 PATH_SETTINGS = ("area.source", "gps.ephemeris", "lte.base_stations")  # input files
 
 
@@ -233,6 +251,11 @@ def _check_range(value, meta, where: str):
             raise ConfigError(f"{where}: {v} is above the maximum {meta['hi']}")
     if meta.get("choices") and value not in meta["choices"]:
         raise ConfigError(f"{where}: {value!r} is not one of {', '.join(meta['choices'])}")
+    if meta.get("check") and value is not None:
+        try:
+            meta["check"](value)
+        except ValueError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
 
 
 def _build_section(name: str, values: dict, origin: str):
@@ -269,7 +292,9 @@ def load_config(path: str | Path, overrides: list[str] = ()) -> Config:
     Raises
     ------
     ConfigError
-        Missing or malformed file, unknown section or key, wrong type, out-of-range value.
+        Missing or malformed file, unknown section or key, wrong type, out-of-range or
+        refused value (a date-time that is not ISO-8601, an unsafe scenario name), a trip
+        whose start is its target.
     """
     path = Path(path)
     try:
@@ -291,4 +316,9 @@ def load_config(path: str | Path, overrides: list[str] = ()) -> Config:
         if not isinstance(values, dict):
             raise ConfigError(f"{path}: {name} must be a [section] table")
         sections[name] = _build_section(name, values, str(path))
-    return Config(**sections, base_dir=path.resolve().parent, path=path)
+    trip = sections.get("trip")
+    if trip is not None and trip.start is not None and trip.start == trip.target:
+        raise ConfigError(f"{path}: trip.start and trip.target are the same point "
+                          f"{trip.start[0]}, {trip.start[1]}")
+    return Config(**sections, base_dir=path.resolve().parent, path=path,
+                  overrides=tuple(overrides))

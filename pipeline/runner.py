@@ -80,12 +80,20 @@ class Runner:
         self.reports: dict[str, StageReport] = {}
 
     def run(self, target: str) -> list[StageReport]:
-        """Build ``target`` and whatever it needs.
+        """Build ``target`` and whatever it needs: the cheap early stages first, then the
+        preflight check of every stage that must be built, then the rest.
 
         Returns the reports of every stage of its plan, upstream first.
         """
         stages = plan(target)
         keys = stage_keys(self.cfg, stages)
+        for name in stages:
+            if STEPS[name].early:
+                self._ensure(name, keys)
+        for name in stages:
+            step = STEPS[name]
+            if step.preflight and not self.cache.verify(name, keys[name], step.files)[0]:
+                step.preflight(self)
         for name in stages:
             self._ensure(name, keys)
         return [self.reports[s] for s in stages]

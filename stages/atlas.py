@@ -76,9 +76,10 @@ class SkyGrid:
         az = np.asarray(az_deg, dtype=float) % 360.0
         el = np.asarray(el_deg, dtype=float)
         n_el, n_az = self.shape
+        inside = np.isfinite(el) & np.isfinite(az) & (el >= self.el_mask_deg) & (el <= 90.0)
+        az, el = np.where(inside, az, 0.0), np.where(inside, el, self.el_mask_deg)
         i_az = np.floor(az / self.az_step_deg).astype(np.int64) % n_az
         i_el = np.floor((el - self.el_mask_deg) / self.el_step_deg).astype(np.int64)
-        inside = np.isfinite(el) & (el >= self.el_mask_deg) & (el <= 90.0)
         return np.clip(i_el, 0, n_el - 1), i_az, inside
 
 

@@ -35,6 +35,9 @@ from stages.frames import azel_from_enu, unit_from_azel
 from stages.reception import DEFAULT_RECEIVER, GpsReceiver, gps_signals
 
 SOLVABLE_TOL = 1e-9  # det(I − H_EE) below this: the subset geometry is singular
+# Numba's parallel kernels: OpenMP before TBB (an older system TBB is tried first otherwise and
+# only warns that it is too old; the result is the same, the warning is noise)
+numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
 
 
 # --------------------------------------------------------------------------- measurements
@@ -474,8 +477,11 @@ def araim_baseline_pl(g_enu: np.ndarray, constellation: np.ndarray, errors: AddE
     -------
     dict
         ``hpl``, ``vpl`` (m), ``pl`` [3] (E, N, U), ``n_modes``, ``p_nm``, ``k_fa`` [3],
-        ``modes`` (per mode: excluded rows, prior, σ, σ_ss, b, T) and ``fault``
-        (|Δx_k − Δx_0| > T_k for ``bias_m``, when given).
+        ``modes`` (per mode: excluded rows, prior, σ, σ_ss, b, T), ``fault``
+        (|Δx_k − Δx_0| > T_k for ``bias_m``, when given) and ``available``. A mode whose
+        remaining rows do not determine the position and the clocks of the constellations
+        left is not monitorable: its prior joins P_nm. The epoch is unavailable (PLs +inf)
+        when the all-in-view solution is undetermined or P_nm reaches P_HMI.
     """
     c_int_m2, c_acc_m2, b_nom_m = errors.c_int_m2, errors.c_acc_m2, errors.b_nom_m
     p_sat, p_const = errors.p_sat, errors.p_const
@@ -494,7 +500,11 @@ def araim_baseline_pl(g_enu: np.ndarray, constellation: np.ndarray, errors: AddE
     p_nm = float(max(tail[order], 0.0))
 
     def solution(rows: np.ndarray):
+        """(P, S) of the WLS over ``rows``, or None where they do not determine the position
+        and every remaining constellation's clock (fewer rows than unknowns, or singular)."""
         present = [c for c in consts if any(constellation[j] == c for j in rows)]
+        if len(rows) < 3 + len(present):
+            return None
         g = np.zeros((n, 3 + len(present)))
         g[:, :3] = g_enu
         for k, c in enumerate(present):
@@ -502,29 +512,43 @@ def araim_baseline_pl(g_enu: np.ndarray, constellation: np.ndarray, errors: AddE
         w = np.zeros(n)
         w[rows] = 1.0 / c_int_m2[rows]
         m = g.T @ (w[:, None] * g)
+        if np.linalg.cond(m) > 1.0 / SOLVABLE_TOL:
+            return None
         p = np.linalg.inv(m)
         return p, p @ g.T * w  # S [cols, n], zero on excluded rows
 
-    p0, s0 = solution(np.arange(n))
+    unavailable = {"hpl": float("inf"), "vpl": float("inf"), "pl": np.full(3, np.inf),
+                   "n_modes": 0, "p_nm": p_nm, "k_fa": np.full(3, np.nan), "modes": [],
+                   "fault": False, "available": False}
+    all_in_view = solution(np.arange(n))
+    if all_in_view is None:
+        return unavailable
+    p0, s0 = all_in_view
     sig0 = np.sqrt(np.diag(p0)[:3])
     b0 = np.abs(s0[:3]) @ b_nom_m
     modes = []
     for r in range(1, order + 1):
         for combo in itertools.combinations(range(len(events)), r):
             out = set().union(*(events[k][1] for k in combo))
-            keep = np.array([j for j in range(n) if j not in out])
+            keep = np.array([j for j in range(n) if j not in out], dtype=np.int64)
             prior = np.prod(probs[list(combo)]) * np.prod(np.delete(1 - probs, list(combo)))
-            pk, sk = solution(keep)
+            fit = solution(keep)
+            if fit is None:  # not monitorable: its prior joins the unmonitored probability
+                p_nm += float(prior)
+                continue
+            pk, sk = fit
             ds = sk[:3] - s0[:3]
             modes.append({"excluded": sorted(out), "prior": prior,
                           "sigma": np.sqrt(np.diag(pk)[:3]),
                           "sigma_ss": np.sqrt(np.einsum("qj,j,qj->q", ds, c_acc_m2, ds)),
                           "b": np.abs(sk[:3]) @ b_nom_m, "ds": ds})
     n_fm = len(modes)
+    p_hmi = p_hmi_vert + p_hmi_hor
+    if n_fm == 0 or p_nm >= p_hmi:
+        return {**unavailable, "p_nm": p_nm, "n_modes": n_fm}
     k_fa = norm.isf(np.array([p_fa_hor / (4 * n_fm)] * 2 + [p_fa_vert / (2 * n_fm)]))
     for md in modes:
         md["T"] = k_fa * md["sigma_ss"]
-    p_hmi = p_hmi_vert + p_hmi_hor
     rhs = np.array([0.5 * p_hmi_hor] * 2 + [p_hmi_vert]) * (1 - p_nm / p_hmi)
     stack = {key: np.array([md[key] for md in modes]).reshape(n_fm, 3)
              for key in ("sigma", "T", "b")}
@@ -535,7 +559,8 @@ def araim_baseline_pl(g_enu: np.ndarray, constellation: np.ndarray, errors: AddE
     fault = bool(bias_m is not None and any(
         np.any(np.abs(md["ds"][:2] @ bias_m) > md["T"][:2]) for md in modes))
     return {"hpl": float(np.hypot(pl[0], pl[1])), "vpl": float(pl[2]), "pl": pl,
-            "n_modes": n_fm, "p_nm": p_nm, "k_fa": k_fa, "modes": modes, "fault": fault}
+            "n_modes": n_fm, "p_nm": p_nm, "k_fa": k_fa, "modes": modes, "fault": fault,
+            "available": True}
 
 
 def araim_add_pl(G, sigma, bias, valid, params: IntegrityParams) -> MHSSResult:
@@ -578,7 +603,7 @@ def araim_add_pl(G, sigma, bias, valid, params: IntegrityParams) -> MHSSResult:
         r = araim_baseline_pl(g[e, rows, :3], np.zeros(len(rows)), errors, allocation,
                               np.nan_to_num(b[e, rows]))
         out["hpl"][e], out["pe"][e], out["pn"][e] = r["hpl"], r["pl"][0], r["pl"][1]
-        out["modes"][e], fault[e], ok[e] = r["n_modes"], r["fault"], True
+        out["modes"][e], fault[e], ok[e] = r["n_modes"], r["fault"], r["available"]
     return MHSSResult(out["hpl"].reshape(lead), np.stack([out["pe"], out["pn"]], -1).reshape(
         *lead, 2), fault.reshape(lead), out["modes"].astype(int).reshape(lead),
         ok.reshape(lead), np.zeros(lead, bool), v.sum(-1).reshape(lead))

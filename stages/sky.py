@@ -120,11 +120,21 @@ KEPLER_FIELDS = ("sqrt_a", "e", "i0", "omega0", "omega", "m0", "delta_n", "omega
 
 @dataclass
 class Ephemeris:
-    """Base: per-satellite positions over time. ``ids`` like "G05"; ``skipped`` counts."""
+    """Base: per-satellite positions over time. ``ids`` like "G05"; ``skipped`` counts of the
+    dropped records by reason; ``dropped`` the same reasons → which records (PRN, or the line
+    number where the PRN itself is unreadable)."""
 
     source: str
     ids: list[str]
     skipped: dict = field(default_factory=dict)
+    dropped: dict = field(default_factory=dict)
+
+    def drop_summary(self) -> str:
+        """'2 bad_checksum (G05, G12), 1 truncated (line 812)', or '' when nothing was dropped
+        (records of other systems are not counted as dropped)."""
+        parts = [f"{len(v)} {k} ({', '.join(v[:6])}{', …' if len(v) > 6 else ''})"
+                 for k, v in self.dropped.items() if v and k != "other_systems"]
+        return ", ".join(parts)
 
     def positions_ecef(self, times_utc) -> tuple[list[str], np.ndarray]:
         """(ids, xyz_m[T, S, 3]) at UTC instants; NaN where no valid record covers the epoch."""
@@ -336,16 +346,36 @@ def load_ephemeris(path: str | Path) -> Ephemeris:
     return eph
 
 
+# Physical ranges of a GPS orbit (IS-GPS-200 nominal: a ≈ 26,560 km, e ≤ 0.02, i ≈ 55°): a
+# record outside them is corrupt even when every field parses.
+SQRT_A_RANGE = (5000.0, 5300.0)  # √m
+ECCENTRICITY_MAX = 0.1
+INCLINATION_RANGE_DEG = (45.0, 65.0)
+MEAN_MOTION_RANGE_REV_DAY = (1.9, 2.1)  # TLE: two revolutions per sidereal day
+
+
+def _physical_orbit(sqrt_a: float, e: float, i0_rad: float) -> bool:
+    lo, hi = INCLINATION_RANGE_DEG
+    return (SQRT_A_RANGE[0] < sqrt_a < SQRT_A_RANGE[1] and 0.0 <= e < ECCENTRICITY_MAX
+            and lo <= np.degrees(i0_rad) <= hi)
+
+
+def _dropped(skipped_ids: dict) -> tuple[dict, dict]:
+    """(counts, ids) of a reason → [record ids] dict."""
+    return {k: len(v) for k, v in skipped_ids.items()}, skipped_ids
+
+
 def _num(s: str) -> float:
     s = s.strip().replace("D", "E").replace("d", "e")
     return float(s) if s else 0.0
 
 
-def _kepler_from_lists(path, prns, toe, fit, healthy, elems, skipped) -> KeplerEphemeris:
+def _kepler_from_lists(path, prns, toe, fit, healthy, elems, dropped) -> KeplerEphemeris:
     ids = sorted(set(prns))
     index = {p: i for i, p in enumerate(ids)}
+    counts, dropped = _dropped(dropped)
     return KeplerEphemeris(
-        source=str(path), ids=ids, skipped=skipped,
+        source=str(path), ids=ids, skipped=counts, dropped=dropped,
         prn_index=np.array([index[p] for p in prns], dtype=np.int64),
         toe_gps_s=np.array(toe, dtype=float), fit_s=np.array(fit, dtype=float),
         healthy=np.array(healthy, dtype=bool),
@@ -362,50 +392,51 @@ def _parse_rinex_nav(path: Path, lines: list[str]) -> KeplerEphemeris:
     if kind not in ("N", "G") and "NAV" not in lines[0][20:40].upper():
         raise EphemerisError(f"{path}: RINEX file of type {lines[0][20:40].strip()!r}, "
                              "not navigation")
-    body = next(i for i, ln in enumerate(lines) if "END OF HEADER" in ln) + 1
+    body = next((i for i, ln in enumerate(lines) if "END OF HEADER" in ln), None)
+    if body is None:
+        raise EphemerisError(f"{path}: RINEX header has no END OF HEADER line")
     prns, toe, fit, healthy, elems = [], [], [], [], []
-    skipped = {"corrupt": 0, "other_systems": 0}
-    i = body
+    dropped: dict = {"corrupt": [], "truncated": [], "non_physical": [], "other_systems": []}
+    i = body + 1
     while i < len(lines):
-        line = lines[i]
+        line, where = lines[i], f"line {i + 1}"
         if not line.strip():
             i += 1
             continue
-        if version >= 3:
-            system = line[0]
-            n_lines = _RINEX3_LINES.get(system, 8)
-            rec = lines[i:i + n_lines]
-            i += n_lines
-            if system != "G":
-                skipped["other_systems"] += 1
-                continue
-            prn, epoch, first, col = f"G{int(line[1:3]):02d}", line[4:23].split(), line[23:], 4
-        else:
-            rec = lines[i:i + 8]
-            i += 8
-            try:
-                prn = f"G{int(line[:2]):02d}"
-            except ValueError:
-                skipped["corrupt"] += 1
-                continue
-            epoch, first, col = line[2:22].split(), line[22:], 3
+        system = line[0] if version >= 3 else "G"
+        n_lines = _RINEX3_LINES.get(system, 8)
+        rec = lines[i:i + n_lines]
+        i += n_lines
+        if system != "G":
+            dropped["other_systems"].append(where)
+            continue
+        try:
+            prn = f"G{int(line[1:3] if version >= 3 else line[:2]):02d}"
+        except ValueError:
+            dropped["corrupt"].append(where)
+            continue
+        if len(rec) < n_lines:
+            dropped["truncated"].append(prn)
+            continue
+        epoch, first, col = ((line[4:23].split(), line[23:], 4) if version >= 3
+                             else (line[2:22].split(), line[22:], 3))
         try:
             vals = [_num(first[k:k + 19]) for k in (0, 19, 38)]
             for ln in rec[1:]:
                 vals += [_num(ln[col + k:col + k + 19]) for k in (0, 19, 38, 57)]
-            if len(rec) < 8 or len(vals) < 31:
+            if len(vals) < 31:
                 raise ValueError("short record")
             y = int(epoch[0])
             y = y + (2000 if y < 80 else 1900) if y < 100 else y
             civil_gps_seconds(y, *epoch[1:5], epoch[5])  # validates the epoch fields
-        except (ValueError, IndexError):
-            skipped["corrupt"] += 1
+        except (ValueError, IndexError, TypeError):
+            dropped["corrupt"].append(prn)
             continue
         (_af0, _af1, _af2, _iode, crs, dn, m0, cuc, e, cus, sqrt_a, toe_sow, cic, om0, cis,
          i0, crc, om, omdot, idot, _l2, week, _l2p, _acc, health, _tgd, _iodc, _tt,
          fit_h) = vals[:29]
-        if not (5000.0 < sqrt_a < 5300.0 and 0 <= e < 0.1):  # not a MEO GPS orbit
-            skipped["corrupt"] += 1
+        if not _physical_orbit(sqrt_a, e, i0):
+            dropped["non_physical"].append(prn)
             continue
         prns.append(prn)
         toe.append(week * WEEK_S + toe_sow)
@@ -413,7 +444,7 @@ def _parse_rinex_nav(path: Path, lines: list[str]) -> KeplerEphemeris:
         healthy.append(health == 0)
         elems.append([sqrt_a, e, i0, om0, om, m0, dn, omdot, idot, cuc, cus, crc, crs, cic,
                       cis, toe_sow])
-    return _kepler_from_lists(path, prns, toe, fit, healthy, elems, skipped)
+    return _kepler_from_lists(path, prns, toe, fit, healthy, elems, dropped)
 
 
 def _tle_checksum_ok(line: str) -> bool:
@@ -428,7 +459,7 @@ def _parse_tle(path: Path, lines: list[str]) -> TleEphemeris:
     """Two- or three-line sets; the PRN comes from the name line ("... (PRN 05)" or "G05")."""
     from sgp4.api import Satrec
 
-    skipped = {"corrupt": 0, "no_prn": 0}
+    dropped: dict = {"bad_checksum": [], "no_prn": [], "non_physical": []}
     ids, sats, epochs = [], [], []
     name = None
     for i, line in enumerate(lines):
@@ -437,15 +468,25 @@ def _parse_tle(path: Path, lines: list[str]) -> TleEphemeris:
                 name = line[2:] if line.startswith("0 ") else line
             continue
         l1, l2 = line.rstrip(), lines[i + 1].rstrip()
-        if not (_tle_checksum_ok(l1) and _tle_checksum_ok(l2)):
-            skipped["corrupt"] += 1
-            continue
         m = _PRN_IN_NAME.search(name or "")
         if not m:
-            skipped["no_prn"] += 1
+            dropped["no_prn"].append(f"line {i + 1}")
             continue
         prn = m.group(2) or f"G{int(m.group(1)):02d}"
-        sat = Satrec.twoline2rv(l1, l2)
+        if not (_tle_checksum_ok(l1) and _tle_checksum_ok(l2)):
+            dropped["bad_checksum"].append(prn)
+            continue
+        try:
+            sat = Satrec.twoline2rv(l1, l2)
+        except (ValueError, IndexError):
+            dropped["bad_checksum"].append(prn)
+            continue
+        rev_day = sat.no_kozai * 1440.0 / (2 * np.pi)
+        lo, hi = MEAN_MOTION_RANGE_REV_DAY
+        if not (lo < rev_day < hi and 0.0 <= sat.ecco < ECCENTRICITY_MAX and
+                INCLINATION_RANGE_DEG[0] <= np.degrees(sat.inclo) <= INCLINATION_RANGE_DEG[1]):
+            dropped["non_physical"].append(prn)
+            continue
         ids.append(prn)
         sats.append(sat)
         epochs.append(np.datetime64("2000-01-01T12:00:00", "ns") + np.timedelta64(
@@ -457,10 +498,12 @@ def _parse_tle(path: Path, lines: list[str]) -> TleEphemeris:
             if p not in newest or epochs[k] > epochs[newest[p]]:
                 newest[p] = k
         keep = sorted(newest.values(), key=lambda k: ids[k])
-        skipped["older_duplicates"] = len(ids) - len(keep)
+        dropped["older_duplicates"] = sorted(ids[k] for k in set(range(len(ids))) - set(keep))
     else:
         keep = sorted(range(len(ids)), key=lambda k: ids[k])
-    return TleEphemeris(source=str(path), ids=[ids[k] for k in keep], skipped=skipped,
+    counts, dropped = _dropped(dropped)
+    return TleEphemeris(source=str(path), ids=[ids[k] for k in keep], skipped=counts,
+                        dropped=dropped,
                         satrecs=[sats[k] for k in keep],
                         epochs_utc=np.array([epochs[k] for k in keep], dtype="datetime64[ns]"))
 
@@ -477,7 +520,7 @@ YUMA_WEEK_ERA = 2048
 
 def _parse_yuma(path: Path, text: str) -> KeplerEphemeris:
     prns, toe, fit, healthy, elems = [], [], [], [], []
-    skipped = {"corrupt": 0}
+    dropped: dict = {"corrupt": [], "non_physical": []}
     for block in re.split(r"\*{4,} Week \d+ almanac for PRN-\d+ \*{4,}", text)[1:]:
         values = {}
         for line in block.strip().splitlines():
@@ -488,18 +531,22 @@ def _parse_yuma(path: Path, text: str) -> KeplerEphemeris:
                         values[name] = float(val.split()[0])
                     except (ValueError, IndexError):
                         pass
+        prn = f"G{int(values['id']):02d}" if 0 < values.get("id", -1) < 100 else "PRN ?"
         if set(values) != set(_YUMA_KEYS.values()):
-            skipped["corrupt"] += 1
+            dropped["corrupt"].append(prn)
+            continue
+        if not _physical_orbit(values["sqrt_a"], values["e"], values["i0"]):
+            dropped["non_physical"].append(prn)
             continue
         week = values["week"] if values["week"] >= 1024 else values["week"] + YUMA_WEEK_ERA
-        prns.append(f"G{int(values['id']):02d}")
+        prns.append(prn)
         toe.append(week * WEEK_S + values["toa"])
         fit.append(2 * ALMANAC_VALID_DAYS * 86400.0)
         healthy.append(values["health"] == 0)
         elems.append([values["sqrt_a"], values["e"], values["i0"], values["omega0"],
                       values["omega"], values["m0"], 0, values["omega_dot"], *[0.0] * 7,
                       values["toa"]])
-    return _kepler_from_lists(path, prns, toe, fit, healthy, elems, skipped)
+    return _kepler_from_lists(path, prns, toe, fit, healthy, elems, dropped)
 
 
 # --------------------------------------------------------------------------- the sky
@@ -518,6 +565,15 @@ class Sky:
     az_deg: np.ndarray
     el_deg: np.ndarray
     usable: np.ndarray
+
+    @property
+    def without_orbit(self) -> list[str]:
+        """Satellites of the file with no valid orbit at some epoch of the window."""
+        gap = ~np.isfinite(self.xyz_m[..., 0]).all(axis=0)
+        return [i for i, g in zip(self.ids, gap, strict=True) if g]
+
+
+MIN_SATELLITES = 4  # unknowns of a GPS-only fix (E, N, U, clock)
 
 
 def sky_window(eph: Ephemeris, frame: EnuFrame, departure_utc, window_s: float,
@@ -546,20 +602,53 @@ def sky_window(eph: Ephemeris, frame: EnuFrame, departure_utc, window_s: float,
     Raises
     ------
     EphemerisError
-        The window falls outside every record's validity; the message names the covered span.
+        The window falls outside every record's validity (the message names the covered
+        span), or at some epoch fewer than 4 satellites are usable while satellites of the file
+        lack an orbit then (the message names the epoch and the satellites).
     """
-    t0 = np.datetime64(str(departure_utc).replace("Z", ""), "ns")
+    t0 = utc_instant(departure_utc)
     times = t0 + (np.arange(0.0, window_s + 1e-9, step_s) * 1e9).astype("timedelta64[ns]")
     eph.check_covers(times)
     ids, xyz = eph.positions_ecef(times)
+    lo, hi = eph.span_utc()
     if np.isnan(xyz).all():
-        lo, hi = eph.span_utc()
         raise EphemerisError(f"{eph.source}: no satellite position for {times[0]}..{times[-1]}"
                              f" UTC (records cover {lo}..{hi})")
-    enu = frame.ecef_to_enu(xyz)
-    az, el = azel_from_enu(enu)
-    usable = np.isfinite(el) & (el >= el_mask_deg)
+    positioned = np.isfinite(xyz[..., 0])
+    az, el = np.full(positioned.shape, np.nan), np.full(positioned.shape, np.nan)
+    az[positioned], el[positioned] = azel_from_enu(frame.ecef_to_enu(xyz[positioned]))
+    usable = positioned & (el >= el_mask_deg)
+    short = np.flatnonzero((usable.sum(axis=1) < MIN_SATELLITES) & ~positioned.all(axis=1))
+    if len(short):
+        t = short[0]
+        gaps = [i for i, ok in zip(ids, positioned[t], strict=True) if not ok]
+        raise EphemerisError(
+            f"{eph.source}: at {str(times[t])[:19]} UTC only {int(usable[t].sum())} satellites "
+            f"are usable, and {len(gaps)} of the file have no valid orbit then "
+            f"({', '.join(gaps[:8])}{', …' if len(gaps) > 8 else ''}); the records cover "
+            f"{str(lo)[:19]}..{str(hi)[:19]} UTC as a whole")
     return Sky(times, ids, xyz, az, el, usable)
+
+
+def utc_instant(value) -> np.datetime64:
+    """A UTC instant from an ISO-8601 string ("2020-12-01T16:23:00Z") or a datetime64.
+
+    Raises
+    ------
+    ValueError
+        Not an ISO-8601 date-time; the message quotes it.
+    """
+    text = str(value).strip()
+    if text.endswith("Z"):
+        text = text[:-1]
+    try:
+        t = np.datetime64(text, "ns")
+    except ValueError:
+        t = None
+    if t is None or np.isnat(t) or "T" not in text:
+        raise ValueError(f"{value!r} is not an ISO-8601 UTC date-time (e.g. "
+                         f"2020-12-01T16:23:00Z)")
+    return t
 
 
 def plot_sky(sky: Sky, path: Path, title: str = "") -> None:

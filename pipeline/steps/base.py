@@ -38,7 +38,10 @@ class Step:
     writes the artifact into ``Context.out_dir`` and returns the summary; ``load`` reads it
     back; ``inputs`` the input files by the dotted setting that names them (their *content*
     is hashed, their path string is not); ``files`` the artifact files an entry must hold (an
-    entry whose manifest lacks one is corrupt).
+    entry whose manifest lacks one is corrupt). ``early`` steps are cheap and run first, so
+    that bad inputs fail before the heavy stages; ``preflight(runner)`` checks a step's
+    inputs against the early artifacts before anything heavy runs, when its entry must be
+    built.
     """
 
     name: str
@@ -52,6 +55,8 @@ class Step:
     resumable: bool = False
     present: Callable[[object], None] = field(default=lambda runner: None)
     files: tuple[str, ...] = ()
+    early: bool = False
+    preflight: Callable[[object], None] | None = None
 
     def source_files(self) -> list[Path]:
         """Every file of ``sources`` (a folder: its ``*.py``), sorted within each entry."""

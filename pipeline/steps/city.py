@@ -77,4 +77,5 @@ def describe(s: dict) -> str:
 
 STEP = Step("city", (), ("area", "buildings"), step_sources(__name__, "city", "frames"), build,
             load_city, inputs=lambda cfg: {"area.source": area_source(cfg)},
-            files=("buildings.parquet", "roads.graphml", "frame.json"), describe=describe)
+            files=("buildings.parquet", "roads.graphml", "frame.json"), early=True,
+            describe=describe)

@@ -100,7 +100,8 @@ def build(ctx: Context) -> dict:
             "received_fraction": float(rec.mean()),
             "median_paths": float(np.median(lte.n_paths[rec])) if rec.any() else 0.0,
             "median_abs_bias_m": float(np.nanmedian(np.abs(lte.bias_m))) if rec.any() else 0.0,
-            "bad_rows_skipped": bs.counts["bad_rows_count"]}
+            "bad_rows_skipped": bs.counts["bad_rows_count"],
+            "out_of_range": bs.counts["out_of_range"]}
 
 
 @dataclass
@@ -132,7 +133,8 @@ def describe(s: dict) -> str:
     return (f"{s['base_stations']} base stations × {s['nodes']} nodes "
             f"({s['pairs_per_s']:,.0f} pairs/s), received {s['received_fraction']:.1%}, median "
             f"{s['median_paths']:g} paths, median |bias| {s['median_abs_bias_m']:.2f} m, "
-            f"{s['bad_rows_skipped']} bad rows skipped; chunks {s['chunks_ran']} ran, "
+            f"{s['bad_rows_skipped']} bad rows skipped, {s.get('out_of_range', 0)} stations "
+            f"beyond lte.max_range_m; chunks {s['chunks_ran']} ran, "
             f"{s['chunks_reused']} resumed")
 
 

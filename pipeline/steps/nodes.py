@@ -35,6 +35,6 @@ def node_positions(d: Path) -> np.ndarray:
 
 
 STEP = Step("nodes", ("city",), ("roads",), step_sources(__name__, "nodes"), build, load_nodes,
-            files=("nodes.parquet", "edge_samples.parquet"),
+            files=("nodes.parquet", "edge_samples.parquet"), early=True,
             describe=lambda s: f"{s['nodes']} nodes, {s['in_building']} inside a footprint "
                                f"(flagged)")

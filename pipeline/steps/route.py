@@ -14,15 +14,27 @@ from stages import trip as trip_mod
 from stages.report import json_safe
 
 
-def snapped_end(ctx: Context, name: str) -> tuple[int, float]:
-    """(graph node, snap distance m) of ``trip.start`` / ``trip.target``."""
-    cfg: Config = ctx.cfg
-    latlon = getattr(cfg.trip, name)
-    if latlon is None:
-        raise ConfigError(f"{cfg.path}: trip.{name} is not set (lat, lon)")
-    return trip_mod.snap_to_intersection(ctx.upstream("nodes").nodes, ctx.upstream("city").frame,
-                                         latlon[0], latlon[1], cfg.trip.snap_max_m,
-                                         f"trip.{name}")
+def trip_ends(cfg: Config, city, rn) -> tuple[tuple[int, float], tuple[int, float]]:
+    """((start node, snap m), (target node, snap m)) of ``trip.start`` / ``trip.target``.
+
+    Raises ConfigError when one is unset, TripError when one is off the map or both snap to
+    the same intersection."""
+    ends = []
+    for name in ("start", "target"):
+        latlon = getattr(cfg.trip, name)
+        if latlon is None:
+            raise ConfigError(f"{cfg.path}: trip.{name} is not set (lat, lon)")
+        ends.append(trip_mod.snap_to_intersection(rn.nodes, city.frame, latlon[0], latlon[1],
+                                                  cfg.trip.snap_max_m, f"trip.{name}"))
+    if ends[0][0] == ends[1][0]:
+        raise trip_mod.TripError(f"trip.start and trip.target snap to the same intersection "
+                                 f"(OSM node {ends[0][0]}): there is no route to plan")
+    return ends[0], ends[1]
+
+
+def preflight(runner) -> None:
+    """Check the trip's ends on the early city and nodes artifacts, before the heavy stages."""
+    trip_ends(runner.cfg, runner.artifact("city"), runner.artifact("nodes"))
 
 
 def shown_paths(optimal: dict, candidates: list[dict]) -> list[dict]:
@@ -44,7 +56,7 @@ def build(ctx: Context) -> dict:
     """Search the optimum, evaluate the candidates, write route.json with node profiles."""
     cfg, r = ctx.cfg, ctx.cfg.route
     city, rn, integ = ctx.upstream("city"), ctx.upstream("nodes"), ctx.upstream("integrity")
-    (src, src_d), (dst, dst_d) = snapped_end(ctx, "start"), snapped_end(ctx, "target")
+    (src, src_d), (dst, dst_d) = trip_ends(cfg, city, rn)
     speed, step_s = cfg.trip.speed_kmh / 3.6, cfg.gps.epoch_step_s
     samples = trip_mod.arrival_samples(rn.edge_samples, integ.hpl_m, integ.fault, step_s, speed)
     shortest = route_mod.k_shortest_paths(city.graph, src, dst, r.candidates)
@@ -93,4 +105,5 @@ def describe(s: dict) -> str:
 
 STEP = Step("route", ("city", "nodes", "integrity"), ("route", "trip", "gps.epoch_step_s"),
             step_sources(__name__, "route", "trip"), build, load_route, files=("route.json",),
+            preflight=preflight,
             describe=describe)

@@ -36,7 +36,21 @@ def build(ctx: Context) -> dict:
     n_use = sky.usable.sum(axis=1)
     return {"epochs": len(sky.times_utc), "satellites": len(sky.ids),
             "usable_min": int(n_use.min()), "usable_max": int(n_use.max()),
-            "skipped": sum(eph.skipped.values())}
+            "skipped": {k: v for k, v in eph.skipped.items() if k != "other_systems"},
+            "dropped": eph.drop_summary(), "without_orbit": sky.without_orbit}
+
+
+def describe(s: dict) -> str:
+    """The summary line, with the records dropped and the satellites without an orbit."""
+    line = (f"{s['satellites']} satellites × {s['epochs']} epochs, "
+            f"{s['usable_min']}–{s['usable_max']} above the mask")
+    if s.get("dropped"):
+        line += f"; records dropped: {s['dropped']}"
+    if s.get("without_orbit"):
+        gaps = s["without_orbit"]
+        line += (f"; warning: no valid orbit over part of the window for {len(gaps)} "
+                 f"satellites ({', '.join(gaps[:8])}{', …' if len(gaps) > 8 else ''})")
+    return line
 
 
 def load_sky(d: Path) -> sky_mod.Sky:
@@ -53,5 +67,4 @@ STEP = Step("sky", ("city",), ("gps.epoch_step_s", "gps.el_mask_deg", "trip.depa
             step_sources(__name__, "sky", "frames"), build, load_sky,
             inputs=lambda cfg: {"gps.ephemeris": ephemeris_source(cfg)},
             files=("sky.zarr/zarr.json", "sky.png"),
-            describe=lambda s: f"{s['satellites']} satellites × {s['epochs']} epochs, "
-                               f"{s['usable_min']}–{s['usable_max']} above the mask")
+            early=True, describe=describe)

@@ -42,6 +42,18 @@ class BaseStations:
             counts=dict(self.counts))
 
 
+# Physical ranges of a macro/small-cell eNodeB (the [lte] config's own ranges)
+PHYSICAL = {"height_m": (0.0, 1000.0), "tx_power_dbm": (-30.0, 80.0),
+            "frequency_hz": (4e8, 6e9)}
+
+
+def _check_physical(path: Path, line: int, vals: tuple[float, float, float]) -> None:
+    for (name, (lo, hi)), v in zip(PHYSICAL.items(), vals, strict=True):
+        if not lo <= v <= hi:
+            raise BaseStationError(f"{path}: line {line}: {name} = {v:g} is outside the "
+                                   f"physical range {lo:g}..{hi:g}")
+
+
 def _valid_coordinate(lat: float, lon: float) -> bool:
     return (np.isfinite(lat) and np.isfinite(lon) and -90 <= lat <= 90 and -180 <= lon <= 180
             and not (lat == 0 and lon == 0))
@@ -70,22 +82,26 @@ def read_base_stations(path: str | Path, default_height_m: float = 30.0,
     Raises
     ------
     BaseStationError
-        Unreadable or empty file, or an unknown header; the message names the file.
+        Unreadable or empty file, a header without rows, an unknown header, a duplicate id
+        or a non-physical height, power or frequency; the message names the file and line.
     """
     path = Path(path)
     try:
-        lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
-    except OSError as exc:
+        lines = path.read_text().splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
         raise BaseStationError(f"{path}: cannot read base stations ({exc})") from None
-    body = [(i + 1, ln) for i, ln in enumerate(lines) if not ln.startswith("#")]
+    body = [(i + 1, ln) for i, ln in enumerate(lines) if ln.strip() and not ln.startswith("#")]
     if not body:
         raise BaseStationError(f"{path}: empty base-station file")
     header = [h.strip() for h in body[0][1].split(",")]
     rows = list(csv.DictReader([ln for _, ln in body]))
     numbers = [n for n, _ in body[1:]]
+    if not rows:
+        raise BaseStationError(f"{path}: a header but no base-station rows")
     counts: dict = {"rows": len(rows), "bad_rows": []}
     sites: dict = {}
     if header[:len(PROJECT_HEADER)] == PROJECT_HEADER:
+        first_line: dict = {}
         for n, row in zip(numbers, rows, strict=True):
             try:
                 lat, lon = float(row["lat"]), float(row["lon"])
@@ -96,6 +112,11 @@ def read_base_stations(path: str | Path, default_height_m: float = 30.0,
             if not _valid_coordinate(lat, lon):
                 counts["bad_rows"].append(n)
                 continue
+            _check_physical(path, n, vals)
+            if row["id"] in first_line:
+                raise BaseStationError(f"{path}: line {n}: duplicate id {row['id']!r} (first "
+                                       f"on line {first_line[row['id']]})")
+            first_line[row["id"]] = n
             sites[row["id"]] = (lat, lon, *vals)
     elif header[:len(OPENCELLID_HEADER)] == OPENCELLID_HEADER:
         counts["lte_rows"] = 0
@@ -155,6 +176,7 @@ def place_in_frame(bs: BaseStations, frame: EnuFrame, max_range_m: float, source
     enu = frame.geodetic_to_enu(bs.lat_deg, bs.lon_deg, 0.0).reshape(-1, 3)
     near = np.hypot(enu[:, 0], enu[:, 1]) <= max_range_m
     bs, enu = bs.subset(near), enu[near]
+    bs.counts["out_of_range"] = int((~near).sum())
     if not bs.ids:
         raise BaseStationError(f"{source}: no base station within lte.max_range_m = "
                                f"{max_range_m} m of the area")
