@@ -183,6 +183,7 @@ def test_killed_build_resumes_bit_for_bit(tmp_path):
     ma = json.loads(next((tmp_path / "a/atlas").glob("*/manifest.json")).read_text())
     mb = json.loads(next((tmp_path / "b/atlas").glob("*/manifest.json")).read_text())
     assert ma["key"] == mb["key"] and ma["files"] == mb["files"]
+    assert mb["summary"]["rays"] == ma["summary"]["rays"]  # every chunk counted, resumed too
 
 
 def quantise(values, step, none, dtype):
