@@ -23,7 +23,6 @@ def _chunk(i0: int, i1: int, zarr_path: str, scene_dir: str, nodes_dir: str,
     """Nodes i0..i1: ray-cast, write their rows."""
     import zarr
 
-    t0 = time.perf_counter()
     scene = worker_cached(("scene", scene_dir), lambda: warm_scene(Path(scene_dir)))
     planes = worker_cached(("planes", scene_dir), lambda: atlas_mod.wall_planes(scene))
     nodes = worker_cached(("nodes", nodes_dir), lambda: node_positions(Path(nodes_dir)))
@@ -34,7 +33,7 @@ def _chunk(i0: int, i1: int, zarr_path: str, scene_dir: str, nodes_dir: str,
     root["nlos_excess_cm"][i0:i1] = exc
     for name, loss in zip(LOSS_ARRAYS, losses, strict=True):
         root[name][i0:i1] = loss
-    return {**rays, "seconds": time.perf_counter() - t0}
+    return rays  # deterministic: the chunk marker is part of the artifact
 
 
 def _open_group(zpath: Path, grid: atlas_mod.SkyGrid, n_nodes: int, chunk_nodes: int) -> None:
