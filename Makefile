@@ -11,7 +11,7 @@ STAGES := city scene nodes sky atlas lte integrity route report
 OVERRIDES := $(if $(START),--set trip.start=$(START)) $(if $(TARGET),--set trip.target=$(TARGET)) \
              $(if $(DEPART),--set trip.departure_utc=$(DEPART))
 
-.PHONY: setup syslibs browser test lint bench validate-lte demo clean $(STAGES)
+.PHONY: setup syslibs browser test lint bench validate-lte demo sweep clean $(STAGES)
 
 setup: syslibs $(STAMP)
 
@@ -61,6 +61,13 @@ validate-lte: setup
 
 $(STAGES): setup
 	$(CLI) run $@ --scenario $(SCENARIO) $(OVERRIDES)
+
+# Departure sweep: every departure over WINDOW at STEP (one integrity window, one search each)
+WINDOW ?= 2h
+STEP ?= 1min
+sweep: setup
+	$(CLI) run report --scenario $(SCENARIO) --set route.departure_window=$(WINDOW) \
+	  --set route.departure_step=$(STEP) $(OVERRIDES)
 
 demo: setup
 	$(CLI) demo --scenario data/scenarios/helsinki.toml $(OVERRIDES)

@@ -4,7 +4,7 @@ import sys
 
 from bench.common import write
 
-ALL = ["foundation", "sky", "atlas", "lte", "mhss", "route", "araim"]
+ALL = ["foundation", "sky", "atlas", "lte", "mhss", "route", "araim", "sweep"]
 
 names = sys.argv[1:] or ALL
 for name in names:

@@ -34,6 +34,24 @@ def _safe_name(value: str) -> None:
                          f"at most 64, not starting with '.' or '-')")
 
 
+def duration_s(value: str) -> float:
+    """Seconds of a duration like "2h", "90min", "1h30min", "45s" or a bare number of seconds.
+
+    Raises ValueError naming the value otherwise."""
+    text = str(value).strip().replace(" ", "")
+    parts = re.findall(r"(\d+(?:\.\d+)?)(h|min|s)", text)
+    if re.fullmatch(r"\d+(?:\.\d+)?", text):
+        return float(text)
+    if not parts or "".join(n + u for n, u in parts) != text:
+        raise ValueError(f"{value!r} is not a duration (e.g. 2h, 90min, 1h30min, 45s)")
+    return sum(float(n) * {"h": 3600.0, "min": 60.0, "s": 1.0}[u] for n, u in parts)
+
+
+def _positive_duration(value: str) -> None:
+    if duration_s(value) <= 0:
+        raise ValueError(f"{value!r} is not a positive duration")
+
+
 def _utc(value: str) -> None:
     from stages.sky import utc_instant
 
@@ -152,6 +170,13 @@ class RouteSection:
     max_detour: float = _opt(2.0, 1.0, 100.0, doc="longest path / shortest path (not in the "
                              "seed, whose 4 candidates were near-shortest): bounds the search")
     max_labels: int = _opt(300000, 1000, 100000000, doc="search work bound")
+    frontier_max_labels: int = _opt(20000, 100, 100000000, doc="work bound of each search "
+                                    "of the constraint frontier (hit: reported as not proven)")
+    departure_window: str = _opt("0s", doc="departure sweep: solve the trip for every departure "
+                                 "from trip.departure_utc over this window (e.g. 2h); 0s: one "
+                                 "departure, the seed's question", check=duration_s)
+    departure_step: str = _opt("1min", doc="step between swept departures",
+                               check=_positive_duration)
 
 
 @dataclass(frozen=True)

@@ -54,19 +54,30 @@ def table_rows(paths: list[dict]) -> list[dict]:
     Returns
     -------
     list of dict
-        One row per path, keyed by :data:`TABLE_COLUMNS`; ∞ for an unavailable node's HPL.
+        One row per path, keyed by :data:`TABLE_COLUMNS`; a path with unavailable nodes
+        shows its HPL statistics over the available ones and how many are unavailable.
     """
     def num(x, fmt, unavailable=False):
         if x is None or not np.isfinite(x):  # JSON carries ∞ as null
             return "∞" if unavailable or (x is not None and x > 0) else "—"
         return format(x, fmt)
 
-    def hpl(p, key, fmt=".1f"):
-        return num(p[key], fmt, p.get("unavailable_nodes", 0) > 0)
+    def hpl(p, key):
+        """Over the available nodes, with the count of unavailable ones (which make a path
+        infeasible: their HPL is +inf)."""
+        lost = p.get("unavailable_nodes", 0)
+        if not lost:
+            return num(p[key], ".1f")
+        available = num(p.get(key.replace("_hpl_m", "_hpl_available_m")), ".1f")
+        return f"{available} ({lost} unavailable)"
+
+    def cost(p):
+        lost = p.get("unavailable_nodes", 0)
+        return "∞ (unavailable nodes)" if lost else num(p["cost"], ".4g")
 
     return [dict(zip(TABLE_COLUMNS, (
         p["name"], num(p["distance_m"], ".0f"), hpl(p, "mean_hpl_m"), hpl(p, "max_hpl_m"),
-        num(p["fault_ratio"], ".3f"), hpl(p, "cost", ".4g"),
+        num(p["fault_ratio"], ".3f"), cost(p),
         "yes" if p["feasible"] else "no"), strict=True)) for p in paths]
 
 
@@ -155,7 +166,11 @@ def plot_profiles(profiles: dict, hal_m: float, path: Path) -> None:
         ax.plot(x[bad], np.full(bad.sum(), hal_m * 0.15), "|", color="k", ms=8,
                 label="faulty signal predicted")
         ax.set_ylabel("HPL (m)")
-        ax.set_title(f"{name}: fault ratio {fault.mean():.2f}, mean HPL {hpl.mean():.1f} m",
+        finite = hpl[np.isfinite(hpl)]
+        lost = len(hpl) - len(finite)
+        ax.set_title(f"{name}: fault ratio {fault.mean():.2f}, mean HPL "
+                     f"{finite.mean() if len(finite) else float('nan'):.1f} m"
+                     + (f" over available nodes ({lost} unavailable)" if lost else ""),
                      fontsize=9)
         ax.legend(fontsize=7, loc="upper right")
     axes[-1, 0].set_xlabel("distance travelled (m)")
@@ -164,52 +179,204 @@ def plot_profiles(profiles: dict, hal_m: float, path: Path) -> None:
     plt.close(fig)
 
 
+def _draw_city(ax, footprints: list, extent: tuple | None, bs_xy: np.ndarray,
+               bs_ids: list | None = None) -> None:
+    """Footprints clipped to ``extent`` (x0, x1, y0, y1; None: no clipping); base stations
+    inside as triangles, outside as labelled arrows at the edge pointing to them."""
+    import shapely
+
+    for poly in footprints:
+        part = shapely.clip_by_rect(poly, extent[0], extent[2], extent[1], extent[3]) \
+            if extent else poly
+        for g in getattr(part, "geoms", [part]):
+            if isinstance(g, shapely.Polygon) and not g.is_empty:
+                ax.fill(*g.exterior.xy, color="#cccccc", lw=0)
+    ids = bs_ids or [f"BS {i + 1}" for i in range(len(bs_xy))]
+    for (x, y), name in zip(bs_xy, ids, strict=True):
+        if extent is None or (extent[0] <= x <= extent[1] and extent[2] <= y <= extent[3]):
+            ax.plot(x, y, "b^", ms=8)
+            ax.annotate(name, (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points")
+            continue
+        cx, cy = (extent[0] + extent[1]) / 2, (extent[2] + extent[3]) / 2
+        scale = min((extent[1] - cx) / abs(x - cx) if x != cx else np.inf,
+                    (extent[3] - cy) / abs(y - cy) if y != cy else np.inf)
+        ex, ey = cx + (x - cx) * scale * 0.95, cy + (y - cy) * scale * 0.95
+        ax.annotate(f"{name} ({np.hypot(x - cx, y - cy) / 1e3:.1f} km)", (ex, ey),
+                    xytext=(ex - (x - cx) * scale * 0.12, ey - (y - cy) * scale * 0.12),
+                    fontsize=7, color="b", arrowprops={"arrowstyle": "->", "color": "b"})
+    if extent:
+        ax.set_xlim(extent[0], extent[1])
+        ax.set_ylim(extent[2], extent[3])
+    ax.set_aspect("equal")
+    ax.set_xlabel("east (m)")
+    ax.set_ylabel("north (m)")
+
+
 def plot_map(footprints: list, paths_xy: dict, hpl_of_path: dict, bs_xy: np.ndarray,
-             hal_m: float, path: Path) -> None:
+             hal_m: float, path: Path, extent: tuple | None = None,
+             bs_ids: list | None = None) -> None:
     """Map PNG: footprints, each path's nodes coloured by HPL, base stations.
 
     Parameters
     ----------
     footprints : list of shapely.Polygon
-        ENU m.
+        ENU m; clipped to ``extent``.
     paths_xy : dict
         name → ndarray [n + 1, 2] of the nodes (start first), ENU m.
     hpl_of_path : dict
         name → HPL [n] of the nodes after the start, m.
     bs_xy : ndarray [B, 2]
-        Base stations, ENU m.
+        Base stations, ENU m; those outside ``extent`` are arrows at its edge.
     hal_m : float
         Colour scale reaches 2 × HAL.
     path : Path
         PNG to write.
+    extent : tuple, optional
+        (x0, x1, y0, y1) of the map, ENU m: the road area (default: whatever is drawn).
+    bs_ids : list of str, optional
+        Base-station labels.
     """
     plt = _mpl()
     fig, ax = plt.subplots(figsize=(7, 8))
-    for poly in footprints:
-        ax.fill(*poly.exterior.xy, color="#cccccc", lw=0)
+    _draw_city(ax, footprints, extent, bs_xy, bs_ids)
     sc = None
-    for name, xy in paths_xy.items():
+    for k, (name, xy) in enumerate(paths_xy.items()):
         ax.plot(xy[:, 0], xy[:, 1], lw=0.8, color="k", alpha=0.4)
         h = hpl_of_path[name]
         sc = ax.scatter(xy[1:, 0], xy[1:, 1], c=np.clip(h, 0, 2 * hal_m), s=6, cmap="RdYlGn_r",
                         vmin=0, vmax=2 * hal_m)
-        ax.annotate(name, xy[len(xy) // 2], fontsize=7)
-    if len(bs_xy):
-        ax.plot(bs_xy[:, 0], bs_xy[:, 1], "b^", ms=8, label="LTE base station")
-        ax.legend(fontsize=8, loc="lower left")
+        ax.annotate(name, xy[(k + 1) * len(xy) // (len(paths_xy) + 1)], fontsize=7)
     if sc is not None:
         fig.colorbar(sc, ax=ax, shrink=0.6, label=f"HPL (m, clipped at {2 * hal_m:g})")
-    ax.set_aspect("equal")
-    ax.set_xlabel("east (m)")
-    ax.set_ylabel("north (m)")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
 
+def integrity_statistics(hpl_m: np.ndarray, fault: np.ndarray, available: np.ndarray) -> dict:
+    """Per road node over the window: the city-wide integrity map.
+
+    Parameters
+    ----------
+    hpl_m, fault, available : ndarray [N, T]
+        The integrity artifact.
+
+    Returns
+    -------
+    dict of ndarray [N]
+        ``hpl_median_m`` and ``hpl_max_m`` over the node's available epochs (NaN: none),
+        ``faulty_fraction`` and ``unavailable_fraction`` of all its epochs.
+    """
+    h = np.where(available, hpl_m, np.nan)
+    none = ~available.any(axis=1)
+    h[none] = 0.0  # placeholder so that the reductions stay quiet; reset below
+    med, worst = np.nanmedian(h, axis=1), np.nanmax(h, axis=1)
+    med[none] = worst[none] = np.nan
+    return {"hpl_median_m": med, "hpl_max_m": worst,
+            "faulty_fraction": fault.mean(axis=1), "unavailable_fraction": 1 - available.mean(1)}
+
+
+def integrity_map_geojson(lonlat_deg: np.ndarray, stats: dict, path: Path) -> None:
+    """integrity_map.geojson: one point per road node with :func:`integrity_statistics`."""
+    feats = [{"type": "Feature", "geometry": {"type": "Point", "coordinates": [
+        round(float(lon), 7), round(float(lat), 7)]}, "properties": json_safe(
+        {"node_id": i, **{k: round(float(v[i]), 4) for k, v in stats.items()}})}
+        for i, (lon, lat) in enumerate(lonlat_deg)]
+    path.write_text(json.dumps({"type": "FeatureCollection", "features": feats},
+                               allow_nan=False))
+
+
+def plot_integrity_map(footprints: list, xy_m: np.ndarray, stats: dict, hal_m: float,
+                       extent: tuple, path: Path) -> None:
+    """The city-wide map PNG: median HPL per road node, and where a fault is predicted."""
+    plt = _mpl()
+    fig, axes = plt.subplots(1, 2, figsize=(13, 7))
+    for ax, key, label, vmax, cmap in (
+            (axes[0], "hpl_median_m", "median HPL (m)", 2 * hal_m, "RdYlGn_r"),
+            (axes[1], "faulty_fraction", "fraction of epochs faulty", 1.0, "magma_r")):
+        _draw_city(ax, footprints, extent, np.zeros((0, 2)))
+        sc = ax.scatter(xy_m[:, 0], xy_m[:, 1], c=np.clip(np.nan_to_num(stats[key], nan=vmax),
+                                                          0, vmax), s=4, cmap=cmap, vmin=0,
+                        vmax=vmax)
+        fig.colorbar(sc, ax=ax, shrink=0.6, label=label)
+        ax.set_title(f"{label} over the window", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_sweep(rows: list[dict], hal_m: float, path: Path) -> None:
+    """Departure sweep PNG: the optimum's cost and max HPL against departure, infeasible
+    departures marked."""
+    plt = _mpl()
+    t = np.array([r["offset_s"] for r in rows]) / 60.0
+    ok = np.array([bool(r["feasible"]) for r in rows])
+    cost = np.array([np.nan if r["cost"] is None else r["cost"] for r in rows], dtype=float)
+    fig, ax = plt.subplots(figsize=(8, 3))
+    ax.plot(t[ok], cost[ok], "g.-", label="optimum cost (feasible)")
+    ax.plot(t[~ok], np.zeros((~ok).sum()), "r|", ms=12, label="no feasible path")
+    ax.set_xlabel("departure (min after trip.departure_utc)")
+    ax.set_ylabel("Σ dist·HPL (m²)")
+    ax.legend(fontsize=8)
+    ax.set_title(f"{ok.sum()} of {len(rows)} departures feasible", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def what_would_help(route: dict, sweep: dict) -> list[str]:
+    """When no path is feasible: what would make one (a departure, a relaxed constraint).
+
+    Parameters
+    ----------
+    route : dict
+        route.json (``optimal``, ``constraints``, ``frontier``).
+    sweep : dict
+        sweep.json (``rows``, ``best``).
+
+    Returns
+    -------
+    list of str
+        Sentences for the report's first lines (empty when the request is feasible).
+    """
+    if route["optimal"]["feasible"]:
+        return []
+    c, f = route["constraints"], route["frontier"]
+
+    def bound(key):
+        return "" if f["proven_each"][key] else " (the smallest found within the search " \
+                                                 "bound; a smaller one is not ruled out)"
+    lines = []
+    if f["min_fault_max"] is not None:
+        lines.append(f"relaxing the fault ratio to {f['min_fault_max']:.3f} (HAL "
+                     f"{c['hal_m']:g} m kept) gives a path{bound('min_fault_max')}")
+    elif f["min_max_hpl_any"] is not None:
+        lines.append(f"no path meets the HAL of {c['hal_m']:g} m at any fault ratio; the "
+                     f"smallest maximum HPL of any path is {f['min_max_hpl_any']:.1f} m"
+                     f"{bound('min_max_hpl_any')}")
+    if f["min_hal_m"] is not None:
+        lines.append(f"raising the HAL to {f['min_hal_m']:.1f} m (fault ratio "
+                     f"{c['fault_max']:g} kept) gives a path{bound('min_hal_m')}")
+    elif f["min_fault_ratio_any"] is not None:
+        lines.append(f"no path meets the fault ratio {c['fault_max']:g} at any HAL; the "
+                     f"smallest fault ratio of any path is {f['min_fault_ratio_any']:.3f}"
+                     f"{bound('min_fault_ratio_any')}")
+    rows = sweep["rows"]
+    if len(rows) > 1:
+        best = sweep["best"]
+        lines.append(f"leaving at {best['departure_utc']} gives the least-cost feasible path "
+                     f"({best['distance_m']:.0f} m, max HPL {best['max_hpl_m']:.1f} m, fault "
+                     f"ratio {best['fault_ratio']:.3f}); {sum(r['feasible'] for r in rows)} of "
+                     f"{len(rows)} departures are feasible" if best else
+                     f"none of the {len(rows)} departures from {rows[0]['departure_utc']} to "
+                     f"{rows[-1]['departure_utc']} has a feasible path")
+    return lines
+
+
 def html_report(title: str, summary_lines: list[str], table_md_rows: list[dict],
                 footprints: list, paths_xy: dict, profile_of_path: dict, bs_xy: np.ndarray,
-                bs_ids: list, hal_m: float, images: dict, path: Path) -> None:
+                bs_ids: list, hal_m: float, images: dict, path: Path,
+                extent: tuple | None = None) -> None:
     """A self-contained report.html: interactive map (plotly.js inlined), table, figures.
 
     Parameters
@@ -232,6 +399,8 @@ def html_report(title: str, summary_lines: list[str], table_md_rows: list[dict],
         caption → PNG path, embedded as data URIs.
     path : Path
         File to write.
+    extent : tuple, optional
+        (x0, x1, y0, y1) of the map's initial view, ENU m (the road area).
     """
     import plotly.graph_objects as go
 
@@ -262,8 +431,10 @@ def html_report(title: str, summary_lines: list[str], table_md_rows: list[dict],
                                  marker={"symbol": "triangle-up", "size": 12, "color": "blue"},
                                  text=bs_ids, textposition="top center", name="LTE base stations"))
     fig.update_layout(height=750, margin={"l": 40, "r": 20, "t": 30, "b": 40},
-                      xaxis={"title": "east (m)", "scaleanchor": "y"},
-                      yaxis={"title": "north (m)"},
+                      xaxis={"title": "east (m)", "scaleanchor": "y",
+                             **({"range": list(extent[:2])} if extent else {})},
+                      yaxis={"title": "north (m)",
+                             **({"range": list(extent[2:])} if extent else {})},
                       legend={"font": {"size": 10}, "orientation": "h", "y": -0.12})
     plot_div = fig.to_html(full_html=False, include_plotlyjs=True, div_id="route-map")
     head = "".join(f"<th>{html.escape(c)}</th>" for c in TABLE_COLUMNS)

@@ -59,6 +59,12 @@ class Route:
     proven_optimal: bool = True
     diagnosis: dict = field(default_factory=dict)
 
+    def _available_hpl(self) -> dict:
+        """Mean and max HPL over the path's available nodes (finite HPL)."""
+        h = self.hpl_m[np.isfinite(self.hpl_m)] if self.hpl_m is not None else np.zeros(0)
+        return {"mean_hpl_available_m": float(h.mean()) if h.size else float("nan"),
+                "max_hpl_available_m": float(h.max()) if h.size else float("nan")}
+
     def summary(self) -> dict:
         """JSON-able fields (DESIGN.md §4 route.json)."""
         def plain(x):
@@ -70,7 +76,7 @@ class Route:
                 "mean_hpl_m": float(self.mean_hpl_m), "max_hpl_m": float(self.max_hpl_m),
                 "fault_ratio": float(self.fault_ratio), "feasible": bool(self.feasible),
                 "unavailable_nodes": int(np.isinf(self.hpl_m).sum()) if self.hpl_m is not None
-                else 0,
+                else 0, **self._available_hpl(),
                 "labels": int(self.labels), "proven_optimal": bool(self.proven_optimal),
                 **({"diagnosis": self.diagnosis} if self.diagnosis else {})}
 
@@ -125,7 +131,7 @@ def evaluate_path(graph: nx.MultiDiGraph, edges: list, edge_samples, fault_max: 
 def best_path(graph: nx.MultiDiGraph, source, target, edge_samples, fault_max: float = 0.15,
               hal_m: float = 40.0, speed_mps: float = 40 / 3.6,
               max_labels: int = 300_000, max_distance_m: float = np.inf,
-              edge_cost_lb: dict | None = None) -> Route:
+              edge_cost_lb: dict | None = None, diagnose: bool = True) -> Route:
     """The exact constrained optimum over all simple paths (see module docstring).
 
     Parameters
@@ -146,6 +152,8 @@ def best_path(graph: nx.MultiDiGraph, source, target, edge_samples, fault_max: f
         partial paths by cost + the cheapest cost on to the target (A*, admissible), which
         reaches the optimum with far fewer labels. Static ``edge_samples`` supply their own
         exact costs.
+    diagnose : when no path is feasible, also search each constraint alone (the diagnosis);
+        False returns the bare infeasible Route.
 
     Returns the optimal :class:`Route`; if no path satisfies the constraints, a Route with
     ``feasible`` False whose ``diagnosis`` tells which constraint binds.
@@ -165,6 +173,11 @@ def best_path(graph: nx.MultiDiGraph, source, target, edge_samples, fault_max: f
         route = evaluate_path(graph, edges, edge_samples, fault_max, hal_m, speed_mps)
         route.labels, route.proven_optimal = labels, proven
         return route
+    if not diagnose:
+        return Route(nodes=[], edges=[], cost=float("nan"), distance_m=float("nan"),
+                     mean_hpl_m=float("nan"), max_hpl_m=float("nan"),
+                     fault_ratio=float("nan"), feasible=False, labels=labels,
+                     proven_optimal=proven)
     return _infeasible(graph, source, target, edge_samples, fault_max, hal_m, speed_mps,
                        max_labels, bounds, to_go, labels=labels, proven=proven)
 
@@ -350,3 +363,53 @@ def k_shortest_paths(graph: nx.MultiDiGraph, source, target, k: int) -> list[lis
     g = _simple_digraph(graph)
     paths = itertools.islice(nx.shortest_simple_paths(g, source, target, weight="length"), k)
     return [[(u, v, g.edges[u, v]["key"]) for u, v in itertools.pairwise(p)] for p in paths]
+
+
+def constraint_frontier(graph: nx.MultiDiGraph, source, target, edge_samples,
+                        fault_max: float = 0.15, hal_m: float = 40.0,
+                        speed_mps: float = 40 / 3.6, max_labels: int = 300_000,
+                        max_distance_m: float = np.inf, edge_cost_lb: dict | None = None,
+                        max_rounds: int = 60) -> dict:
+    """What it would take: the smallest constraint values at which a path exists.
+
+    Each value is found exactly by tightening: solve (:func:`best_path`), set the constraint
+    just under what the found path achieves, solve again, until no path is left; the last path
+    found achieves the smallest value, and the final infeasible search proves it. A round
+    limit (``max_rounds``), or a search stopped at its label bound (``max_labels`` per
+    search), leaves ``proven`` False: the values are then upper bounds (a path achieving
+    them exists; a smaller one may).
+
+    Returns
+    -------
+    dict
+        ``min_fault_max``: smallest fault ratio of a path meeting ``hal_m`` (None: no path
+        meets the HAL at any fault ratio); ``min_hal_m``: smallest max HPL of a path meeting
+        ``fault_max`` (None: none at any HAL); ``min_fault_ratio_any`` and
+        ``min_max_hpl_any``: the same with the other constraint dropped; ``proven`` (all
+        four), ``proven_each``; ``rounds``.
+    """
+    common = (speed_mps, max_labels, max_distance_m, edge_cost_lb)
+    rounds = 0
+
+    def tighten(of_fault: bool, other: float) -> tuple[float | None, bool]:
+        nonlocal rounds
+        best, limit, proven = None, 1.0 if of_fault else np.inf, True
+        for _ in range(max_rounds):
+            rounds += 1
+            f, h = (limit, other) if of_fault else (other, limit)
+            r = best_path(graph, source, target, edge_samples, f, h, *common, diagnose=False)
+            proven &= r.proven_optimal
+            if not r.feasible:
+                return best, proven
+            best = r.fault_ratio if of_fault else r.max_hpl_m
+            # just under it: the search accepts a fault slack of 1e-9 (summed over nodes), so a
+            # ratio must drop by more than that; an HPL is compared exactly
+            limit = best - (2e-9 if of_fault else 1e-9 * max(1.0, abs(best)))
+        return best, False
+
+    found = {"min_fault_max": tighten(True, hal_m), "min_hal_m": tighten(False, fault_max),
+             "min_fault_ratio_any": tighten(True, np.inf),
+             "min_max_hpl_any": tighten(False, 1.0)}
+    proven_each = {k: v[1] for k, v in found.items()}
+    return {**{k: v[0] for k, v in found.items()}, "proven": all(proven_each.values()),
+            "proven_each": proven_each, "rounds": rounds}

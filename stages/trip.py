@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from stages.frames import EnuFrame
-from stages.route import RouteError
+from stages.route import RouteError, best_path
 
 
 class TripError(RouteError):
@@ -104,35 +104,44 @@ EdgeSampler = Callable[[object, object, object, float], tuple[np.ndarray, np.nda
                                                                np.ndarray]]
 
 
-def arrival_samples(edge_samples: pd.DataFrame, hpl_m: np.ndarray, fault: np.ndarray,
-                    step_s: float, speed_mps: float) -> EdgeSampler:
+def edge_node_groups(edge_samples: pd.DataFrame) -> dict:
+    """``{(u, v, key): (node_id [m], dist_m [m])}`` of the nodes stage's per-edge table."""
+    return {k: (g["node_id"].to_numpy(), g["dist_m"].to_numpy())
+            for k, g in edge_samples.groupby(["u", "v", "key"], sort=False)}
+
+
+def arrival_samples(edge_samples, hpl_m: np.ndarray, fault: np.ndarray, step_s: float,
+                    speed_mps: float, departure_s: float = 0.0) -> EdgeSampler:
     """The route search's time-dependent samples (DESIGN.md §4 callable form).
 
     Parameters
     ----------
-    edge_samples : DataFrame
-        The nodes stage's per-edge node table.
+    edge_samples : DataFrame or dict
+        The nodes stage's per-edge node table, or its :func:`edge_node_groups` (to share
+        the grouping between departures).
     hpl_m, fault : ndarray [N, T]
         Integrity per road node and epoch.
     step_s : float
-        Epoch step of the integrity window (s); epoch 0 is the departure.
+        Epoch step of the integrity window (s); epoch 0 is the window's start.
     speed_mps : float
         Travel speed.
+    departure_s : float
+        Departure, s after the window's start.
 
     Returns
     -------
     callable
         ``(u, v, key, t_s) -> (dist_m, hpl_m, fault)`` over the nodes along the edge, at each
-        node's own arrival epoch when the edge is entered at ``t_s``; raises TripError for an
-        arrival beyond the window (:func:`arrival_epoch`).
+        node's own arrival epoch when the edge is entered ``t_s`` after the departure; raises
+        TripError for an arrival beyond the window (:func:`arrival_epoch`).
     """
-    groups = {k: (g["node_id"].to_numpy(), g["dist_m"].to_numpy())
-              for k, g in edge_samples.groupby(["u", "v", "key"], sort=False)}
+    groups = edge_samples if isinstance(edge_samples, dict) else edge_node_groups(edge_samples)
     n_epochs = hpl_m.shape[1]
 
     def at(u, v, k, t_s):
         ids, dist = groups[(u, v, k)]
-        epoch = arrival_epoch(t_s + np.cumsum(dist) / speed_mps, step_s, n_epochs)
+        epoch = arrival_epoch(departure_s + t_s + np.cumsum(dist) / speed_mps, step_s,
+                              n_epochs)
         return dist, hpl_m[ids, epoch], fault[ids, epoch].astype(float)
 
     return at
@@ -231,8 +240,7 @@ def node_profile(edge_samples: pd.DataFrame, start_node_id: int, edges: list,
     -------
     NodeProfile
     """
-    groups = {k: (g["node_id"].to_numpy(), g["dist_m"].to_numpy())
-              for k, g in edge_samples.groupby(["u", "v", "key"], sort=False)}
+    groups = edge_node_groups(edge_samples)
     ids = [np.array([start_node_id])] + [groups[tuple(e)][0] for e in edges]
     spacing = [np.zeros(1)] + [groups[tuple(e)][1] for e in edges]
     ids, dist = np.concatenate(ids).astype(int), np.cumsum(np.concatenate(spacing))
@@ -240,3 +248,37 @@ def node_profile(edge_samples: pd.DataFrame, start_node_id: int, edges: list,
     epoch = arrival_epoch(arrival, step_s, hpl_m.shape[1])
     hpl = hpl_m[ids, epoch]
     return NodeProfile(ids, dist, arrival, hpl, fault[ids, epoch], np.isfinite(hpl))
+
+
+def departure_sweep(graph: nx.MultiDiGraph, source, target, edge_samples: pd.DataFrame,
+                    hpl_m: np.ndarray, fault: np.ndarray, step_s: float, speed_mps: float,
+                    departures_s: np.ndarray, fault_max: float = 0.15, hal_m: float = 40.0,
+                    max_labels: int = 300_000, max_distance_m: float = np.inf) -> list:
+    """The optimum of the trip at each departure, over one integrity window.
+
+    Parameters
+    ----------
+    graph, source, target :
+        As :func:`stages.route.best_path`.
+    edge_samples : DataFrame
+        The nodes stage's per-edge node table (grouped once for every departure).
+    hpl_m, fault : ndarray [N, T]
+        Integrity over the whole window (every departure plus the trip).
+    step_s, speed_mps : float
+        Epoch step (s), travel speed (m/s).
+    departures_s : ndarray [D]
+        Departures, s after the window's start.
+    fault_max, hal_m, max_labels, max_distance_m :
+        As :func:`stages.route.best_path`.
+
+    Returns
+    -------
+    list of Route
+        One per departure (infeasible ones with their diagnosis).
+    """
+    groups = edge_node_groups(edge_samples)
+    bounds = edge_cost_lower_bounds(edge_samples, hpl_m)  # valid at every departure
+    return [best_path(graph, source, target,
+                      arrival_samples(groups, hpl_m, fault, step_s, speed_mps, float(d)),
+                      fault_max, hal_m, speed_mps, max_labels, max_distance_m, bounds)
+            for d in departures_s]

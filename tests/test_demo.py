@@ -11,7 +11,8 @@ import pytest
 from tests.conftest import ROOT
 
 FILES = ("route.json", "table.md", "table.csv", "paths.geojson", "report.html", "profiles.png",
-         "map.png", "sky.png", "run.json")
+         "map.png", "sky.png", "run.json", "sweep.json", "sweep.csv", "sweep.png",
+         "integrity_map.geojson", "integrity_map.parquet", "integrity_map.png")
 STAGES = ("city", "scene", "nodes", "sky", "atlas", "lte", "integrity", "route", "report")
 
 
@@ -44,7 +45,13 @@ def test_demo_produces_every_file(demo_run):
     for name in FILES:
         assert (report / name).stat().st_size > 0, name
     route = json.loads((report / "route.json").read_text())
-    assert {"optimal", "candidates", "departure_utc", "scenario"} <= set(route)
+    assert {"optimal", "candidates", "departure_utc", "scenario", "frontier"} <= set(route)
+    assert {"min_fault_max", "min_hal_m", "proven"} <= set(route["frontier"])
+    sweep = json.loads((report / "sweep.json").read_text())
+    assert len(sweep["rows"]) == 1 and "best" in sweep  # the seed's single departure
+    points = json.loads((report / "integrity_map.geojson").read_text())["features"]
+    assert len(points) == 1607 and {"hpl_median_m", "faulty_fraction"} <= set(
+        points[0]["properties"])
     assert len(route["candidates"]) == 4 and route["candidates"][0]["shortest"]
     # the candidates really differ
     edge_sets = [{tuple(e) for e in c["edges"]} for c in route["candidates"]]

@@ -15,7 +15,9 @@ from stages import report as report_mod
 from stages.trip import NodeProfile
 
 FILES = ("table.md", "table.csv", "paths.geojson", "report.html", "profiles.png", "map.png",
-         "sky.png", "run.json")
+         "sky.png", "run.json", "integrity_map.geojson", "integrity_map.parquet",
+         "integrity_map.png", "sweep.png")
+ROUTE_FILES = ("route.json", "sweep.json", "sweep.csv")  # published from the route stage
 PACKAGES = ("integroute", "numpy", "scipy", "open3d-cpu", "zarr", "dask", "distributed",
             "osmnx", "networkx", "pyrosm", "shapely", "numba", "sgp4", "plotly")
 
@@ -32,6 +34,12 @@ def _versions() -> dict:
     return out
 
 
+def _extent(rn) -> tuple:
+    """The road area (ENU m) plus a 50 m margin: the maps' extent."""
+    e, n = rn.nodes["e_m"].to_numpy(), rn.nodes["n_m"].to_numpy()
+    return e.min() - 50.0, e.max() + 50.0, n.min() - 50.0, n.max() + 50.0
+
+
 def _figures(ctx: Context, route: dict, paths: list[dict]) -> tuple[dict, dict]:
     """Per shown path: (spacing, HPL, fault) of its nodes after the start, and node ENU xy;
     writes paths.geojson, profiles.png, map.png and sky.png."""
@@ -45,15 +53,32 @@ def _figures(ctx: Context, route: dict, paths: list[dict]) -> tuple[dict, dict]:
             lonlat[p["name"]] = rn.nodes[["lon_deg", "lat_deg"]].to_numpy()[prof.node_id]
     report_mod.paths_geojson(paths, lonlat, out / "paths.geojson")
     report_mod.plot_profiles(profiles, cfg.route.hal_m, out / "profiles.png")
+    lte = ctx.upstream("lte")
     report_mod.plot_map(list(ctx.upstream("city").buildings.geometry), xy,
-                        {k: v[1] for k, v in profiles.items()},
-                        ctx.upstream("lte").bs_enu_m[:, :2], cfg.route.hal_m, out / "map.png")
+                        {k: v[1] for k, v in profiles.items()}, lte.bs_enu_m[:, :2],
+                        cfg.route.hal_m, out / "map.png", _extent(rn), lte.bs_ids)
     sky, start = ctx.upstream("sky"), route["start"]["node_id"]
     atlas_mod.plot_node_sky(ctx.upstream("atlas"), start, out / "sky.png",
                             (sky.ids, sky.az_deg, sky.el_deg),
                             f"sky at the start node {start}, {cfg.trip.departure_utc} + "
                             f"{cfg.trip.window_s:.0f} s (tracks: GPS satellites)")
     return profiles, xy
+
+
+def _integrity_map(ctx: Context) -> None:
+    """integrity_map.geojson / .parquet and integrity_map.png: per road node over the window."""
+    import geopandas as gpd
+
+    rn, integ, out = ctx.upstream("nodes"), ctx.upstream("integrity"), ctx.out_dir
+    stats = report_mod.integrity_statistics(integ.hpl_m, integ.fault, integ.available)
+    lonlat = rn.nodes[["lon_deg", "lat_deg"]].to_numpy()
+    report_mod.integrity_map_geojson(lonlat, stats, out / "integrity_map.geojson")
+    gpd.GeoDataFrame({"node_id": np.arange(len(lonlat)), **stats},
+                     geometry=gpd.points_from_xy(lonlat[:, 0], lonlat[:, 1]),
+                     crs="EPSG:4326").to_parquet(out / "integrity_map.parquet")
+    report_mod.plot_integrity_map(list(ctx.upstream("city").buildings.geometry),
+                                  rn.nodes[["e_m", "n_m"]].to_numpy(), stats,
+                                  ctx.cfg.route.hal_m, _extent(rn), out / "integrity_map.png")
 
 
 def build(ctx: Context) -> dict:
@@ -64,20 +89,29 @@ def build(ctx: Context) -> dict:
     rows = report_mod.table_rows(paths)
     report_mod.write_table(rows, out / "table.md", out / "table.csv")
     profiles, xy = _figures(ctx, route, paths)
+    _integrity_map(ctx)
+    sweep = json.loads((ctx.paths["route"] / "sweep.json").read_text())
+    report_mod.plot_sweep(sweep["rows"], cfg.route.hal_m, out / "sweep.png")
     verdict = report_mod.verdict(route["optimal"])
-    lines = [f"scenario {cfg.scenario.name}, departure {cfg.trip.departure_utc}, "
+    lines = [verdict, *report_mod.what_would_help(route, sweep),
+             f"scenario {cfg.scenario.name}, departure {cfg.trip.departure_utc}, "
              f"{cfg.trip.speed_kmh:g} km/h",
              f"start {route['start']['latlon']} (snapped {route['start']['snap_m']} m), target "
              f"{route['target']['latlon']} (snapped {route['target']['snap_m']} m)",
              f"constraints: fault ratio ≤ {cfg.route.fault_max:g}, HPL ≤ {cfg.route.hal_m:g} m "
-             f"at every node, length ≤ {route['constraints']['max_distance_m']:.0f} m", verdict]
+             f"at every node, length ≤ {route['constraints']['max_distance_m']:.0f} m",
+             "HPL statistics are over available node-epochs (an unavailable node has no "
+             "position solution: HPL +inf)"]
     lte = ctx.upstream("lte")
     report_mod.html_report(f"integroute — {cfg.scenario.name}", lines, rows,
                            list(ctx.upstream("city").buildings.geometry), xy, profiles,
                            lte.bs_enu_m[:, :2], lte.bs_ids, cfg.route.hal_m,
                            {"HPL and fault flags along each path (the seed's Fig. 3)":
                             out / "profiles.png", "map": out / "map.png",
-                            "sky at the start node": out / "sky.png"}, out / "report.html")
+                            "city-wide integrity over the window": out / "integrity_map.png",
+                            "departure sweep": out / "sweep.png",
+                            "sky at the start node": out / "sky.png"}, out / "report.html",
+                           _extent(ctx.upstream("nodes")))
     run = {"scenario": str(cfg.path), "config": {s: cfg.section(s) for s in
                                                  ("scenario", "area", "buildings", "scene",
                                                   "roads", "trip", "gps", "atlas", "lte",
@@ -88,12 +122,13 @@ def build(ctx: Context) -> dict:
 
 
 def publish(report_dir: Path, route_dir: Path, dest: Path) -> Path:
-    """Copy the report's files and the route stage's route.json to ``dest``; returns
-    report.html."""
+    """Copy the report's files and the route stage's route.json and sweep files to ``dest``;
+    returns report.html."""
     dest.mkdir(parents=True, exist_ok=True)
     for name in FILES:
         shutil.copy2(report_dir / name, dest / name)
-    shutil.copy2(route_dir / "route.json", dest / "route.json")
+    for name in ROUTE_FILES:
+        shutil.copy2(route_dir / name, dest / name)
     return dest / "report.html"
 
 

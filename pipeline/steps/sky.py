@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.config import Config
+from pipeline.config import Config, duration_s
 from pipeline.steps.base import Context, Step, step_sources
 from stages import sky as sky_mod
 
@@ -16,14 +16,19 @@ def ephemeris_source(cfg: Config) -> Path:
     return cfg.input_file("gps.ephemeris")
 
 
+def window_s(cfg: Config) -> float:
+    """The sky (and integrity) window: every swept departure plus ``trip.window_s`` after it."""
+    return duration_s(cfg.route.departure_window) + cfg.trip.window_s
+
+
 def build(ctx: Context) -> dict:
-    """Propagate the ephemeris over ``trip.window_s``; writes sky.zarr and sky.png."""
+    """Propagate the ephemeris over :func:`window_s`; writes sky.zarr and sky.png."""
     import zarr
 
     g, t = ctx.cfg.gps, ctx.cfg.trip
     eph = sky_mod.load_ephemeris(ephemeris_source(ctx.cfg))
-    sky = sky_mod.sky_window(eph, ctx.upstream("city").frame, t.departure_utc, t.window_s,
-                             g.epoch_step_s, g.el_mask_deg)
+    sky = sky_mod.sky_window(eph, ctx.upstream("city").frame, t.departure_utc,
+                             window_s(ctx.cfg), g.epoch_step_s, g.el_mask_deg)
     root = zarr.open_group(ctx.out_dir / "sky.zarr", mode="w")
     root.attrs.update({"ids": sky.ids, "source": eph.source, "skipped": eph.skipped,
                        "el_mask_deg": g.el_mask_deg, "departure_utc": t.departure_utc})
@@ -32,7 +37,7 @@ def build(ctx: Context) -> dict:
         root.create_array(name, data=getattr(sky, name))
     sky_mod.plot_sky(sky, ctx.out_dir / "sky.png",
                      f"GPS sky over the area centre, {str(sky.times_utc[0])[:19]} UTC "
-                     f"+{t.window_s:.0f} s")
+                     f"+{window_s(ctx.cfg):.0f} s")
     n_use = sky.usable.sum(axis=1)
     return {"epochs": len(sky.times_utc), "satellites": len(sky.ids),
             "usable_min": int(n_use.min()), "usable_max": int(n_use.max()),
@@ -63,7 +68,7 @@ def load_sky(d: Path) -> sky_mod.Sky:
 
 
 STEP = Step("sky", ("city",), ("gps.epoch_step_s", "gps.el_mask_deg", "trip.departure_utc",
-                               "trip.window_s"),
+                               "trip.window_s", "route.departure_window"),
             step_sources(__name__, "sky", "frames"), build, load_sky,
             inputs=lambda cfg: {"gps.ephemeris": ephemeris_source(cfg)},
             files=("sky.zarr/zarr.json", "sky.png"),
