@@ -172,6 +172,8 @@ class RouteSection:
     max_labels: int = _opt(300000, 1000, 100000000, doc="search work bound")
     frontier_max_labels: int = _opt(20000, 100, 100000000, doc="work bound of each search "
                                     "of the constraint frontier (hit: reported as not proven)")
+    frontier_rounds: int = _opt(15, 1, 1000, doc="tightening rounds per constraint level of "
+                                "the Pareto set (hit: reported as not proven)")
     departure_window: str = _opt("0s", doc="departure sweep: solve the trip for every departure "
                                  "from trip.departure_utc over this window (e.g. 2h); 0s: one "
                                  "departure, the seed's question", check=duration_s)

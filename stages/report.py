@@ -324,6 +324,30 @@ def plot_sweep(rows: list[dict], hal_m: float, path: Path) -> None:
     plt.close(fig)
 
 
+def plot_frontier(pareto: list[dict], fault_max: float, hal_m: float, path: Path,
+                  proven: bool = True) -> None:
+    """Pareto set PNG: fault ratio against max HPL of the non-dominated paths, coloured by
+    cost, with the constraints; the feasible region is the lower-left quadrant."""
+    plt = _mpl()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    if pareto:
+        f = [p["fault_ratio"] for p in pareto]
+        h = [p["max_hpl_m"] for p in pareto]
+        sc = ax.scatter(f, h, c=[p["cost"] for p in pareto], cmap="viridis", s=25)
+        fig.colorbar(sc, ax=ax, label="Σ dist·HPL (m²)")
+    ax.axvline(fault_max, color="r", ls="--", lw=1, label=f"fault ratio {fault_max:g}")
+    ax.axhline(hal_m, color="r", ls=":", lw=1, label=f"HAL {hal_m:g} m")
+    ax.set_yscale("log")
+    ax.set_xlabel("fault ratio")
+    ax.set_ylabel("maximum HPL (m)")
+    ax.set_title(f"{len(pareto)} non-dominated paths (cost, fault ratio, max HPL)"
+                 + ("" if proven else ", within the search bounds"), fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 def what_would_help(route: dict, sweep: dict) -> list[str]:
     """When no path is feasible: what would make one (a departure, a relaxed constraint).
 

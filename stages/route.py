@@ -413,3 +413,56 @@ def constraint_frontier(graph: nx.MultiDiGraph, source, target, edge_samples,
     proven_each = {k: v[1] for k, v in found.items()}
     return {**{k: v[0] for k, v in found.items()}, "proven": all(proven_each.values()),
             "proven_each": proven_each, "rounds": rounds}
+
+
+def pareto_paths(graph: nx.MultiDiGraph, source, target, edge_samples,
+                 speed_mps: float = 40 / 3.6, max_labels: int = 300_000,
+                 max_distance_m: float = np.inf, edge_cost_lb: dict | None = None,
+                 max_rounds: int = 40) -> tuple[list[Route], bool]:
+    """The non-dominated paths over (cost, fault ratio, max HPL), by the ε-constraint method.
+
+    For every HAL level h (tightened from +inf to just under the max HPL of each path found)
+    and, within it, every fault-ratio level (tightened the same way from 1), the least-cost path
+    under (fault ratio, h) is a candidate; the non-dominated candidates are the Pareto set.
+    Every Pareto path is the least-cost path at its own (fault ratio, max HPL) levels, which the
+    tightening visits, so the set is complete when every search is proven and no round limit is
+    hit.
+
+    Returns
+    -------
+    (paths, proven) : tuple of (list of Route, bool)
+        Non-dominated paths in increasing cost.
+    """
+    common = (speed_mps, max_labels, max_distance_m, edge_cost_lb)
+    found, proven, hal = [], True, np.inf
+    for _ in range(max_rounds):
+        level, fault_max = [], 1.0
+        for _ in range(max_rounds):
+            r = best_path(graph, source, target, edge_samples, fault_max, hal, *common,
+                          diagnose=False)
+            proven &= r.proven_optimal
+            if not r.feasible:
+                break
+            level.append(r)
+            fault_max = r.fault_ratio - 2e-9  # past the search's 1e-9 slack tolerance
+        else:
+            proven = False
+        if not level:
+            break
+        found += level
+        top = max(p.max_hpl_m for p in level)
+        hal = top - 1e-9 * max(1.0, top)
+    else:
+        proven = False
+
+    def key(p):
+        return np.array([p.cost, p.fault_ratio, p.max_hpl_m])
+
+    front = []
+    for p in sorted(found, key=lambda p: p.cost):
+        k = key(p)
+        dominated = any(np.all(key(q) <= k + 1e-9) and np.any(key(q) < k - 1e-9)
+                        for q in found)
+        if not dominated and not any(np.allclose(key(q), k) for q in front):
+            front.append(p)
+    return front, proven

@@ -12,7 +12,7 @@ from tests.conftest import ROOT
 
 FILES = ("route.json", "table.md", "table.csv", "paths.geojson", "report.html", "profiles.png",
          "map.png", "sky.png", "run.json", "sweep.json", "sweep.csv", "sweep.png",
-         "integrity_map.geojson", "integrity_map.parquet", "integrity_map.png")
+         "integrity_map.geojson", "integrity_map.parquet", "integrity_map.png", "frontier.png")
 STAGES = ("city", "scene", "nodes", "sky", "atlas", "lte", "integrity", "route", "report")
 
 
@@ -46,7 +46,7 @@ def test_demo_produces_every_file(demo_run):
         assert (report / name).stat().st_size > 0, name
     route = json.loads((report / "route.json").read_text())
     assert {"optimal", "candidates", "departure_utc", "scenario", "frontier"} <= set(route)
-    assert {"min_fault_max", "min_hal_m", "proven"} <= set(route["frontier"])
+    assert {"min_fault_max", "min_hal_m", "pareto", "proven"} <= set(route["frontier"])
     sweep = json.loads((report / "sweep.json").read_text())
     assert len(sweep["rows"]) == 1 and "best" in sweep  # the seed's single departure
     points = json.loads((report / "integrity_map.geojson").read_text())["features"]

@@ -94,3 +94,27 @@ def test_what_would_help_names_the_departure_and_the_relaxation():
     assert "relaxing the fault ratio to 0.310" in lines[0]
     assert "no path meets the fault ratio 0.15 at any HAL" in lines[1]
     assert lines[2].startswith("leaving at T1") and "1 of 2 departures" in lines[2]
+
+
+def test_pareto_set_equals_brute_force_on_random_graphs():
+    from stages.route import pareto_paths
+
+    rng = np.random.default_rng(8)
+    checked = 0
+    for _ in range(40):
+        graph, samples = _random_case(rng, int(rng.integers(4, 10)))
+        s, t = 0, graph.number_of_nodes() - 1
+        if not nx.has_path(graph, s, t):
+            continue
+        paths = [evaluate_path(graph, list(e), samples)
+                 for e in nx.all_simple_edge_paths(graph, s, t)]
+        keys = {(round(p.cost, 6), round(p.fault_ratio, 9), round(p.max_hpl_m, 6))
+                for p in paths}
+        ref = {k for k in keys if not any(all(a <= b for a, b in zip(q, k, strict=True))
+                                          and q != k for q in keys)}
+        front, proven = pareto_paths(graph, s, t, samples)
+        got = {(round(p.cost, 6), round(p.fault_ratio, 9), round(p.max_hpl_m, 6))
+               for p in front}
+        assert proven and got == ref
+        checked += 1
+    assert checked >= 20

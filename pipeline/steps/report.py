@@ -16,7 +16,7 @@ from stages.trip import NodeProfile
 
 FILES = ("table.md", "table.csv", "paths.geojson", "report.html", "profiles.png", "map.png",
          "sky.png", "run.json", "integrity_map.geojson", "integrity_map.parquet",
-         "integrity_map.png", "sweep.png")
+         "integrity_map.png", "sweep.png", "frontier.png")
 ROUTE_FILES = ("route.json", "sweep.json", "sweep.csv")  # published from the route stage
 PACKAGES = ("integroute", "numpy", "scipy", "open3d-cpu", "zarr", "dask", "distributed",
             "osmnx", "networkx", "pyrosm", "shapely", "numba", "sgp4", "plotly")
@@ -92,6 +92,9 @@ def build(ctx: Context) -> dict:
     _integrity_map(ctx)
     sweep = json.loads((ctx.paths["route"] / "sweep.json").read_text())
     report_mod.plot_sweep(sweep["rows"], cfg.route.hal_m, out / "sweep.png")
+    front = route["frontier"]
+    report_mod.plot_frontier(front["pareto"], cfg.route.fault_max, cfg.route.hal_m,
+                             out / "frontier.png", front["proven_each"]["pareto"])
     verdict = report_mod.verdict(route["optimal"])
     lines = [verdict, *report_mod.what_would_help(route, sweep),
              f"scenario {cfg.scenario.name}, departure {cfg.trip.departure_utc}, "
@@ -110,6 +113,7 @@ def build(ctx: Context) -> dict:
                             out / "profiles.png", "map": out / "map.png",
                             "city-wide integrity over the window": out / "integrity_map.png",
                             "departure sweep": out / "sweep.png",
+                            "constraint frontier: the Pareto set": out / "frontier.png",
                             "sky at the start node": out / "sky.png"}, out / "report.html",
                            _extent(ctx.upstream("nodes")))
     run = {"scenario": str(cfg.path), "config": {s: cfg.section(s) for s in

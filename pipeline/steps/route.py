@@ -69,6 +69,11 @@ def build(ctx: Context) -> dict:
                                   bounds)
     frontier = route_mod.constraint_frontier(*search, r.fault_max, r.hal_m, speed,
                                              r.frontier_max_labels, limit, bounds)
+    pareto, pareto_proven = route_mod.pareto_paths(*search, speed, r.frontier_max_labels,
+                                                   limit, bounds, r.frontier_rounds)
+    frontier = {**frontier, "pareto": [p.summary() for p in pareto],
+                "proven": frontier["proven"] and pareto_proven,
+                "proven_each": {**frontier["proven_each"], "pareto": pareto_proven}}
     candidates = [{"name": f"path {i + 1}" + (" (shortest)" if i == 0 else ""),
                    "shortest": i == 0, **route_mod.evaluate_path(
                        city.graph, edges, samples, r.fault_max, r.hal_m, speed).summary()}
