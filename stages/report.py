@@ -400,7 +400,7 @@ def what_would_help(route: dict, sweep: dict) -> list[str]:
 def html_report(title: str, summary_lines: list[str], table_md_rows: list[dict],
                 footprints: list, paths_xy: dict, profile_of_path: dict, bs_xy: np.ndarray,
                 bs_ids: list, hal_m: float, images: dict, path: Path,
-                extent: tuple | None = None) -> None:
+                extent: tuple | None = None, epoch_map: dict | None = None) -> None:
     """A self-contained report.html: interactive map (plotly.js inlined), table, figures.
 
     Parameters
@@ -425,6 +425,9 @@ def html_report(title: str, summary_lines: list[str], table_md_rows: list[dict],
         File to write.
     extent : tuple, optional
         (x0, x1, y0, y1) of the map's initial view, ENU m (the road area).
+    epoch_map : dict, optional
+        ``xy`` [N, 2] (ENU m), ``labels`` [F] and ``hpl_m`` [F, N]: the city-wide HPL at F
+        epochs, drawn as a map with an epoch slider.
     """
     import plotly.graph_objects as go
 
@@ -461,6 +464,8 @@ def html_report(title: str, summary_lines: list[str], table_md_rows: list[dict],
                              **({"range": list(extent[2:])} if extent else {})},
                       legend={"font": {"size": 10}, "orientation": "h", "y": -0.12})
     plot_div = fig.to_html(full_html=False, include_plotlyjs=True, div_id="route-map")
+    if epoch_map is not None:
+        plot_div += "<h2>City-wide HPL by epoch</h2>" + _epoch_map_html(epoch_map, hal_m, extent)
     head = "".join(f"<th>{html.escape(c)}</th>" for c in TABLE_COLUMNS)
     body = "".join("<tr>" + "".join(f"<td>{html.escape(str(r[c]))}</td>" for c in TABLE_COLUMNS)
                    + "</tr>" for r in table_md_rows)
@@ -482,6 +487,34 @@ figure{{margin:1em 0}}</style></head>
 <h2>Figures</h2>{figs}
 </body></html>
 """)
+
+
+def _epoch_map_html(epoch_map: dict, hal_m: float, extent: tuple | None) -> str:
+    """A plotly map of every road node's HPL with one slider step per epoch (plotly.js is
+    already on the page)."""
+    import plotly.graph_objects as go
+
+    xy, labels = epoch_map["xy"], epoch_map["labels"]
+    hpl = np.clip(np.nan_to_num(np.asarray(epoch_map["hpl_m"], float), posinf=2 * hal_m),
+                  0, 2 * hal_m).round(1)
+
+    marker = {"size": 4, "colorscale": "RdYlGn", "reversescale": True, "cmin": 0,
+              "cmax": 2 * hal_m, "colorbar": {"title": "HPL (m)"}}
+    first = go.Scattergl(x=xy[:, 0].round(1), y=xy[:, 1].round(1), mode="markers",
+                         marker={**marker, "color": hpl[0]}, hoverinfo="skip")
+    # a frame carries only the colours: the positions stay those of the first trace
+    fig = go.Figure(data=[first], frames=[go.Frame(data=[{"marker": {**marker,
+                                                                     "color": hpl[k]}}],
+                                                   name=str(k)) for k in range(len(labels))])
+    steps = [{"args": [[str(k)], {"frame": {"duration": 0, "redraw": True},
+                                  "mode": "immediate"}], "label": lab, "method": "animate"}
+             for k, lab in enumerate(labels)]
+    fig.update_layout(height=650, sliders=[{"steps": steps, "currentvalue": {
+        "prefix": "epoch "}}], margin={"l": 40, "r": 20, "t": 30, "b": 40},
+        xaxis={"title": "east (m)", "scaleanchor": "y",
+               **({"range": list(extent[:2])} if extent else {})},
+        yaxis={"title": "north (m)", **({"range": list(extent[2:])} if extent else {})})
+    return fig.to_html(full_html=False, include_plotlyjs=False, div_id="epoch-map")
 
 
 def verdict(optimal: dict) -> str:

@@ -92,6 +92,7 @@ def test_report_renders_in_headless_chromium(demo_run, tmp_path):
     dom = subprocess.run([browser, *flags, "--dump-dom", page], capture_output=True, text=True,
                          timeout=120).stdout
     assert "main-svg" in dom, "plotly did not render the map (offline)"
+    assert 'id="epoch-map"' in dom and "slider-container" in dom  # the epoch-slider map
     assert dom.count("<tr>") >= 5  # header + 4 candidates at least
     shot = tmp_path / "report.png"
     subprocess.run([browser, *flags, "--window-size=1280,2200", f"--screenshot={shot}", page],

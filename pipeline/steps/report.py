@@ -65,6 +65,18 @@ def _figures(ctx: Context, route: dict, paths: list[dict]) -> tuple[dict, dict]:
     return profiles, xy
 
 
+MAP_FRAMES = 31  # epochs on the report's slider (evenly spaced over the window)
+
+
+def _epoch_map(ctx: Context) -> dict:
+    """The report's epoch-slider map: every road node's HPL at up to MAP_FRAMES epochs."""
+    integ = ctx.upstream("integrity")
+    picks = np.unique(np.linspace(0, len(integ.times_utc) - 1, MAP_FRAMES).round().astype(int))
+    return {"xy": ctx.upstream("nodes").nodes[["e_m", "n_m"]].to_numpy(),
+            "labels": [str(integ.times_utc[k])[11:19] for k in picks],
+            "hpl_m": integ.hpl_m[:, picks].T}
+
+
 def _integrity_map(ctx: Context) -> None:
     """integrity_map.geojson / .parquet and integrity_map.png: per road node over the window."""
     import geopandas as gpd
@@ -115,7 +127,7 @@ def build(ctx: Context) -> dict:
                             "departure sweep": out / "sweep.png",
                             "constraint frontier: the Pareto set": out / "frontier.png",
                             "sky at the start node": out / "sky.png"}, out / "report.html",
-                           _extent(ctx.upstream("nodes")))
+                           _extent(ctx.upstream("nodes")), _epoch_map(ctx))
     run = {"scenario": str(cfg.path), "config": {s: cfg.section(s) for s in
                                                  ("scenario", "area", "buildings", "scene",
                                                   "roads", "trip", "gps", "atlas", "lte",
