@@ -214,8 +214,9 @@ def _draw_city(ax, footprints: list, extent: tuple | None, bs_xy: np.ndarray,
 
 def plot_map(footprints: list, paths_xy: dict, hpl_of_path: dict, bs_xy: np.ndarray,
              hal_m: float, path: Path, extent: tuple | None = None,
-             bs_ids: list | None = None) -> None:
-    """Map PNG: footprints, each path's nodes coloured by HPL, base stations.
+             bs_ids: list | None = None) -> tuple:
+    """Map PNG: footprints, each path's nodes coloured by HPL, base stations; returns the
+    drawn (x0, x1, y0, y1).
 
     Parameters
     ----------
@@ -250,7 +251,9 @@ def plot_map(footprints: list, paths_xy: dict, hpl_of_path: dict, bs_xy: np.ndar
         fig.colorbar(sc, ax=ax, shrink=0.6, label=f"HPL (m, clipped at {2 * hal_m:g})")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
+    drawn = (*ax.get_xlim(), *ax.get_ylim())
     plt.close(fig)
+    return drawn
 
 
 def integrity_statistics(hpl_m: np.ndarray, fault: np.ndarray, available: np.ndarray) -> dict:

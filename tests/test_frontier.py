@@ -118,3 +118,19 @@ def test_pareto_set_equals_brute_force_on_random_graphs():
         assert proven and got == ref
         checked += 1
     assert checked >= 20
+
+
+def test_map_keeps_the_road_area_and_points_to_far_stations(tmp_path):
+    import shapely
+
+    from stages.report import plot_map
+
+    far = shapely.box(-5000, -10, 5000, 10)  # an elevated structure tagged as a building
+    xy = np.array([[0.0, 0.0], [50.0, 0.0], [100.0, 20.0]])
+    out = tmp_path / "map.png"
+    drawn = plot_map([far, shapely.box(10, 10, 40, 40)], {"p": xy},
+                     {"p": np.array([10.0, 50.0])}, np.array([[30.0, 30.0], [3000.0, 4000.0]]),
+                     40.0, out, (-50, 150, -50, 70), ["near", "far"])
+    # neither the 10 km footprint nor the station 5 km away stretches the map
+    np.testing.assert_allclose(drawn, (-50, 150, -50, 70), atol=1e-6)
+    assert out.stat().st_size > 0

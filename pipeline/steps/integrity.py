@@ -146,7 +146,8 @@ def describe(s: dict) -> str:
     """The summary line."""
     return (f"{s['node_epochs']:,} node-epochs ({s['node_epochs_per_s']:,}/s), available "
             f"{s['available_fraction']:.1%}, faulty {s['fault_fraction']:.1%}, HPL median "
-            f"{_metres(s['hpl_median_m'])}, p95 {_metres(s['hpl_p95_m'])}; median "
+            f"{_metres(s['hpl_median_m'])}, p95 {_metres(s['hpl_p95_m'])} (of available "
+            f"node-epochs); median "
             f"{s['median_n_gps']:g} GPS + {s['median_n_lte']:g} LTE; GPS per node-epoch "
             f"(median): {s['median_n_gps_los']:g} LOS, {s['median_n_gps_nlos']:g} NLOS "
             f"tracked, {s['median_n_gps_dropped']:g} NLOS dropped by C/N0 ({s['reception']})")
