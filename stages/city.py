@@ -190,7 +190,7 @@ def sniff_osm_format(path: Path) -> str:
     Returns
     -------
     str
-        "pbf", "xml" or "xml.bz2".
+        "pbf", "xml", "xml.bz2", "xml.gz" or "xml.xz".
 
     Raises
     ------
@@ -203,12 +203,16 @@ def sniff_osm_format(path: Path) -> str:
     head = path.read_bytes()[:64]
     if head.startswith(b"BZh"):
         return "xml.bz2"
+    if head.startswith(b"\x1f\x8b"):
+        return "xml.gz"
+    if head.startswith(b"\xfd7zXZ\x00"):
+        return "xml.xz"
     if head.lstrip().startswith((b"<?xml", b"<osm")):
         return "xml"
     if b"OSMHeader" in head:
         return "pbf"
     raise CityError(f"{path}: not an OpenStreetMap file (expected .osm.pbf or OSM XML, plain "
-                    f"or bz2); first bytes {head[:16]!r}")
+                    f"or bz2/gzip/xz-compressed); first bytes {head[:16]!r}")
 
 
 def _read_pbf(path: Path) -> tuple[pd.DataFrame, nx.MultiDiGraph]:
@@ -246,6 +250,28 @@ def _expand_pyrosm_tags(buildings: gpd.GeoDataFrame) -> gpd.GeoDataFrame:
         else:
             buildings[key] = values
     return buildings
+
+
+def _read_compressed_xml(path: Path, fmt: str) -> tuple[pd.DataFrame, nx.MultiDiGraph]:
+    """gzip / xz OSM XML: decompressed to a temporary .osm file (osmnx reads plain or bz2)."""
+    import gzip
+    import lzma
+    import shutil
+    import tempfile
+
+    opener = gzip.open if fmt == "xml.gz" else lzma.open
+    with tempfile.TemporaryDirectory() as tmp:
+        plain = Path(tmp) / "area.osm"
+        try:
+            with opener(path, "rb") as src, open(plain, "wb") as dst:
+                shutil.copyfileobj(src, dst)
+        except (OSError, EOFError, lzma.LZMAError) as exc:
+            raise CityError(f"{path}: cannot decompress the OSM XML file "
+                            f"({type(exc).__name__}: {exc}); is it truncated?") from None
+        try:
+            return _read_xml(plain)
+        except CityError as exc:
+            raise CityError(str(exc).replace(str(plain), str(path))) from None
 
 
 def _read_xml(path: Path) -> tuple[pd.DataFrame, nx.MultiDiGraph]:
@@ -396,7 +422,8 @@ def build_city(
     """
     path = Path(path)
     fmt = sniff_osm_format(path)
-    tags, graph = _read_pbf(path) if fmt == "pbf" else _read_xml(path)
+    tags, graph = (_read_pbf(path) if fmt == "pbf" else _read_compressed_xml(path, fmt)
+                   if fmt in ("xml.gz", "xml.xz") else _read_xml(path))
     if tags is None or len(tags) == 0:
         raise CityError(f"{path}: the file holds no buildings (empty area?)")
     if center_latlon is None:

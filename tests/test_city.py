@@ -180,3 +180,22 @@ def test_default_levels_from_the_files_tagged_buildings():
     np.testing.assert_allclose(h["height_m"][-2:], [15.0, 15.0])
     few = building_heights(tags.iloc[8:], level_height_m=3.0, default_levels=None)
     assert few.attrs["default_levels"] == 3.0  # fewer than 10 tagged: the global default
+
+
+@pytest.mark.parametrize("suffix, compress", [(".osm.gz", "gzip"), (".osm.xz", "lzma")])
+def test_gzip_and_xz_osm_xml_read_to_the_same_city(tmp_path, suffix, compress):
+    import importlib
+
+    xml = bz2.decompress(shared_file("osm/West-Oakland.osm.bz2").read_bytes())
+    plain, packed = tmp_path / "area.osm", tmp_path / f"area{suffix}"
+    plain.write_bytes(xml)
+    packed.write_bytes(importlib.import_module(compress).compress(xml))
+    a, b = build_city(plain), build_city(packed)
+    assert a.counts == b.counts
+    assert sorted(a.graph.nodes) == sorted(b.graph.nodes)
+    assert all(x.equals(y) for x, y in zip(a.buildings.geometry, b.buildings.geometry,
+                                           strict=True))
+    truncated = tmp_path / f"cut{suffix}"
+    truncated.write_bytes(packed.read_bytes()[:200])
+    with pytest.raises(CityError, match=f"cut{suffix}: cannot"):
+        build_city(truncated)
