@@ -537,7 +537,8 @@ def verdict(optimal: dict) -> str:
                 f"fault ratio {optimal['fault_ratio']:.3f}, max HPL "
                 f"{optimal['max_hpl_m']:.1f} m")
     diag = optimal["diagnosis"]
-    return ("no path satisfies the constraints; binding: " + " and ".join(diag["binding"])
+    return ("no path satisfies the constraints (searched up to route.max_detour × the shortest "
+            "length); binding: " + " and ".join(diag["binding"])
             + (" (jointly)" if diag.get("jointly") else " (each alone)")
             + f"; the shortest path exceeds the HAL at {diag['shortest_path_nodes_over_hal']} "
               f"nodes")

@@ -131,7 +131,8 @@ def evaluate_path(graph: nx.MultiDiGraph, edges: list, edge_samples, fault_max: 
 def best_path(graph: nx.MultiDiGraph, source, target, edge_samples, fault_max: float = 0.15,
               hal_m: float = 40.0, speed_mps: float = 40 / 3.6,
               max_labels: int = 300_000, max_distance_m: float = np.inf,
-              edge_cost_lb: dict | None = None, diagnose: bool = True) -> Route:
+              edge_cost_lb: dict | None = None, diagnose: bool = True,
+              incumbent: list | None = None) -> Route:
     """The exact constrained optimum over all simple paths (see module docstring).
 
     Parameters
@@ -154,6 +155,9 @@ def best_path(graph: nx.MultiDiGraph, source, target, edge_samples, fault_max: f
         exact costs.
     diagnose : when no path is feasible, also search each constraint alone (the diagnosis);
         False returns the bare infeasible Route.
+    incumbent : edges (u, v, key) of a known path, e.g. a candidate. If it is feasible its
+        cost bounds the search (partial paths costing more are dropped) and the distance
+        bound is lifted, so the result is the exact optimum and never worse than it.
 
     Returns the optimal :class:`Route`; if no path satisfies the constraints, a Route with
     ``feasible`` False whose ``diagnosis`` tells which constraint binds.
@@ -167,8 +171,18 @@ def best_path(graph: nx.MultiDiGraph, source, target, edge_samples, fault_max: f
         raise RouteError(f"target {target!r} is not reachable from {source!r} on the road graph")
     bounds = _distance_bounds(graph, target, max_distance_m, edge_samples)
     to_go = _cost_to_go(target, edge_samples, edge_cost_lb)
+    best_known = None
+    if incumbent:
+        best_known = evaluate_path(graph, incumbent, edge_samples, fault_max, hal_m, speed_mps)
+        if best_known.feasible:
+            bounds = None  # the cost bound makes the search exact without a length bound
+        else:
+            best_known = None
+    upper = best_known.cost if best_known is not None else np.inf
     edges, labels, proven = _search(graph, source, target, edge_samples, fault_max, hal_m,
-                                    speed_mps, max_labels, bounds, to_go)
+                                    speed_mps, max_labels, bounds, to_go, upper)
+    if edges is None and best_known is not None:
+        edges = list(incumbent)  # nothing cheaper exists: the incumbent is the optimum
     if edges is not None:
         route = evaluate_path(graph, edges, edge_samples, fault_max, hal_m, speed_mps)
         route.labels, route.proven_optimal = labels, proven
@@ -226,9 +240,10 @@ class _Label(NamedTuple):
 
 
 def _search(graph, source, target, edge_samples, fault_max, hal_m, speed_mps, max_labels,
-            bounds=None, to_go=None):
+            bounds=None, to_go=None, upper: float = np.inf):
     """(edges of the optimum or None, labels expanded, proven). Labels are ordered by cost +
-    ``to_go`` (0 without it)."""
+    ``to_go`` (0 without it); partial paths whose cost + to-go exceeds ``upper`` (the cost of
+    a known feasible path) are dropped."""
     sample, timed = _sampler(edge_samples)
     max_dist, to_target, spacing = bounds if bounds else (np.inf, None, np.inf)
     index = {n: i for i, n in enumerate(graph.nodes)}
@@ -279,7 +294,7 @@ def _search(graph, source, target, edge_samples, fault_max, hal_m, speed_mps, ma
                 if slack + s - fault_max * left / spacing > 1e-9:
                     continue  # even all-clean nodes could not repay the fault slack
             h_v = remaining(v)
-            if not np.isfinite(h_v):
+            if not np.isfinite(h_v) or cost + c + h_v > upper * (1 + 1e-12):
                 continue
             heapq.heappush(heap, _Label(cost + c + h_v, next(tie), v, slack + s,
                                         t_s + dd / speed_mps, visited | 1 << index[v], label,

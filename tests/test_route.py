@@ -178,3 +178,30 @@ def test_cost_lower_bounds_keep_the_optimum_and_save_labels():
             assert guided.cost == pytest.approx(plain.cost, rel=1e-12)
             saved += guided.labels < plain.labels
     assert saved >= 3
+
+
+def test_feasible_candidate_beyond_the_detour_bound_is_an_incumbent():
+    g = nx.MultiDiGraph()
+    samples = {}
+
+    def edge(u, v, length, hpl):
+        g.add_edge(u, v, 0, length=length)
+        samples[(u, v, 0)] = (np.full(2, length / 2), np.full(2, hpl), np.zeros(2))
+
+    edge("a", "b", 10, 80.0)
+    edge("b", "t", 10, 80.0)  # the short path: over the HAL
+    edge("a", "c", 50, 20.0)
+    edge("c", "t", 50, 20.0)  # 100 m, cost 2000: a feasible candidate
+    edge("a", "d", 60, 10.0)
+    edge("d", "t", 60, 10.0)  # 120 m, cost 1200: the optimum, also beyond the bound
+    bound = 2.0 * 20.0
+    alone = best_path(g, "a", "t", samples, max_distance_m=bound)
+    assert not alone.feasible  # the detour bound hides both feasible paths
+    candidate = [("a", "c", 0), ("c", "t", 0)]
+    r = best_path(g, "a", "t", samples, max_distance_m=bound, incumbent=candidate)
+    assert r.feasible and r.proven_optimal and r.nodes == ["a", "d", "t"]
+    assert r.cost == pytest.approx(1200.0)
+    only = best_path(g, "a", "t", {**samples, ("a", "d", 0): (np.full(2, 30.0),
+                                                              np.full(2, 90.0), np.zeros(2))},
+                     max_distance_m=bound, incumbent=candidate)
+    assert only.nodes == ["a", "c", "t"]  # nothing better: the incumbent is the optimum

@@ -65,8 +65,16 @@ def build(ctx: Context) -> dict:
     limit = trip_mod.detour_limit_m(city.graph, shortest[0], r.max_detour)
     bounds = trip_mod.edge_cost_lower_bounds(rn.edge_samples, integ.hpl_m)
     search = (city.graph, src, dst, samples)
+    candidates = [{"name": f"path {i + 1}" + (" (shortest)" if i == 0 else ""),
+                   "shortest": i == 0, **route_mod.evaluate_path(
+                       city.graph, edges, samples, r.fault_max, r.hal_m, speed).summary()}
+                  for i, edges in enumerate(shortest)]
+    # the best feasible candidate is an incumbent: the optimum is never worse than it
+    incumbent = min((c for c in candidates if c["feasible"]), key=lambda c: c["cost"],
+                    default=None)
     optimum = route_mod.best_path(*search, r.fault_max, r.hal_m, speed, r.max_labels, limit,
-                                  bounds)
+                                  bounds, incumbent=[tuple(e) for e in incumbent["edges"]]
+                                  if incumbent else None)
     frontier = route_mod.constraint_frontier(*search, r.fault_max, r.hal_m, speed,
                                              r.frontier_max_labels, limit, bounds)
     pareto, pareto_proven = route_mod.pareto_paths(*search, speed, r.frontier_max_labels,
@@ -74,10 +82,6 @@ def build(ctx: Context) -> dict:
     frontier = {**frontier, "pareto": [p.summary() for p in pareto],
                 "proven": frontier["proven"] and pareto_proven,
                 "proven_each": {**frontier["proven_each"], "pareto": pareto_proven}}
-    candidates = [{"name": f"path {i + 1}" + (" (shortest)" if i == 0 else ""),
-                   "shortest": i == 0, **route_mod.evaluate_path(
-                       city.graph, edges, samples, r.fault_max, r.hal_m, speed).summary()}
-                  for i, edges in enumerate(shortest)]
     start_id = int(np.flatnonzero(rn.nodes["osm_node"].to_numpy(dtype=float) == src)[0])
     paths = shown_paths(optimum.summary(), candidates)
     for p in paths:
@@ -92,6 +96,8 @@ def build(ctx: Context) -> dict:
            "target": {"latlon": list(cfg.trip.target), "node": dst, "snap_m": round(dst_d, 1)},
            "constraints": {"fault_max": r.fault_max, "hal_m": r.hal_m,
                            "max_distance_m": limit},
+           "search": {"incumbent": incumbent["name"] if incumbent else None,
+                      "detour_bound_applied": incumbent is None, "max_distance_m": limit},
            "speed_kmh": cfg.trip.speed_kmh, "optimal": optimum.summary(),
            "frontier": frontier, "candidates": candidates, "paths": paths,
            "sweep_best": sweep["best"]}
