@@ -4,7 +4,8 @@ import sys
 
 from bench.common import write
 
-ALL = ["foundation", "sky", "atlas", "lte", "mhss", "route", "araim", "sweep"]
+ALL = ["foundation", "sky", "atlas", "lte", "mhss", "route", "araim", "sweep", "nogil",
+       "report"]
 
 names = sys.argv[1:] or ALL
 for name in names:

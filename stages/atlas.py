@@ -247,7 +247,7 @@ def primary_rays(nodes_enu_m: np.ndarray, grid: SkyGrid):
     return o3d.core.Tensor.from_numpy(buf.reshape(-1, 6))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _fill_origins(buf, nodes):  # pragma: no cover (compiled)
     for k in range(buf.shape[0]):
         for r in range(buf.shape[1]):
@@ -282,7 +282,7 @@ def wall_planes(scene: Scene) -> dict:
             "offset_m": (scene.vertices_m[scene.triangles[:, 0]] * n).sum(axis=1)}
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _candidates_kernel(t_hit, prim, kind, wall_az, n_x, n_y, offset, nodes, dirs, az_deg,
                        az_step, n_az, wall_kind, lift_m):  # pragma: no cover (compiled)
     """One fused pass over the primary hits; see :func:`specular_candidates`."""
@@ -368,7 +368,7 @@ def validation_rays(cand: dict):
             o3d.core.Tensor.from_numpy(cand["to_sky"]))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _earliest_kernel(flat, value, un, t_c, tri, t2, p2, blocked, normal, best, best_un
                      ):  # pragma: no cover (compiled)
     """Per cell, the smallest excess ``best`` (inf: none) of the valid candidates and its
@@ -385,7 +385,7 @@ def _earliest_kernel(flat, value, un, t_c, tri, t2, p2, blocked, normal, best, b
             best[f], best_un[f] = value[j], un[j]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _finalise_kernel(best, best_un, cos_step, loss_tables, excess_out, loss_out, excess_step,
                      loss_steps, excess_none, loss_none, quantised):  # pragma: no cover
     """Write the per-cell best reflection (excess; the losses of ``loss_tables`` [L, n] by

@@ -200,7 +200,7 @@ def fault_modes(n: int, max_faults: int) -> np.ndarray:
     return np.array(modes, dtype=np.int64).reshape(-1, 3)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _inv4(m):  # pragma: no cover (compiled)
     """Inverse and determinant of a symmetric 4×4 by Cholesky; (inverse, det, ok)."""
     low = np.zeros((4, 4))
@@ -234,7 +234,7 @@ def _inv4(m):  # pragma: no cover (compiled)
     return out, det, True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _normal_matrix(g, w, n):  # pragma: no cover (compiled)
     """GᵀWG [4, 4] of the first n rows."""
     m0 = np.zeros((4, 4))
@@ -245,7 +245,7 @@ def _normal_matrix(g, w, n):  # pragma: no cover (compiled)
     return m0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _mode_inverse(m0, det0, g, w, modes, m, k):  # pragma: no cover (compiled)
     """(Pᵢ, solvable) of mode m: the rank-k downdate GᵀWG − Σ_E w_j g_j g_jᵀ, inverted;
     solvable when det(Mᵢ)/det(M0) > SOLVABLE_TOL (Mᵢ = M0 (I − P0 Σ_E ...), same test)."""
@@ -259,7 +259,7 @@ def _mode_inverse(m0, det0, g, w, modes, m, k):  # pragma: no cover (compiled)
     return pi, ok and det / det0 > SOLVABLE_TOL
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, nogil=True, parallel=True)
 def _count_modes_kernel(g, w, n_valid, modes, mode_k, out_count,
                         out_ok):  # pragma: no cover (compiled)
     for e in numba.prange(g.shape[0]):
@@ -282,7 +282,7 @@ def _count_modes_kernel(g, w, n_valid, modes, mode_k, out_count,
         out_count[e] = c
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, nogil=True, parallel=True)
 def _protection_kernel(g, w, bias, n_valid, modes, mode_k, b_int, k_md0, k_mdi, k_fa,
                        ok_in, out_pl, out_fault):  # pragma: no cover (compiled)
     for e in numba.prange(g.shape[0]):

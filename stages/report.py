@@ -179,18 +179,33 @@ def plot_profiles(profiles: dict, hal_m: float, path: Path) -> None:
     plt.close(fig)
 
 
+def footprint_rings(footprints: list, extent: tuple | None = None,
+                    tolerance_m: float = 0.5) -> list[np.ndarray]:
+    """Exterior rings [n, 2] of the footprints for drawing: clipped to ``extent`` (x0, x1, y0,
+    y1; None: whole), simplified to ``tolerance_m`` and rounded to 0.1 m (a map pixel is
+    metres wide), empty parts dropped."""
+    import shapely
+
+    geoms = np.asarray(footprints, dtype=object)
+    if extent is not None and len(geoms):
+        geoms = shapely.clip_by_rect(geoms, extent[0], extent[2], extent[1], extent[3])
+    geoms = shapely.simplify(geoms, tolerance_m) if len(geoms) else geoms
+    rings = []
+    for g in geoms:
+        for part in getattr(g, "geoms", [g]):
+            if isinstance(part, shapely.Polygon) and not part.is_empty:
+                rings.append(np.round(np.asarray(part.exterior.coords)[:, :2], 1))
+    return rings
+
+
 def _draw_city(ax, footprints: list, extent: tuple | None, bs_xy: np.ndarray,
                bs_ids: list | None = None) -> None:
     """Footprints clipped to ``extent`` (x0, x1, y0, y1; None: no clipping); base stations
     inside as triangles, outside as labelled arrows at the edge pointing to them."""
-    import shapely
+    from matplotlib.collections import PolyCollection
 
-    for poly in footprints:
-        part = shapely.clip_by_rect(poly, extent[0], extent[2], extent[1], extent[3]) \
-            if extent else poly
-        for g in getattr(part, "geoms", [part]):
-            if isinstance(g, shapely.Polygon) and not g.is_empty:
-                ax.fill(*g.exterior.xy, color="#cccccc", lw=0)
+    ax.add_collection(PolyCollection(footprint_rings(footprints, extent), facecolors="#cccccc",
+                                     edgecolors="none"))  # one artist for every building
     ids = bs_ids or [f"BS {i + 1}" for i in range(len(bs_xy))]
     for (x, y), name in zip(bs_xy, ids, strict=True):
         if extent is None or (extent[0] <= x <= extent[1] and extent[2] <= y <= extent[3]):
@@ -436,10 +451,9 @@ def html_report(title: str, summary_lines: list[str], table_md_rows: list[dict],
 
     fig = go.Figure()
     xs, ys = [], []
-    for poly in footprints:
-        x, y = poly.exterior.xy
-        xs += [*x, None]
-        ys += [*y, None]
+    for ring in footprint_rings(footprints, extent):  # one trace, None between rings
+        xs += [*ring[:, 0].tolist(), None]
+        ys += [*ring[:, 1].tolist(), None]
     fig.add_trace(go.Scatter(x=xs, y=ys, fill="toself", mode="lines", line={"width": 0.5,
                              "color": "#999"}, fillcolor="rgba(150,150,150,0.5)",
                              name="buildings", hoverinfo="skip"))

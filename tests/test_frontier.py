@@ -134,3 +134,17 @@ def test_map_keeps_the_road_area_and_points_to_far_stations(tmp_path):
     # neither the 10 km footprint nor the station 5 km away stretches the map
     np.testing.assert_allclose(drawn, (-50, 150, -50, 70), atol=1e-6)
     assert out.stat().st_size > 0
+
+
+def test_footprint_rings_are_clipped_simplified_and_rounded():
+    import shapely
+
+    from stages.report import footprint_rings
+
+    wiggly = shapely.Polygon([(0, 0), (50, 0.2), (100, 0), (100, 10), (0, 10)])  # 0.2 m kink
+    long = shapely.box(-5000, 20, 5000, 30)
+    rings = footprint_rings([wiggly, long, shapely.box(900, 900, 950, 950)], (-10, 110, -5, 40))
+    assert len(rings) == 2  # the third lies outside the extent
+    assert len(rings[0]) == 5  # the 0.2 m kink is simplified away (ring closed: 4 + 1)
+    assert rings[1][:, 0].min() == -10 and rings[1][:, 0].max() == 110  # clipped
+    assert np.all(rings[0] == np.round(rings[0], 1))
