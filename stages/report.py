@@ -11,6 +11,7 @@ import base64
 import csv
 import html
 import json
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -450,13 +451,15 @@ def html_report(title: str, summary_lines: list[str], table_md_rows: list[dict],
     import plotly.graph_objects as go
 
     fig = go.Figure()
-    xs, ys = [], []
-    for ring in footprint_rings(footprints, extent):  # one trace, None between rings
-        xs += [*ring[:, 0].tolist(), None]
-        ys += [*ring[:, 1].tolist(), None]
-    fig.add_trace(go.Scatter(x=xs, y=ys, fill="toself", mode="lines", line={"width": 0.5,
-                             "color": "#999"}, fillcolor="rgba(150,150,150,0.5)",
-                             name="buildings", hoverinfo="skip"))
+    if extent is None and footprints:
+        import shapely
+
+        x0, y0, x1, y1 = shapely.total_bounds(np.asarray(footprints, dtype=object))
+        extent = (x0, x1, y0, y1)
+    if extent is not None:  # the buildings as one raster under the traces (kB, not MB)
+        fig.add_layout_image(source=_footprints_png(footprints, extent), xref="x", yref="y",
+                             x=extent[0], y=extent[3], sizex=extent[1] - extent[0],
+                             sizey=extent[3] - extent[2], sizing="stretch", layer="below")
     for name, xy in paths_xy.items():
         dist, hpl, fault = profile_of_path[name]
         along = np.cumsum(dist)
@@ -480,15 +483,18 @@ def html_report(title: str, summary_lines: list[str], table_md_rows: list[dict],
                       yaxis={"title": "north (m)",
                              **({"range": list(extent[2:])} if extent else {})},
                       legend={"font": {"size": 10}, "orientation": "h", "y": -0.12})
-    plot_div = fig.to_html(full_html=False, include_plotlyjs=True, div_id="route-map")
+    figures = {"route-map": fig.to_json()}
+    plot_div = '<div id="route-map"></div>'
     if epoch_map is not None:
-        plot_div += "<h2>City-wide HPL by epoch</h2>" + _epoch_map_html(epoch_map, hal_m, extent)
+        figures["epoch-map"] = _epoch_map_figure(epoch_map, hal_m, extent).to_json()
+        plot_div += '<h2>City-wide HPL by epoch</h2><div id="epoch-map"></div>'
+    plot_div += _plotly_scripts(figures)
     head = "".join(f"<th>{html.escape(c)}</th>" for c in TABLE_COLUMNS)
     body = "".join("<tr>" + "".join(f"<td>{html.escape(str(r[c]))}</td>" for c in TABLE_COLUMNS)
                    + "</tr>" for r in table_md_rows)
     figs = "".join(
         f"<figure><img alt='{html.escape(cap)}' src='data:image/png;base64,"
-        f"{base64.b64encode(Path(p).read_bytes()).decode()}'><figcaption>{html.escape(cap)}"
+        f"{_palette_png_base64(Path(p))}'><figcaption>{html.escape(cap)}"
         "</figcaption></figure>" for cap, p in images.items())
     lines = "".join(f"<li>{html.escape(s)}</li>" for s in summary_lines)
     path.write_text(f"""<!DOCTYPE html>
@@ -506,18 +512,18 @@ figure{{margin:1em 0}}</style></head>
 """)
 
 
-def _epoch_map_html(epoch_map: dict, hal_m: float, extent: tuple | None) -> str:
-    """A plotly map of every road node's HPL with one slider step per epoch (plotly.js is
-    already on the page)."""
+def _epoch_map_figure(epoch_map: dict, hal_m: float, extent: tuple | None):
+    """A plotly map of every road node's HPL with one slider step per epoch."""
     import plotly.graph_objects as go
 
     xy, labels = epoch_map["xy"], epoch_map["labels"]
+    # whole metres as uint8 (the colour scale ends at 2 × HAL): 1 byte per node and epoch
     hpl = np.clip(np.nan_to_num(np.asarray(epoch_map["hpl_m"], float), posinf=2 * hal_m),
-                  0, 2 * hal_m).round(1)
-
+                  0, min(2 * hal_m, 255)).round().astype(np.uint8)
     marker = {"size": 4, "colorscale": "RdYlGn", "reversescale": True, "cmin": 0,
               "cmax": 2 * hal_m, "colorbar": {"title": "HPL (m)"}}
-    first = go.Scattergl(x=xy[:, 0].round(1), y=xy[:, 1].round(1), mode="markers",
+    first = go.Scattergl(x=xy[:, 0].astype(np.float32), y=xy[:, 1].astype(np.float32),
+                         mode="markers",
                          marker={**marker, "color": hpl[0]}, hoverinfo="skip")
     # a frame carries only the colours: the positions stay those of the first trace
     fig = go.Figure(data=[first], frames=[go.Frame(data=[{"marker": {**marker,
@@ -531,7 +537,74 @@ def _epoch_map_html(epoch_map: dict, hal_m: float, extent: tuple | None) -> str:
         xaxis={"title": "east (m)", "scaleanchor": "y",
                **({"range": list(extent[:2])} if extent else {})},
         yaxis={"title": "north (m)", **({"range": list(extent[2:])} if extent else {})})
-    return fig.to_html(full_html=False, include_plotlyjs=False, div_id="epoch-map")
+    return fig
+
+
+def _footprints_png(footprints: list, extent: tuple, width_px: int = 1600) -> str:
+    """The footprints inside ``extent`` as a transparent PNG data URI spanning it exactly."""
+    import io
+
+    from matplotlib.collections import PolyCollection
+
+    plt = _mpl()
+    w, h = extent[1] - extent[0], extent[3] - extent[2]
+    fig = plt.figure(figsize=(width_px / 100, max(width_px * h / max(w, 1e-9), 1) / 100),
+                     dpi=100)
+    ax = fig.add_axes((0, 0, 1, 1))
+    ax.add_collection(PolyCollection(footprint_rings(footprints, extent),
+                                     facecolors="#b4b4b4", edgecolors="none",
+                                     antialiased=False))  # two colours: a tiny PNG
+    ax.set_xlim(extent[0], extent[1])
+    ax.set_ylim(extent[2], extent[3])
+    ax.axis("off")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", transparent=True)
+    plt.close(fig)
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
+
+
+def _palette_png_base64(path: Path) -> str:
+    """A figure PNG re-encoded with a 256-colour palette for embedding (about a third of the
+    bytes; the file on disk keeps its full colour)."""
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.open(path).convert("RGB").quantize(256).save(buf, format="PNG", optimize=True)
+    return base64.b64encode(buf.getvalue()).decode()
+
+
+@lru_cache(maxsize=1)
+def _plotly_gz_base64() -> str:
+    """plotly.js from the plotly package, gzip-compressed and base64-encoded (4.8 → 2.0 MB)."""
+    import gzip
+    from importlib.resources import files
+
+    js = files("plotly").joinpath("package_data", "plotly.min.js").read_bytes()
+    return base64.b64encode(gzip.compress(js, 9)).decode()
+
+
+def _plotly_scripts(figures: dict) -> str:
+    """Self-contained plotting: plotly.js inflated in the browser (DecompressionStream) from
+    the page itself, then every figure drawn into the div of its id."""
+    figs = ",".join(f"{json.dumps(div)}:{fig}" for div, fig in figures.items())
+    return f"""<script id="plotly-gz" type="application/octet-stream">{_plotly_gz_base64()}</script>
+<script>
+(async () => {{
+  const b64 = document.getElementById("plotly-gz").textContent;
+  const bytes = Uint8Array.from(atob(b64), c => c.charCodeAt(0));
+  const inflated = new Blob([bytes]).stream().pipeThrough(new DecompressionStream("gzip"));
+  const code = document.createElement("script");
+  code.textContent = await new Response(inflated).text();
+  document.head.appendChild(code);
+  const figures = {{{figs}}};
+  for (const [id, fig] of Object.entries(figures)) {{
+    await Plotly.newPlot(id, fig.data, fig.layout, {{responsive: true}});
+    if (fig.frames) await Plotly.addFrames(id, fig.frames);
+  }}
+}})();
+</script>"""
 
 
 def verdict(optimal: dict) -> str:
