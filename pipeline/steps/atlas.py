@@ -33,7 +33,9 @@ def _chunk(i0: int, i1: int, zarr_path: str, scene_dir: str, nodes_dir: str,
     root["nlos_excess_cm"][i0:i1] = exc
     for name, loss in zip(LOSS_ARRAYS, losses, strict=True):
         root[name][i0:i1] = loss
-    return rays  # deterministic: the chunk marker is part of the artifact
+    counts = {"los_cells": int(los.sum()),
+              "reflected_only_cells": int(((exc != atlas_mod.EXCESS_NONE) & ~los).sum())}
+    return {**rays, **counts}  # deterministic: the chunk marker is part of the artifact
 
 
 def _open_group(zpath: Path, grid: atlas_mod.SkyGrid, n_nodes: int, chunk_nodes: int) -> None:
@@ -67,13 +69,13 @@ def build(ctx: Context) -> dict:
     seconds = time.perf_counter() - t0
     rays = sum(r["primary"] + r["validation"] + r["sky_leg"] for r in res)
     size = sum(f.stat().st_size for f in zpath.rglob("*") if f.is_file())
-    atlas = load_atlas(ctx.out_dir)
-    los = atlas.los[:]
-    refl = np.isfinite(atlas.nlos_excess_m[:])
+    cells = n_nodes * int(np.prod(grid.shape))  # fractions from the chunks' counts: the
+    # summary never holds the whole atlas in memory
     return {"nodes": n_nodes, "cells": int(np.prod(grid.shape)), "chunks_ran": ran,
             "chunks_reused": resumed, "seconds": round(seconds, 2), "rays": int(rays),
-            "rays_per_s": round(rays / max(seconds, 1e-9)), "los_fraction": float(los.mean()),
-            "reflected_only_fraction": float((refl & ~los).mean()),
+            "rays_per_s": round(rays / max(seconds, 1e-9)),
+            "los_fraction": sum(r["los_cells"] for r in res) / max(cells, 1),
+            "reflected_only_fraction": sum(r["reflected_only_cells"] for r in res) / max(cells, 1),
             "size_mb": round(size / 1e6, 2), "bytes_per_node": round(size / max(n_nodes, 1)),
             "excess_beyond_range": sum(r["excess_beyond_range"] for r in res)}
 
