@@ -1,0 +1,95 @@
+"""Truth tests for the steps a deliberate break once left green: the measurement model, the TLE
+frame (TEME → ECEF), and the LTE link budget with the DLL's squaring loss."""
+
+import os
+
+import numpy as np
+import pytest
+
+from stages.atlas import Atlas, SkyGrid
+from stages.frames import EnuFrame, azel_from_enu
+from stages.lte import cn0_dbhz, sigma_lte_m
+from stages.mhss import LteRanging, SatelliteSky, build_measurements
+from stages.reception import GpsReceiver, sigma_gps_m
+from stages.sky import load_ephemeris
+from tests.conftest import ROOT
+
+TLE = ROOT / "data/ephemeris/gps_tle_20201201.txt"
+
+
+def test_measurement_model_on_a_hand_built_atlas():
+    grid = SkyGrid()
+    shape = (1, *grid.shape)
+    los = np.zeros(shape, bool)
+    nan = np.full(shape, np.nan, np.float32)
+    excess, total, co, cross = nan.copy(), nan.copy(), nan.copy(), nan.copy()
+    # satellites: 0 in line of sight (az 30.5, el 60.5); 1 reflected only, excess 12.5 m
+    # (az 120.5, el 40.5); 2 blocked without reflection (az 200.5, el 30.5); 3 unusable
+    for az, el in ((30.5, 60.5),):
+        i, j, _ = grid.cell_of(az, el)
+        los[0, i, j] = True
+    i, j, _ = grid.cell_of(120.5, 40.5)
+    excess[0, i, j], total[0, i, j], co[0, i, j], cross[0, i, j] = 12.5, 3.0, 4.0, 9.0
+    atlas = Atlas(grid, los, excess, total, co, cross)
+    sky = SatelliteSky(np.array([[30.5, 120.5, 200.5, 300.5]]),
+                       np.array([[60.5, 40.5, 30.5, 50.5]]),
+                       np.array([[True, True, True, False]]))
+    lte = LteRanging(np.array([[100.0, 0.0, 1.5]]), np.array([[True]]), np.array([[2.0]]),
+                     np.array([[3.0]]))  # due east of the node at its own height
+    for rx in (GpsReceiver(reception="geometric"), GpsReceiver()):
+        m = build_measurements(atlas, np.array([0]), np.array([[0.0, 0.0, 1.5]]), sky, lte,
+                               1.0, rx)
+        np.testing.assert_array_equal(m.valid[0, 0], [True, True, False, False, True])
+        np.testing.assert_array_equal(m.bias_m[0, 0, :2], [0.0, 12.5])
+        assert m.bias_m[0, 0, 4] == 2.0 and m.sigma_m[0, 0, 4] == 3.0
+        el, az = np.radians(60.5), np.radians(30.5)
+        np.testing.assert_allclose(m.G[0, 0, 0], [-np.cos(el) * np.sin(az),
+                                                  -np.cos(el) * np.cos(az), -np.sin(el), 1])
+        np.testing.assert_allclose(m.G[0, 0, 4], [-1.0, 0.0, 0.0, 1.0], atol=1e-12)
+        assert (m.n_gps_los[0, 0], m.n_gps_nlos[0, 0], m.n_lte[0, 0]) == (1, 1, 1)
+    assert m.sigma_m[0, 0, 0] < m.sigma_m[0, 0, 1]  # cn0: the reflection is noisier
+    assert build_measurements(atlas, np.array([0]), np.array([[0.0, 0.0, 1.5]]), sky, lte, 1.0,
+                              GpsReceiver(reception="geometric")).sigma_m[0, 0, 1] == \
+        pytest.approx(sigma_gps_m(40.5))
+
+
+def test_tle_positions_and_sky_against_skyfield():
+    if os.environ.get("CI") == "true":
+        import skyfield  # noqa: F401  (a dev dependency: CI must have it)
+    else:
+        pytest.importorskip("skyfield")
+    from skyfield.api import EarthSatellite, load, wgs84
+    from skyfield.framelib import itrs
+
+    eph = load_ephemeris(TLE)
+    ts = load.timescale(builtin=True)
+    times = np.array(["2020-12-01T16:23:00", "2020-12-01T16:53:00"], dtype="datetime64[ns]")
+    ids, xyz = eph.positions_ecef(times)
+    frame = EnuFrame(60.17, 24.94)
+    lines = TLE.read_text().splitlines()
+    for k in range(0, len(lines) - 2, 3):
+        sat = EarthSatellite(lines[k + 1], lines[k + 2], lines[k], ts)
+        j = ids.index(lines[k].split()[1])
+        for i, t in enumerate(times):
+            s = str(t)
+            when = ts.utc(int(s[:4]), int(s[5:7]), int(s[8:10]), int(s[11:13]), int(s[14:16]))
+            ref = sat.at(when).frame_xyz(itrs).m
+            # the project takes UT1 = UTC (UT1 − UTC was −0.18 s: ≈ 350 m at GPS radius)
+            assert np.linalg.norm(xyz[i, j] - ref) < 600.0
+            alt, az, _ = (sat - wgs84.latlon(60.17, 24.94)).at(when).altaz()
+            got_az, got_el = azel_from_enu(frame.ecef_to_enu(xyz[i, j]))
+            assert abs((got_az - az.degrees + 180) % 360 - 180) < 0.003
+            assert abs(got_el - alt.degrees) < 0.003
+
+
+def test_lte_link_budget_and_dll_with_squaring_loss_by_hand():
+    assert cn0_dbhz(-100.0) == pytest.approx(-100.0 - (-174.0 + 5.0))  # NF 5 dB
+    cn0_db = 25.0  # low: the squaring-loss term matters here
+    cn0 = 10 ** (cn0_db / 10)
+    b_l, t_int, d = 0.05, 0.01, 1.0  # the module's B_L, T (one LTE frame), d = 2ξ
+    chips = np.sqrt(b_l * d / (2 * cn0) * (1 + 2 / (t_int * cn0 * (2 - d))))
+    t_s_m = 299792458.0 / (15e3 * 2048)
+    assert sigma_lte_m(cn0_db, floor_m=0.0) == pytest.approx(chips * t_s_m, rel=1e-12)
+    no_squaring = np.sqrt(b_l * d / (2 * cn0)) * t_s_m
+    assert sigma_lte_m(cn0_db, floor_m=0.0) > 1.2 * no_squaring  # the loss is exercised
+    assert sigma_lte_m(cn0_db) == pytest.approx(np.hypot(chips * t_s_m, 1.0), rel=1e-12)
