@@ -94,8 +94,13 @@ def test_courtyard_sees_no_outside_walls():
     np.testing.assert_array_equal(alone.los, crowded.los)
     np.testing.assert_array_equal(alone.nlos_excess_m, crowded.nlos_excess_m)
     assert np.isfinite(alone.nlos_excess_m).any()  # the inner walls do reflect
-    # an excess can't exceed twice the farthest inner-wall distance (~ 18 m from this node)
-    assert np.nanmax(alone.nlos_excess_m) <= 2 * np.hypot(18, 17)
+    # excess 2 d cos el cos Δaz: largest off the farthest inner wall (x = −15, d = 18 m) at the
+    # lowest elevation whose sky leg still clears the opposite 20 m wall 30 m further east,
+    # tan el ≥ (20 − 1.5) / (18 + 30): el ≥ 21.1°, the 21.5° cell; Δaz 0.5° (cell centre)
+    el_min = np.degrees(np.arctan((20 - RX_M) / (18 + 30)))
+    el_cell = np.floor(el_min - 0.5) + 1.5
+    expect = 2 * 18 * np.cos(np.radians(el_cell)) * np.cos(np.radians(0.5))
+    assert np.nanmax(alone.nlos_excess_m) == pytest.approx(expect, abs=0.01)
 
 
 def test_empty_scene_is_all_sky():

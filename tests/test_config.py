@@ -1,8 +1,9 @@
 import pytest
 
 from pipeline.config import ConfigError, load_config
+from tests.conftest import ROOT
 
-HELSINKI = "data/scenarios/helsinki.toml"
+HELSINKI = ROOT / "data/scenarios/helsinki.toml"
 
 
 def _write(tmp_path, text):
@@ -50,4 +51,4 @@ def test_overrides():
 
 def test_missing_file():
     with pytest.raises(ConfigError, match="no such scenario file"):
-        load_config("data/scenarios/nowhere.toml")
+        load_config(ROOT / "data/scenarios/nowhere.toml")

@@ -38,7 +38,7 @@ def test_stage_outputs_are_consistent(coarse_cache):
 
 
 def test_distributed_cluster_gives_identical_results(coarse_cache, tmp_path):
-    distributed = pytest.importorskip("distributed")
+    import distributed  # a declared dependency: never skipped
     cfg, cache = coarse_cache
     local = Runner(cfg, cache, echo=lambda s: None).artifact("integrity")
     # the upstream artifacts are shared; only the integrity stage runs on the cluster

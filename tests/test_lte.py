@@ -78,7 +78,13 @@ def test_blocked_direct_path_gives_positive_excess():
     tx = np.array([-50.0, -150.0, 25.0])
     p = propagation_paths(scene, tx, rx, F_HZ)[0]
     assert (p.label != "L").all() and len(p.delay_s) >= 1
-    assert p.delay_s[0] * C_M_S - np.linalg.norm(rx[0] - tx) > 1.0
+    # the first arrival is the wall bounce, its length that of the image of tx in x = WALL_X
+    image = tx * [-1, 1, 1] + [2 * WALL_X, 0, 0]
+    assert p.label[0] == "W"
+    assert p.delay_s[0] * C_M_S == pytest.approx(np.linalg.norm(rx[0] - image), abs=1e-6)
+    # and the WG path that of the image of that image in the ground z = 0
+    assert p.delay_s[p.label == "WG"][0] * C_M_S == pytest.approx(
+        np.linalg.norm(rx[0] - image * [1, 1, -1]), abs=1e-6)
 
 
 def test_free_space_and_fresnel():

@@ -12,7 +12,7 @@ from stages.mhss import (
     geometry_rows,
     solve,
 )
-from tests.conftest import SHARED_DATA
+from tests.conftest import shared_file
 from tests.mhss_reference import mhss_reference
 
 
@@ -152,9 +152,7 @@ def test_araim_add_appendix_d():
 
 
 def test_araim_add_matches_the_shared_pinned_file():
-    p = SHARED_DATA / "araim_add_v3_appD.json"
-    if not p.is_file():
-        pytest.skip("shared ARAIM example absent")
+    p = shared_file("araim_add_v3_appD.json")  # skipped outside CI when absent, fails in CI
     d = json.loads(p.read_text())
     np.testing.assert_allclose(np.array(d["G_enu"]), ADD_G)
     np.testing.assert_allclose(d["C_int_diag_m2"], ADD_C_INT)

@@ -173,9 +173,12 @@ def test_cost_lower_bounds_keep_the_optimum_and_save_labels():
         lb = {k: float((d * h * 0.5).sum()) for k, (d, h, _) in static.items()}
         plain = best_path(graph, s, t, timed, 0.15, 60.0)
         guided = best_path(graph, s, t, timed, 0.15, 60.0, edge_cost_lb=lb)
-        assert plain.feasible == guided.feasible
-        if plain.feasible:
-            assert guided.cost == pytest.approx(plain.cost, rel=1e-12)
+        # brute force over every simple path, each evaluated with its own arrival times
+        ref = _brute_force(graph, s, t, timed, 0.15, 60.0)
+        assert plain.feasible == guided.feasible == (ref is not None)
+        if ref is not None:
+            assert guided.cost == pytest.approx(ref.cost, rel=1e-12)
+            assert plain.cost == pytest.approx(ref.cost, rel=1e-12)
             saved += guided.labels < plain.labels
     assert saved >= 3
 

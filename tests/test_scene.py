@@ -46,8 +46,9 @@ def test_buildings_are_closed(helsinki_scene):
         assert np.all(uses == 2), f"building {bid} has an open or non-manifold edge"
 
 
-def test_normals_point_outward(helsinki_scene):
-    """A point just outside each wall triangle, along its normal, is outside the footprint."""
+def test_normals_point_outward(helsinki_scene, helsinki_city):
+    """A point just outside each wall triangle, along its normal, is outside its footprint,
+    and just inside, against it, is inside."""
     s = helsinki_scene
     walls = np.flatnonzero(s.kind == WALL)
     centre = s.vertices_m[s.triangles[walls]].mean(axis=1)
@@ -56,7 +57,13 @@ def test_normals_point_outward(helsinki_scene):
     n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     np.testing.assert_allclose(n, s.normal[walls], atol=1e-6)
-    assert np.all(np.isfinite(centre))
+    footprint = dict(zip(helsinki_city.buildings["building_id"],
+                         helsinki_city.buildings.geometry, strict=True))
+    polys = np.array([footprint[b] for b in s.building_id[walls]], dtype=object)
+    out = centre[:, :2] + 0.05 * s.normal[walls, :2]
+    inside = centre[:, :2] - 0.05 * s.normal[walls, :2]
+    assert not shapely.contains_xy(polys, out[:, 0], out[:, 1]).any()
+    assert shapely.contains_xy(polys, inside[:, 0], inside[:, 1]).mean() > 0.999
 
 
 def test_courtyard_is_open_to_the_sky():

@@ -93,3 +93,31 @@ def test_lte_link_budget_and_dll_with_squaring_loss_by_hand():
     no_squaring = np.sqrt(b_l * d / (2 * cn0)) * t_s_m
     assert sigma_lte_m(cn0_db, floor_m=0.0) > 1.2 * no_squaring  # the loss is exercised
     assert sigma_lte_m(cn0_db) == pytest.approx(np.hypot(chips * t_s_m, 1.0), rel=1e-12)
+
+
+def test_mhss_hand_worked_symmetric_case():
+    """Four horizon satellites at az 0/90/180/270 and two at zenith, σ = 1, one fault at most.
+    By hand: GᵀG = [[2,0,0,0],[0,2,0,0],[0,0,2,−2],[0,0,−2,6]], so σ0_E = σ0_N = √0.5. Leaving
+    out the az-0 satellite gives P1_NN = 6/4 = 1.5, σ_ss,N = √(1.5 − 0.5) = 1, S1's N row
+    (0, −½, 1, −½, 0, 0), Σ|S1_N| b_int = 1; K_MDi = Q⁻¹(0.01/(4·2e-4·7)) is clamped to 0,
+    so PL1_N = 1 + K_fa with K_fa = Q⁻¹(9e-8/(4·6)); by symmetry PL_E too, and the all-in-view
+    PL0 = K_MD0 √0.5 + ½ is smaller: HPL = √2 (1 + K_fa). A bias b on the az-180 satellite
+    moves the N separation by (S1 − S0)_N b = b/2: faulty iff b/2 > K_fa."""
+    from scipy.stats import norm
+
+    from stages.mhss import IntegrityParams, solve
+
+    G = np.array([[0, -1, 0, 1], [-1, 0, 0, 1], [0, 1, 0, 1], [1, 0, 0, 1],
+                  [0, 0, -1, 1], [0, 0, -1, 1]], dtype=float)
+    params = IntegrityParams(max_faults=1)
+    k_fa = norm.isf(9e-8 / 24)
+    k_md0 = norm.isf(0.01 / (4 * 7))
+    assert k_md0 * np.sqrt(0.5) + 0.5 < 1 + k_fa  # the fault-mode bound dominates
+    r = solve(G, np.ones(6), np.zeros(6), params=params)
+    assert r.n_modes == 6 and r.kmd_clamped and r.available
+    np.testing.assert_allclose(r.pl_m, [1 + k_fa, 1 + k_fa], rtol=1e-10)
+    assert r.hpl_m == pytest.approx(np.sqrt(2) * (1 + k_fa), rel=1e-10)
+    for b, faulty in ((2 * k_fa - 0.01, False), (2 * k_fa + 0.01, True)):
+        bias = np.zeros(6)
+        bias[2] = b
+        assert bool(solve(G, np.ones(6), bias, params=params).fault) is faulty
