@@ -375,6 +375,29 @@ def solve(G: np.ndarray, sigma_m: np.ndarray, bias_m: np.ndarray,
     if params.method != "mhss":
         raise ValueError(f"unknown integrity method {params.method!r}")
     g, w, b, n_valid = _compact(G, sigma, bias, valid)
+    count = np.zeros(len(g), np.int64)
+    ok = np.zeros(len(g), bool)
+    pl = np.zeros((len(g), 2))
+    fault = np.zeros(len(g), bool)
+    # epochs grouped by measurement count: each group walks only its own fault modes (a batch
+    # with one crowded epoch no longer makes every epoch enumerate that epoch's modes)
+    for n in np.unique(n_valid):
+        idx = np.flatnonzero(n_valid == n)
+        width = max(int(n), 1)
+        sub = (np.ascontiguousarray(g[idx, :width]), np.ascontiguousarray(w[idx, :width]),
+               np.ascontiguousarray(b[idx, :width]), n_valid[idx])
+        c, o, p_, f = _solve_group(*sub, params)
+        count[idx], ok[idx], pl[idx], fault[idx] = c, o, p_, f
+    arg_mdi = params.p_hmi / (4.0 * params.p_f * (count + 1))
+    clamped = arg_mdi > 0.5
+    hpl = np.hypot(pl[:, 0], pl[:, 1])
+    return MHSSResult(hpl.reshape(lead), pl.reshape(*lead, 2), fault.reshape(lead),
+                      count.reshape(lead), ok.reshape(lead), (clamped & ok).reshape(lead),
+                      n_valid.reshape(lead))
+
+
+def _solve_group(g, w, b, n_valid, params: IntegrityParams):
+    """(mode count, solvable, PL [E, 2], fault) of E epochs with the same measurement count."""
     modes = fault_modes(g.shape[1], params.max_faults) if params.max_faults else np.zeros(
         (0, 3), np.int64)
     mode_k = (modes >= 0).sum(1).astype(np.int64)
@@ -384,7 +407,6 @@ def solve(G: np.ndarray, sigma_m: np.ndarray, bias_m: np.ndarray,
     nsub = np.maximum(count, 1)
     arg_md0 = params.p_hmi / (4.0 * (count + 1))
     arg_mdi = params.p_hmi / (4.0 * params.p_f * (count + 1))
-    clamped = arg_mdi > 0.5
     k_md0 = norm.isf(np.minimum(arg_md0, 0.5))
     k_mdi = norm.isf(np.minimum(arg_mdi, 0.5))
     k_fa = norm.isf(np.minimum(params.p_fa_hor / (4.0 * nsub), 0.5))
@@ -392,10 +414,7 @@ def solve(G: np.ndarray, sigma_m: np.ndarray, bias_m: np.ndarray,
     fault = np.zeros(len(g), bool)
     _protection_kernel(g, w, b, n_valid, modes, mode_k, params.b_int_m, k_md0, k_mdi, k_fa,
                        ok, pl, fault)
-    hpl = np.hypot(pl[:, 0], pl[:, 1])
-    return MHSSResult(hpl.reshape(lead), pl.reshape(*lead, 2), fault.reshape(lead),
-                      count.reshape(lead), ok.reshape(lead), (clamped & ok).reshape(lead),
-                      n_valid.reshape(lead))
+    return count, ok, pl, fault
 
 
 # --------------------------------------------------------------------------- ARAIM ADD

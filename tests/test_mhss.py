@@ -170,3 +170,17 @@ def test_araim_method_through_solve():
                                AddErrorModel(s**2, s**2, np.full(10, 0.5), np.full(10, 2e-4)),
                                AddAllocation(0.0, 0.01, 0.0, 9e-8, 8e-8))
     assert r.hpl_m == pytest.approx(direct["hpl"], rel=1e-12)
+
+
+def test_batch_of_mixed_measurement_counts_equals_epoch_by_epoch():
+    rng = np.random.default_rng(9)
+    e, n = 12, 14
+    G = geometry_rows(rng.uniform(0, 360, (e, n)), rng.uniform(10, 80, (e, n)))
+    sigma, bias = rng.uniform(0.5, 3, (e, n)), rng.normal(0, 3, (e, n))
+    valid = rng.random((e, n)) < rng.uniform(0.3, 1.0, (e, 1))  # 0..14 measurements each
+    batch = solve(G, sigma, bias, valid)
+    for k in range(e):
+        one = solve(G[k][valid[k]], sigma[k][valid[k]], bias[k][valid[k]])
+        assert batch.n_modes[k] == one.n_modes and batch.fault[k] == one.fault
+        assert batch.hpl_m[k] == pytest.approx(one.hpl_m, rel=1e-12) or \
+            (np.isinf(batch.hpl_m[k]) and np.isinf(one.hpl_m))
