@@ -11,16 +11,20 @@ from stages.trip import departure_sweep
 from tests.test_route import _random_case
 
 
-def test_frontier_equals_brute_force_on_random_graphs():
-    rng = np.random.default_rng(21)
-    checked = 0
-    for _ in range(50):
-        graph, samples = _random_case(rng, int(rng.integers(4, 11)))
+def _reachable_cases(seed: int, tries: int, max_nodes: int):
+    """Random graphs whose last node is reachable from node 0, with every simple path."""
+    rng = np.random.default_rng(seed)
+    for _ in range(tries):
+        graph, samples = _random_case(rng, int(rng.integers(4, max_nodes)))
         s, t = 0, graph.number_of_nodes() - 1
-        if not nx.has_path(graph, s, t):
-            continue
-        paths = [evaluate_path(graph, list(e), samples)
-                 for e in nx.all_simple_edge_paths(graph, s, t)]
+        if nx.has_path(graph, s, t):
+            yield graph, samples, s, t, [evaluate_path(graph, list(e), samples)
+                                         for e in nx.all_simple_edge_paths(graph, s, t)]
+
+
+def test_frontier_equals_brute_force_on_random_graphs():
+    checked = 0
+    for graph, samples, s, t, paths in _reachable_cases(21, 50, 11):
         hal, fmax = 40.0, 0.15
         meet_hal = [p.fault_ratio for p in paths if p.max_hpl_m <= hal]
         meet_fault = [p.max_hpl_m for p in paths if p.fault_ratio <= fmax + 1e-12]
@@ -99,15 +103,8 @@ def test_what_would_help_names_the_departure_and_the_relaxation():
 def test_pareto_set_equals_brute_force_on_random_graphs():
     from stages.route import pareto_paths
 
-    rng = np.random.default_rng(8)
     checked = 0
-    for _ in range(40):
-        graph, samples = _random_case(rng, int(rng.integers(4, 10)))
-        s, t = 0, graph.number_of_nodes() - 1
-        if not nx.has_path(graph, s, t):
-            continue
-        paths = [evaluate_path(graph, list(e), samples)
-                 for e in nx.all_simple_edge_paths(graph, s, t)]
+    for graph, samples, s, t, paths in _reachable_cases(8, 40, 10):
         keys = {(round(p.cost, 6), round(p.fault_ratio, 9), round(p.max_hpl_m, 6))
                 for p in paths}
         ref = {k for k in keys if not any(all(a <= b for a, b in zip(q, k, strict=True))
