@@ -167,6 +167,24 @@ def building_triangles(polygon: shapely.Polygon, base_m: float, top_m: float):
     return tris, normals, kinds
 
 
+def _footprint_parts(geom, i: int) -> list:
+    """The polygons of footprint ``i`` (a Polygon or a MultiPolygon's parts); ValueError that
+    says what is wrong with anything else."""
+    if isinstance(geom, shapely.MultiPolygon):
+        parts = list(geom.geoms)
+    elif isinstance(geom, shapely.Polygon):
+        parts = [geom]
+    else:
+        raise ValueError(f"footprint {i} is a {type(geom).__name__}, not a Polygon or "
+                         f"MultiPolygon")
+    if geom.is_empty:
+        raise ValueError(f"footprint {i} is empty")
+    if not geom.is_valid:
+        raise ValueError(f"footprint {i} is not a valid polygon: {shapely.is_valid_reason(geom)}"
+                         f" (shapely.make_valid repairs most such footprints)")
+    return parts
+
+
 def scene_from_footprints(
     polygons_enu: list[shapely.Polygon],
     heights_m,
@@ -178,7 +196,8 @@ def scene_from_footprints(
 
     Parameters
     ----------
-    polygons_enu : footprints in ENU metres (holes allowed; invalid ones are an error).
+    polygons_enu : footprints in ENU metres, Polygons or MultiPolygons (holes allowed;
+        invalid ones are an error that says why).
     heights_m : top height above ground per footprint [B].
     ground_margin_m : the ground covers the footprints' bounding box plus this margin.
     base_m : bottom height per footprint [B] (default 0: on the ground).
@@ -191,16 +210,14 @@ def scene_from_footprints(
         raise ValueError("polygons_enu, heights_m, base_m and building_ids differ in length")
     tris, normals, kinds, bids = [], [], [], []
     for i, poly in enumerate(polygons_enu):
-        if not isinstance(poly, shapely.Polygon) or not poly.is_valid or poly.is_empty:
-            raise ValueError(f"footprint {i} is not a valid Polygon: "
-                             f"{shapely.is_valid_reason(poly)}")
-        if heights[i] <= base[i]:
-            raise ValueError(f"footprint {i}: height {heights[i]} m is not above its base")
-        t, n, k = building_triangles(poly, base[i], heights[i])
-        tris.append(t)
-        normals.append(n)
-        kinds.append(k)
-        bids.append(np.full(len(t), ids[i], np.int32))
+        for part in _footprint_parts(poly, i):  # a MultiPolygon: one prism per part
+            if heights[i] <= base[i]:
+                raise ValueError(f"footprint {i}: height {heights[i]} m is not above its base")
+            t, n, k = building_triangles(part, base[i], heights[i])
+            tris.append(t)
+            normals.append(n)
+            kinds.append(k)
+            bids.append(np.full(len(t), ids[i], np.int32))
     bounds = (np.array(shapely.total_bounds(polygons_enu)) if polygons_enu
               else np.zeros(4))
     x0, y0 = bounds[:2] - ground_margin_m

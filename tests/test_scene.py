@@ -90,6 +90,16 @@ def test_save_load_roundtrip(tmp_path, helsinki_scene):
     assert mesh.triangle.indices.shape[0] == helsinki_scene.n_triangles
 
 
-def test_invalid_footprint_is_an_error():
-    with pytest.raises(ValueError, match="footprint 0 is not a valid Polygon"):
-        scene_from_footprints([shapely.Polygon([(0, 0), (1, 1), (1, 0), (0, 1)])], [10.0])
+def test_multipolygon_footprint_is_one_prism_per_part_and_bad_input_says_why():
+    two = shapely.MultiPolygon([shapely.box(0, 0, 10, 10), shapely.box(20, 0, 30, 10)])
+    multi = scene_from_footprints([two], [12.0], building_ids=[5])
+    apart = scene_from_footprints([shapely.box(0, 0, 10, 10), shapely.box(20, 0, 30, 10)],
+                                  [12.0, 12.0], building_ids=[5, 5])
+    assert multi.n_triangles == apart.n_triangles
+    np.testing.assert_array_equal(multi.building_id, apart.building_id)
+    bowtie = shapely.Polygon([(0, 0), (10, 10), (10, 0), (0, 10)])
+    with pytest.raises(ValueError, match=r"footprint 0 is not a valid polygon: Self-intersection"):
+        scene_from_footprints([bowtie], [10.0])
+    with pytest.raises(ValueError, match="footprint 1 is a LineString, not a Polygon"):
+        scene_from_footprints([shapely.box(0, 0, 1, 1), shapely.LineString([(0, 0), (1, 1)])],
+                              [5.0, 5.0])
