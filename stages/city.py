@@ -35,6 +35,7 @@ import pandas as pd
 import shapely
 
 from stages.frames import EnuFrame
+from stages.gis import GisError, read_building_file
 
 LEVEL_HEIGHT_M = 3.0
 DEFAULT_LEVELS = 3.0
@@ -405,6 +406,8 @@ def build_city(
     level_height_m: float = LEVEL_HEIGHT_M,
     default_levels: float | None = DEFAULT_LEVELS,
     min_area_m2: float = MIN_AREA_M2,
+    buildings_file: str | Path | None = None,
+    columns: dict | None = None,
 ) -> City:
     """Read an OSM file into a :class:`City` in a local ENU map.
 
@@ -414,6 +417,10 @@ def build_city(
     center_latlon : origin of the ENU frame; default the centre of the road graph's bounds.
     level_height_m, default_levels, min_area_m2 : height rule and cleaning parameters
         (``default_levels=None``: the median tagged ``building:levels`` of the file).
+    buildings_file : a GIS footprint file (:func:`stages.gis.read_building_file`) whose
+        buildings replace the OSM ones; the roads still come from ``path``.
+    columns : ``height_column``, ``base_column``, ``levels_column`` of that file ("" or
+        absent: the defaults of :mod:`stages.gis`).
 
     Raises
     ------
@@ -424,8 +431,14 @@ def build_city(
     fmt = sniff_osm_format(path)
     tags, graph = (_read_pbf(path) if fmt == "pbf" else _read_compressed_xml(path, fmt)
                    if fmt in ("xml.gz", "xml.xz") else _read_xml(path))
+    gis_counts: dict = {}
+    if buildings_file is not None:  # footprints from a GIS file replace OSM's
+        try:
+            tags, gis_counts = read_building_file(buildings_file, **(columns or {}))
+        except GisError as exc:
+            raise CityError(str(exc)) from None
     if tags is None or len(tags) == 0:
-        raise CityError(f"{path}: the file holds no buildings (empty area?)")
+        raise CityError(f"{buildings_file or path}: the file holds no buildings (empty area?)")
     if center_latlon is None:
         xs = [d["x"] for _, d in graph.nodes(data=True)]
         ys = [d["y"] for _, d in graph.nodes(data=True)]
@@ -455,6 +468,8 @@ def build_city(
                    buildings["height_source"].value_counts().items()})
     counts["buildings"] = len(buildings)
     counts["default_levels_used"] = heights.attrs["default_levels"]
+    for key, value in gis_counts.items():  # (counts is a Counter: update() would add)
+        counts[key] = value
     graph = project_graph(graph, frame)
     counts["road_edges"] = graph.number_of_edges()
     counts["road_nodes"] = graph.number_of_nodes()

@@ -31,8 +31,11 @@ def build(ctx: Context) -> dict:
     """Build the city from ``area.source`` with the ``[buildings]`` rules; returns its counts."""
     a, b = ctx.cfg.area, ctx.cfg.buildings
     center = (a.center_lat, a.center_lon) if a.center_lat is not None else None
-    city = city_mod.build_city(area_source(ctx.cfg), center, b.level_height_m, b.default_levels,
-                               b.min_area_m2)
+    city = city_mod.build_city(
+        area_source(ctx.cfg), center, b.level_height_m, b.default_levels, b.min_area_m2,
+        ctx.cfg.input_file("area.buildings") if a.buildings else None,
+        {"height_column": b.height_column, "base_column": b.base_column,
+         "levels_column": b.levels_column})
     save_city(city, ctx.out_dir)
     return city.counts
 
@@ -70,12 +73,18 @@ def describe(s: dict) -> str:
                       ("height_tag", "levels", "type_default", "default"))
     drops = ", ".join(f"{s[k]} {k}" for k in ("repaired_invalid", "dropped_not_polygon",
                                              "dropped_sliver", "dropped_no_height") if s.get(k))
-    return (f"{s['buildings']} buildings (height rules: {rules}, default "
+    gis = (f"{s['gis_rows']} footprints from the GIS file ({s['gis_unknown_values']} unknown "
+           f"values), " if s.get("gis_rows") else "")
+    return (gis + f"{s['buildings']} buildings (height rules: {rules}, default "
             f"{s['default_levels_used']:g} levels; {drops or 'nothing dropped'}), "
             f"{s['road_nodes']} road nodes, {s['road_edges']} edges, {s['drivable_km']} km")
 
 
-STEP = Step("city", (), ("area", "buildings"), step_sources(__name__, "city", "frames"), build,
-            load_city, inputs=lambda cfg: {"area.source": area_source(cfg)},
+STEP = Step("city", (), ("area", "buildings"),
+            step_sources(__name__, "city", "gis", "frames"), build,
+            load_city, inputs=lambda cfg: {"area.source": area_source(cfg),
+                                           **({"area.buildings": cfg.input_file(
+                                               "area.buildings")} if cfg.area.buildings
+                                              else {})},
             files=("buildings.parquet", "roads.graphml", "frame.json"), early=True,
             describe=describe)
