@@ -6,8 +6,10 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
 from pipeline.config import ConfigError, load_config
+from pipeline.points import PointsError, sky_at_points
 from pipeline.runner import Runner
 from pipeline.steps import STEPS, USER_ERRORS
 
@@ -16,10 +18,16 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="integroute", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
     for name, help_ in (("run", "run one stage and whatever it needs"),
-                        ("demo", "run every stage and print the route table")):
+                        ("demo", "run every stage and print the route table"),
+                        ("sky", "the sky (LOS / reflected / blocked) at the points of a CSV")):
         s = sub.add_parser(name, help=help_)
         if name == "run":
             s.add_argument("stage", choices=list(STEPS))
+        if name == "sky":
+            s.add_argument("--points", required=True, type=Path,
+                           help="CSV with lat,lon[,height_m][,name]")
+            s.add_argument("--out", type=Path, default=None,
+                           help="output folder (default reports/<scenario>-points/)")
         s.add_argument("--scenario", required=True, help="scenario TOML file")
         s.add_argument("--set", dest="overrides", action="append", default=[],
                        metavar="KEY=VALUE", help="override a setting, e.g. trip.speed_kmh=30")
@@ -40,6 +48,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         cfg = load_config(args.scenario, args.overrides)
         runner = Runner(cfg, args.cache, args.scheduler)
+        if args.command == "sky":
+            out = args.out or Path("reports") / f"{cfg.scenario.name}-points"
+            print(f"points: {sky_at_points(runner, args.points, out).resolve()}")
+            return 0
         t0 = time.perf_counter()
         target = args.stage if args.command == "run" else list(STEPS)[-1]
         reports = runner.run(target)
@@ -48,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
               f"reused {', '.join(r.stage for r in reports if r.status == 'reused') or 'nothing'}")
         if args.command == "demo" or args.stage == "report":
             STEPS["report"].present(runner)
-    except (ConfigError, *USER_ERRORS) as exc:
+    except (ConfigError, PointsError, *USER_ERRORS) as exc:
         if args.debug:
             raise
         print(f"error: {exc}", file=sys.stderr)

@@ -561,3 +561,18 @@ def plot_node_sky(atlas: Atlas, node: int, path, tracks=None, title: str = "") -
     ax.set_title(title or f"sky at node {node}", fontsize=9)
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
+
+
+def sky_fractions(atlas: Atlas) -> dict:
+    """Per node, the share of the sky cells above the mask that are line of sight, reflected
+    only (blocked, with a wall reflection) and blocked without one.
+
+    Returns
+    -------
+    dict of ndarray [N]
+        ``los_fraction``, ``reflected_only_fraction``, ``blocked_fraction`` (they sum to 1).
+    """
+    los = np.asarray(atlas.los).reshape(atlas.n_nodes, -1)
+    refl = np.isfinite(np.asarray(atlas.nlos_excess_m)).reshape(atlas.n_nodes, -1) & ~los
+    return {"los_fraction": los.mean(axis=1), "reflected_only_fraction": refl.mean(axis=1),
+            "blocked_fraction": 1.0 - los.mean(axis=1) - refl.mean(axis=1)}

@@ -1,0 +1,58 @@
+"""The sky at arbitrary points: equals the atlas at road nodes, flags points in buildings."""
+
+import csv
+
+import numpy as np
+import pytest
+
+from pipeline.config import load_config
+from pipeline.points import PointsError, read_points, sky_at_points
+from pipeline.runner import Runner
+from stages.atlas import compute, sky_fractions
+from tests.conftest import ROOT
+
+HELSINKI = ROOT / "data/scenarios/helsinki.toml"
+
+
+def test_points_equal_the_atlas_at_road_nodes_and_flag_buildings(tmp_path, capsys):
+    runner = Runner(load_config(HELSINKI), tmp_path / "cache", echo=lambda s: None)
+    nodes, city = runner.artifact("nodes"), runner.artifact("city")
+    picks = nodes.nodes.iloc[[10, 500, 1200]]
+    inside = city.buildings.geometry.iloc[0].representative_point()
+    lon_in, lat_in = city.frame.map_lonlat(inside.x, inside.y)
+    pts = tmp_path / "pts.csv"
+    rows = [f"{r.lat_deg},{r.lon_deg},node {i}" for i, r in zip(picks.index, picks.itertuples(),
+                                                                 strict=True)]
+    pts.write_text("lat,lon,name\n" + "\n".join(rows) + f"\n{lat_in},{lon_in},in a building\n")
+    table = sky_at_points(runner, pts, tmp_path / "out")
+    got = list(csv.DictReader(table.read_text().splitlines()))
+    # the atlas at those road nodes (their stored ENU positions, antenna height included)
+    ref = sky_fractions(compute(runner.artifact("scene").build_bvh(),
+                                nodes.enu_m[picks.index]))
+    for k in range(3):
+        assert got[k]["inside_building"] == "False"
+        for key in ref:
+            assert float(got[k][key]) == pytest.approx(ref[key][k], abs=1e-4)
+    assert got[3]["inside_building"] == "True" and float(got[3]["blocked_fraction"]) == 1.0
+    assert "1 of 4 points lie inside a building footprint" in capsys.readouterr().out
+    assert len(list((tmp_path / "out").glob("sky_*.png"))) == 4
+
+
+def test_bad_points_files_name_the_line(tmp_path):
+    p = tmp_path / "p.csv"
+    p.write_text("lat,lon\n60.17,24.94\n60.17,east\n")
+    with pytest.raises(PointsError, match="p.csv: line 3: lat, lon and height_m must be numbers"):
+        read_points(p, 1.5)
+    p.write_text("x,y\n1,2\n")
+    with pytest.raises(PointsError, match="expected a header with lat,lon"):
+        read_points(p, 1.5)
+    p.write_text("lat,lon,height_m\n95,24.9,1.5\n")
+    with pytest.raises(PointsError, match="line 2: 95.0, 24.9, 1.5 m is out of range"):
+        read_points(p, 1.5)
+    assert np.allclose(read_points(_ok(tmp_path), 2.0)[0], [[60.17, 24.94, 2.0]])
+
+
+def _ok(tmp_path):
+    p = tmp_path / "ok.csv"
+    p.write_text("lat,lon\n60.17,24.94\n")
+    return p
