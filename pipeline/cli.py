@@ -1,5 +1,5 @@
 """Command line: ``integroute run STAGE --scenario FILE [--set key=value ...]``, ``integroute
-demo`` (also ``python -m pipeline ...``)."""
+demo``, ``integroute sky --points FILE`` (also ``python -m pipeline ...``)."""
 
 from __future__ import annotations
 

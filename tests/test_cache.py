@@ -117,7 +117,7 @@ def test_key_follows_input_contents_not_their_path(tmp_path):
 def test_console_script(tmp_path):
     script = Path(sys.executable).with_name("integroute")
     out = subprocess.run([script, "--help"], capture_output=True, text=True, check=True).stdout
-    assert "integroute run STAGE" in out and "{run,demo}" in out
+    assert "integroute run STAGE" in out and "{run,demo,sky}" in out
     bad = subprocess.run([script, "run", "city", "--scenario", str(HELSINKI), "--cache",
                           str(tmp_path / "c"), "--set", "gps.reception=magic"],
                          capture_output=True, text=True, cwd=ROOT)
