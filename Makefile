@@ -11,7 +11,7 @@ STAGES := city scene nodes sky atlas lte integrity route report
 OVERRIDES := $(if $(START),--set trip.start=$(START)) $(if $(TARGET),--set trip.target=$(TARGET)) \
              $(if $(DEPART),--set trip.departure_utc=$(DEPART))
 
-.PHONY: setup syslibs browser test lint bench validate-lte demo sweep clean $(STAGES)
+.PHONY: setup syslibs browser test lint bench validate-lte mutation demo sweep clean $(STAGES)
 
 setup: syslibs $(STAMP)
 
@@ -50,6 +50,11 @@ lint: setup
 
 bench: setup
 	$(PY) -m bench
+
+# Mutation testing of the pure-Python science (minutes; not part of make test)
+mutation: setup
+	$(PY) -m pip install -q 'mutmut==3.8.1'
+	$(PY) -m bench mutation
 
 # LTE channel vs Sionna RT (own venv; Debian libllvm19 for Dr.Jit's CPU backend: LLVM 15 crashes)
 validate-lte: setup

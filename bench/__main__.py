@@ -6,10 +6,11 @@ from bench.common import write
 
 ALL = ["foundation", "sky", "atlas", "lte", "mhss", "route", "araim", "sweep", "nogil",
        "report"]
+OPTIONAL = ["mutation"]  # run by name only (make mutation): needs mutmut, takes minutes
 
 names = sys.argv[1:] or ALL
 for name in names:
-    if name not in ALL:
+    if name not in ALL + OPTIONAL:
         sys.exit(f"unknown benchmark {name!r} (known: {', '.join(ALL)})")
     result = importlib.import_module(f"bench.{name}").run()
     path = write(name, result)
