@@ -188,15 +188,14 @@ def footprint_rings(footprints: list, extent: tuple | None = None,
     import shapely
 
     geoms = np.asarray(footprints, dtype=object)
-    if extent is not None and len(geoms):
+    if not len(geoms):
+        return []
+    if extent is not None:
         geoms = shapely.clip_by_rect(geoms, extent[0], extent[2], extent[1], extent[3])
-    geoms = shapely.simplify(geoms, tolerance_m) if len(geoms) else geoms
-    rings = []
-    for g in geoms:
-        for part in getattr(g, "geoms", [g]):
-            if isinstance(part, shapely.Polygon) and not part.is_empty:
-                rings.append(np.round(np.asarray(part.exterior.coords)[:, :2], 1))
-    return rings
+    parts = shapely.get_parts(shapely.simplify(geoms, tolerance_m))  # multi-parts apart
+    parts = parts[(shapely.get_type_id(parts) == 3) & ~shapely.is_empty(parts)]  # polygons
+    xy, ring = shapely.get_coordinates(shapely.get_exterior_ring(parts), return_index=True)
+    return np.split(np.round(xy, 1), np.flatnonzero(np.diff(ring)) + 1) if len(xy) else []
 
 
 def _draw_city(ax, footprints: list, extent: tuple | None, bs_xy: np.ndarray,

@@ -75,15 +75,10 @@ def build(ctx: Context) -> dict:
     optimum = route_mod.best_path(*search, r.fault_max, r.hal_m, speed, r.max_labels, limit,
                                   bounds, incumbent=[tuple(e) for e in incumbent["edges"]]
                                   if incumbent else None)
-    frontier = route_mod.constraint_frontier(*search, r.fault_max, r.hal_m, speed,
-                                             r.frontier_max_labels, limit, bounds)
-    pareto, pareto_proven = route_mod.pareto_paths(*search, speed, r.frontier_max_labels,
-                                                   limit, bounds, r.frontier_rounds)
-    frontier = {**frontier, "pareto": [p.summary() for p in pareto],
-                "proven": frontier["proven"] and pareto_proven,
-                "proven_each": {**frontier["proven_each"], "pareto": pareto_proven}}
+    frontier = _frontier(search, r, speed, limit, bounds)
     start_id = int(np.flatnonzero(rn.nodes["osm_node"].to_numpy(dtype=float) == src)[0])
-    paths = shown_paths(optimum.summary(), candidates)
+    optimal = optimum.summary()
+    paths = shown_paths(optimal, candidates)
     for p in paths:
         if p.get("edges"):
             p["profile"] = trip_mod.node_profile(rn.edge_samples, start_id, p["edges"],
@@ -98,7 +93,7 @@ def build(ctx: Context) -> dict:
                            "max_distance_m": limit},
            "search": {"incumbent": incumbent["name"] if incumbent else None,
                       "detour_bound_applied": incumbent is None, "max_distance_m": limit},
-           "speed_kmh": cfg.trip.speed_kmh, "optimal": optimum.summary(),
+           "speed_kmh": cfg.trip.speed_kmh, "optimal": optimal,
            "frontier": frontier, "candidates": candidates, "paths": paths,
            "sweep_best": sweep["best"]}
     (ctx.out_dir / "route.json").write_text(json.dumps(json_safe(out), indent=1))
@@ -109,6 +104,17 @@ def build(ctx: Context) -> dict:
             "min_fault_max": frontier["min_fault_max"], "min_hal_m": frontier["min_hal_m"],
             "departures": len(sweep["rows"]), "departures_feasible": sum(
                 row["feasible"] for row in sweep["rows"]), "sweep_seconds": sweep["seconds"]}
+
+
+def _frontier(search: tuple, r, speed: float, limit: float, bounds: dict) -> dict:
+    """The constraint frontier with its Pareto set (route.json's ``frontier``)."""
+    frontier = route_mod.constraint_frontier(*search, r.fault_max, r.hal_m, speed,
+                                             r.frontier_max_labels, limit, bounds)
+    pareto, pareto_proven = route_mod.pareto_paths(*search, speed, r.frontier_max_labels,
+                                                   limit, bounds, r.frontier_rounds)
+    return {**frontier, "pareto": [p.summary() for p in pareto],
+            "proven": frontier["proven"] and pareto_proven,
+            "proven_each": {**frontier["proven_each"], "pareto": pareto_proven}}
 
 
 SWEEP_COLUMNS = ("departure_utc", "feasible", "cost", "distance_m", "mean_hpl_m", "max_hpl_m",

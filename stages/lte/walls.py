@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from stages.frames import unit_from_azel
 from stages.scene import WALL, Scene
 
 EPS_LEG_M = 0.02  # trim path legs at their end points against self-hits
@@ -111,11 +112,9 @@ def walls_seen_from_points(scene: Scene, quads: WallQuads, points_m: np.ndarray,
     (offsets, ids) : tuple of ndarray of int
         CSR: offsets [N + 1], quad ids.
     """
-    az = np.radians((np.arange(n_azimuths) + 0.5) * 360.0 / n_azimuths)
-    el = np.radians(np.asarray(elevations_deg))
-    e, a = np.meshgrid(el, az, indexing="ij")
-    fan = np.column_stack([np.cos(e.ravel()) * np.sin(a.ravel()),
-                           np.cos(e.ravel()) * np.cos(a.ravel()), np.sin(e.ravel())])
+    e, a = np.meshgrid(np.asarray(elevations_deg, dtype=float),
+                       (np.arange(n_azimuths) + 0.5) * 360.0 / n_azimuths, indexing="ij")
+    fan = unit_from_azel(a.ravel(), e.ravel())  # elevation-major
     m = len(fan)
     q = _first_hit_quads(scene, quads, np.repeat(points_m, m, 0), np.tile(fan, (len(points_m), 1)))
     q = q.reshape(len(points_m), m)
