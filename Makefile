@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 CLI := $(VENV)/bin/integroute
 STAMP := $(VENV)/.integroute-installed
 SCENARIO ?= data/scenarios/helsinki.toml
-STAGES := city scene nodes sky atlas lte integrity route report
+STAGES := city terrain scene nodes sky atlas lte integrity route report
 # Optional overrides for route/report: START=lat,lon TARGET=lat,lon DEPART=ISO-8601
 OVERRIDES := $(if $(START),--set trip.start=$(START)) $(if $(TARGET),--set trip.target=$(TARGET)) \
              $(if $(DEPART),--set trip.departure_utc=$(DEPART))

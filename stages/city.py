@@ -305,6 +305,26 @@ def _read_xml(path: Path) -> tuple[pd.DataFrame, nx.MultiDiGraph]:
     return buildings, graph
 
 
+def clip_to_bbox(tags: gpd.GeoDataFrame | None, graph: nx.MultiDiGraph, bbox_deg, path
+                 ) -> tuple[gpd.GeoDataFrame | None, nx.MultiDiGraph]:
+    """Buildings (lon/lat) whose centroid lies in ``bbox_deg`` = (south, west, north, east),
+    and the largest connected part of the road graph's nodes inside it; CityError if no road
+    remains."""
+    south, west, north, east = bbox_deg
+    inside = [n for n, d in graph.nodes(data=True)
+              if south <= d["y"] <= north and west <= d["x"] <= east]
+    graph = graph.subgraph(inside).copy()
+    if graph.number_of_edges() == 0:
+        raise CityError(f"{path}: no drivable road inside area.bbox {list(bbox_deg)}")
+    graph = graph.subgraph(max(nx.weakly_connected_components(graph), key=len)).copy()
+    if tags is not None and len(tags):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # centroids in degrees: only compared with the box
+            c = tags.geometry.centroid
+        tags = tags[((c.y >= south) & (c.y <= north) & (c.x >= west) & (c.x <= east)).values]
+    return tags, graph
+
+
 def _first(value):
     return value[0] if isinstance(value, list) else value
 
@@ -408,6 +428,7 @@ def build_city(
     min_area_m2: float = MIN_AREA_M2,
     buildings_file: str | Path | None = None,
     columns: dict | None = None,
+    bbox_deg: tuple[float, float, float, float] | None = None,
 ) -> City:
     """Read an OSM file into a :class:`City` in a local ENU map.
 
@@ -421,6 +442,8 @@ def build_city(
         buildings replace the OSM ones; the roads still come from ``path``.
     columns : ``height_column``, ``base_column``, ``levels_column`` of that file ("" or
         absent: the defaults of :mod:`stages.gis`).
+    bbox_deg : (south, west, north, east) to clip to: road nodes inside it (the largest
+        connected part kept), buildings whose centroid is inside it.
 
     Raises
     ------
@@ -437,6 +460,8 @@ def build_city(
             tags, gis_counts = read_building_file(buildings_file, **(columns or {}))
         except GisError as exc:
             raise CityError(str(exc)) from None
+    if bbox_deg is not None:
+        tags, graph = clip_to_bbox(tags, graph, bbox_deg, path)
     if tags is None or len(tags) == 0:
         raise CityError(f"{buildings_file or path}: the file holds no buildings (empty area?)")
     if center_latlon is None:

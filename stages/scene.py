@@ -191,8 +191,9 @@ def scene_from_footprints(
     ground_margin_m: float = 500.0,
     base_m=None,
     building_ids=None,
+    terrain: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Scene:
-    """Extrude footprints into a closed mesh over a ground plane at z = 0.
+    """Extrude footprints into a closed mesh over a ground plane at z = 0, or over terrain.
 
     Parameters
     ----------
@@ -202,6 +203,8 @@ def scene_from_footprints(
     ground_margin_m : the ground covers the footprints' bounding box plus this margin.
     base_m : bottom height per footprint [B] (default 0: on the ground).
     building_ids : id per footprint [B] stored on its triangles (default 0..B-1).
+    terrain : (vertices_m [V, 3], triangles [T, 3], CCW from above) replacing the ground plane
+        (:func:`stages.terrain.terrain_mesh`); heights and bases are then absolute ENU up.
     """
     heights = np.asarray(heights_m, dtype=float)
     base = np.zeros(len(polygons_enu)) if base_m is None else np.asarray(base_m, dtype=float)
@@ -218,16 +221,22 @@ def scene_from_footprints(
             normals.append(n)
             kinds.append(k)
             bids.append(np.full(len(t), ids[i], np.int32))
-    bounds = (np.array(shapely.total_bounds(polygons_enu)) if polygons_enu
-              else np.zeros(4))
-    x0, y0 = bounds[:2] - ground_margin_m
-    x1, y1 = bounds[2:] + ground_margin_m
-    ground = np.array([[[x0, y0, 0], [x1, y0, 0], [x1, y1, 0]],
-                       [[x0, y0, 0], [x1, y1, 0], [x0, y1, 0]]], dtype=float)
+    if terrain is None:
+        bounds = (np.array(shapely.total_bounds(polygons_enu)) if polygons_enu
+                  else np.zeros(4))
+        x0, y0 = bounds[:2] - ground_margin_m
+        x1, y1 = bounds[2:] + ground_margin_m
+        ground = np.array([[[x0, y0, 0], [x1, y0, 0], [x1, y1, 0]],
+                           [[x0, y0, 0], [x1, y1, 0], [x0, y1, 0]]], dtype=float)
+        ground_n = np.tile([0.0, 0.0, 1.0], (2, 1))
+    else:
+        ground = np.asarray(terrain[0], float)[np.asarray(terrain[1])]
+        ground_n = np.cross(ground[:, 1] - ground[:, 0], ground[:, 2] - ground[:, 0])
+        ground_n /= np.linalg.norm(ground_n, axis=1, keepdims=True)
     tris.append(ground)
-    normals.append(np.tile([0.0, 0.0, 1.0], (2, 1)))
-    kinds.append(np.full(2, GROUND, np.uint8))
-    bids.append(np.full(2, -1, np.int32))
+    normals.append(ground_n)
+    kinds.append(np.full(len(ground), GROUND, np.uint8))
+    bids.append(np.full(len(ground), -1, np.int32))
     all_tris = np.concatenate(tris)
     vertices, inverse = np.unique(all_tris.reshape(-1, 3), axis=0, return_inverse=True)
     return Scene(vertices_m=vertices, triangles=inverse.reshape(-1, 3).astype(np.int32),

@@ -35,7 +35,7 @@ def build(ctx: Context) -> dict:
         area_source(ctx.cfg), center, b.level_height_m, b.default_levels, b.min_area_m2,
         ctx.cfg.input_file("area.buildings") if a.buildings else None,
         {"height_column": b.height_column, "base_column": b.base_column,
-         "levels_column": b.levels_column})
+         "levels_column": b.levels_column}, a.bbox)
     save_city(city, ctx.out_dir)
     return city.counts
 

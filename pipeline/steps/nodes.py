@@ -9,6 +9,7 @@ import pandas as pd
 
 from pipeline.steps.base import Context, Step, step_sources
 from stages import nodes as nodes_mod
+from stages import terrain as terrain_mod
 
 
 def build(ctx: Context) -> dict:
@@ -17,6 +18,12 @@ def build(ctx: Context) -> dict:
     r = ctx.cfg.roads
     rn = nodes_mod.resample_graph(city.graph, city.frame, list(city.buildings.geometry),
                                   r.node_spacing_m, r.receiver_height_m)
+    mesh = ctx.upstream("terrain")
+    if mesh is not None:  # the antenna rides the terrain
+        surface = terrain_mod.TerrainSurface(mesh.vertices_m, mesh.triangles)
+        ground = surface.height_m(rn.nodes[["e_m", "n_m"]].to_numpy())
+        rn.nodes["ground_m"] = ground
+        rn.nodes["up_m"] = rn.nodes["up_m"] + ground
     rn.nodes.to_parquet(ctx.out_dir / "nodes.parquet")
     rn.edge_samples.to_parquet(ctx.out_dir / "edge_samples.parquet")
     return {"nodes": len(rn.nodes), "in_building": rn.n_in_building,
@@ -34,7 +41,8 @@ def node_positions(d: Path) -> np.ndarray:
     return load_nodes(d).enu_m
 
 
-STEP = Step("nodes", ("city",), ("roads",), step_sources(__name__, "nodes"), build, load_nodes,
+STEP = Step("nodes", ("city", "terrain"), ("roads",), step_sources(__name__, "nodes", "terrain"),
+            build, load_nodes,
             files=("nodes.parquet", "edge_samples.parquet"), early=True,
             describe=lambda s: f"{s['nodes']} nodes, {s['in_building']} inside a footprint "
                                f"(flagged)")

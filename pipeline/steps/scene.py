@@ -6,14 +6,21 @@ from pathlib import Path
 
 from pipeline.steps.base import Context, Step, step_sources
 from stages import scene as scene_mod
+from stages import terrain as terrain_mod
 
 
 def build(ctx: Context) -> dict:
-    """Extrude the city's footprints over a ground plane; returns triangle counts by kind."""
+    """Extrude the city's footprints over a ground plane, or stand them on the terrain (base at
+    the lowest ground under the footprint); returns triangle counts by kind."""
     b = ctx.upstream("city").buildings
+    mesh = ctx.upstream("terrain")
+    footprints = list(b.geometry)
+    lift = (0.0 if mesh is None else terrain_mod.footprint_base_m(
+        terrain_mod.TerrainSurface(mesh.vertices_m, mesh.triangles), footprints))
     scene = scene_mod.scene_from_footprints(
-        list(b.geometry), b["height_m"].to_numpy(), ctx.cfg.scene.ground_margin_m,
-        base_m=b["base_m"].to_numpy(), building_ids=b["building_id"].to_numpy())
+        footprints, b["height_m"].to_numpy() + lift, ctx.cfg.scene.ground_margin_m,
+        base_m=b["base_m"].to_numpy() + lift, building_ids=b["building_id"].to_numpy(),
+        terrain=None if mesh is None else (mesh.vertices_m, mesh.triangles))
     scene.save(ctx.out_dir / "scene.ply", ctx.out_dir / "scene.npz")
     kinds = {k: int((scene.kind == v).sum()) for k, v in scene_mod.KINDS.items()}
     return {"triangles": scene.n_triangles, "vertices": len(scene.vertices_m), **kinds}
@@ -29,7 +36,8 @@ def warm_scene(d: Path) -> scene_mod.Scene:
     return load_scene(d).build_bvh()
 
 
-STEP = Step("scene", ("city",), ("scene",), step_sources(__name__, "scene"), build, load_scene,
+STEP = Step("scene", ("city", "terrain"), ("scene",), step_sources(__name__, "scene", "terrain"),
+            build, load_scene,
             files=("scene.ply", "scene.npz"),
             describe=lambda s: f"{s['triangles']} triangles ({s['wall']} wall, "
                                f"{s['roof']} roof)")
