@@ -5,7 +5,7 @@ import sys
 from bench.common import write
 
 ALL = ["foundation", "sky", "atlas", "lte", "mhss", "route", "araim", "sweep", "nogil",
-       "report"]
+       "report", "terrain"]
 OPTIONAL = ["mutation"]  # run by name only (make mutation): needs mutmut, takes minutes
 
 names = sys.argv[1:] or ALL

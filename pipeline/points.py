@@ -1,10 +1,11 @@
 """The sky at any points, without a road graph: ``integroute sky --points FILE``.
 
 Points come from a CSV with ``lat,lon`` and optionally ``height_m`` (antenna above the
-ground; default ``roads.receiver_height_m``). The city and scene stages are built (or reused)
-as for a route; the atlas of the points is computed directly (not cached) and written as
-``points_sky.csv`` (per point: LOS, reflected-only and blocked shares of the sky above the
-mask, whether it lies inside a building footprint) and one polar sky plot per point.
+ground — the terrain where ``area.terrain`` is set; default ``roads.receiver_height_m``).
+The city and scene stages are built (or reused) as for a route; the atlas of the points is
+computed directly (not cached) and written as ``points_sky.csv`` (per point: LOS,
+reflected-only and blocked shares of the sky above the mask, whether it lies inside a building
+footprint) and one polar sky plot per point.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import numpy as np
 
 from stages import atlas as atlas_mod
 from stages.nodes import points_in_footprints
+from stages.terrain import TerrainSurface
 
 MAX_PLOTS = 50
 
@@ -54,6 +56,13 @@ def sky_at_points(runner, points_path: Path, out_dir: Path) -> Path:
     city, scene = runner.artifact("city"), runner.artifact("scene")
     e, n = city.frame.map_en(points[:, 1], points[:, 0])
     enu = np.column_stack([e, n, points[:, 2]])
+    mesh = runner.artifact("terrain")
+    if mesh is not None:  # heights are above the terrain under each point
+        ground = TerrainSurface(mesh.vertices_m, mesh.triangles).height_m(enu[:, :2])
+        if not np.isfinite(ground).all():
+            first = names[int(np.flatnonzero(~np.isfinite(ground))[0])]
+            raise PointsError(f"{points_path}: {first} lies off the terrain of area.terrain")
+        enu[:, 2] += ground
     inside = points_in_footprints(enu[:, :2], list(city.buildings.geometry)) >= 0
     a = cfg.atlas
     atlas = atlas_mod.compute(scene.build_bvh(), enu, a.az_step_deg, a.el_step_deg,

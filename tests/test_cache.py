@@ -18,9 +18,10 @@ def _runner(tmp_path, lines):
 def test_reuse_and_flipped_byte_rebuild(tmp_path):
     lines: list[str] = []
     first = _runner(tmp_path, lines).run("nodes")
-    assert [r.status for r in first] == ["ran", "ran"]
+    assert [r.stage for r in first] == ["city", "terrain", "nodes"]
+    assert [r.status for r in first] == ["ran", "ran", "ran"]
     second = _runner(tmp_path, lines).run("nodes")
-    assert [r.status for r in second] == ["reused", "reused"]
+    assert [r.status for r in second] == ["reused", "reused", "reused"]
     # flip one byte of the cached building table: the entry is detected and rebuilt
     city_dir = second[0].path
     f = city_dir / "buildings.parquet"
@@ -30,7 +31,7 @@ def test_reuse_and_flipped_byte_rebuild(tmp_path):
     ok, reason = Cache(tmp_path / "cache").verify("city", second[0].key)
     assert not ok and "buildings.parquet checksum mismatch" in reason
     third = _runner(tmp_path, lines).run("nodes")
-    assert [r.status for r in third] == ["ran", "reused"]
+    assert [r.status for r in third] == ["ran", "reused", "reused"]
     assert third[0].key == first[0].key
     assert (city_dir / "buildings.parquet").read_bytes() != bytes(data)
 
@@ -49,7 +50,7 @@ def test_key_follows_config():
     cfg_b = load_config(HELSINKI, ["roads.node_spacing_m=20"])
     from pipeline.runner import stage_keys
 
-    ka, kb = stage_keys(cfg_a, ["city", "nodes"]), stage_keys(cfg_b, ["city", "nodes"])
+    ka, kb = (stage_keys(c, ["city", "terrain", "nodes"]) for c in (cfg_a, cfg_b))
     assert ka["city"] == kb["city"] and ka["nodes"] != kb["nodes"]
 
 
@@ -59,7 +60,7 @@ def test_cli_summary_and_errors(tmp_path):
     out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=True).stdout
     assert "city       ran" in out and "scene      ran" in out
     out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=True).stdout
-    assert "ran nothing; reused city, scene" in out
+    assert "ran nothing; reused city, terrain, scene" in out
     bad = subprocess.run(cmd + ["--set", "roads.bogus=1"], capture_output=True, text=True,
                          cwd=ROOT)
     assert bad.returncode == 2 and "roads.bogus: unknown key" in bad.stderr
@@ -108,7 +109,7 @@ def test_key_follows_input_contents_not_their_path(tmp_path):
     moved = tmp_path / "elsewhere.csv"
     shutil.copy(csv, moved)
     same = load_config(HELSINKI, [f"lte.base_stations={moved}"])
-    stages = ["city", "scene", "nodes", "lte"]
+    stages = ["city", "terrain", "scene", "nodes", "lte"]
     assert stage_keys(cfg, stages) == stage_keys(same, stages)
     moved.write_text(moved.read_text().replace(",46.0,", ",43.0,", 1))  # one station power
     assert stage_keys(cfg, stages)["lte"] != stage_keys(same, stages)["lte"]

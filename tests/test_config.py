@@ -32,6 +32,10 @@ def test_defaults_follow_seed_table_1(tmp_path):
     ("[trip]\nstart = [60.1]\n", r"trip.start: expected 2 numbers"),
     ("roads = 3\n", r"roads must be a \[section\]"),
     ("[roads\n", r"not valid TOML"),
+    ("[area]\nbbox = [42.5, 1.6, 42.4, 1.7]\n", r"area.bbox: \[42.5, 1.6, 42.4, 1.7\] is not "
+                                                r"\[south, west, north, east\]"),
+    ("[area]\nbbox = [42.5, 1.6]\n", r"area.bbox: expected 4 numbers"),
+    ("[area]\nterrain_horizon_m = -5\n", r"area.terrain_horizon_m: -5.0 is below"),
 ])
 def test_bad_values_name_file_and_key(tmp_path, text, message):
     with pytest.raises(ConfigError, match=message):

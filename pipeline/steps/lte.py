@@ -81,8 +81,9 @@ def build(ctx: Context) -> dict:
     source = base_station_source(ctx.cfg)
     bs = lte_mod.read_base_stations(source, lc.default_height_m, lc.tx_power_dbm,
                                     lc.frequency_hz)
+    ground = lte_mod.Ground(ctx.upstream("scene"))
     bs, enu = lte_mod.place_in_frame(bs, ctx.upstream("city").frame, lc.max_range_m,
-                                     str(source))
+                                     str(source), None if ground.is_flat else ground.height_m)
     n_nodes, c = len(load_nodes(ctx.paths["nodes"]).nodes), lc.chunk_nodes
     zpath = ctx.out_dir / "lte.zarr"
     _open_group(zpath, bs, enu, n_nodes, c)
@@ -139,7 +140,7 @@ def describe(s: dict) -> str:
 
 
 STEP = Step("lte", ("city", "scene", "nodes"), ("lte",),
-            step_sources(__name__, "lte", "materials", "tracking", "frames",
+            step_sources(__name__, "lte", "materials", "tracking", "frames", "terrain",
                          helpers=("parallel",)),
             build, load_lte, resumable=True,
             inputs=lambda cfg: {"lte.base_stations": base_station_source(cfg)},

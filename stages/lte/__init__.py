@@ -4,6 +4,7 @@ A package split by concern (DESIGN.md §3 "lte"):
 
 - :mod:`~stages.lte.stations` — base-station files (project CSV, OpenCelliD).
 - :mod:`~stages.lte.walls` — wall quads, what each end of a link sees, leg occlusion tests.
+- :mod:`~stages.lte.ground` — the ground's facet planes (flat or terrain), images in them.
 - :mod:`~stages.lte.specular` — image-method paths over walls and the ground (G, W, WW, WG, GW).
 - :mod:`~stages.lte.diffraction` — mesh wedges, UTD (Kouyoumjian–Pathak / Luebbers), D, GD, DG.
 - :mod:`~stages.lte.rooftop` — over-rooftop multiple diffraction (taut string, Bullington).
@@ -26,6 +27,7 @@ from stages.lte.discriminator import (
     sigma_received_m,
     tracking_error_ts,
 )
+from stages.lte.ground import Ground
 from stages.lte.paths import PathGroup, Paths, free_space_gain
 from stages.lte.polarization import antenna_vector, reflect_field
 from stages.lte.rooftop import (
@@ -53,7 +55,8 @@ from stages.lte.walls import (
 )
 
 __all__ = [
-    "N_SUBCARRIERS", "T_S_S", "XI", "BaseStationError", "BaseStations", "PathGroup", "Paths",
+    "N_SUBCARRIERS", "T_S_S", "XI", "BaseStationError", "BaseStations", "Ground", "PathGroup",
+    "Paths",
     "RoofIndex", "SceneGeometry", "WallQuads", "Wedges", "antenna_vector", "channel_table",
     "cn0_dbhz", "bullington_loss_db", "discriminator", "discriminator_bias_m", "fibonacci_sphere",
     "free_space_gain", "fresnel_parameter", "knife_edge_loss_db", "legs_clear",

@@ -20,6 +20,7 @@ from stages.frames import C_M_S
 from stages.lte import rooftop
 from stages.lte.diffraction import VALIDATION_OFFSET_M, Wedges, diffract_field, diffraction_paths
 from stages.lte.discriminator import discriminator_bias_m
+from stages.lte.ground import Ground
 from stages.lte.paths import PathGroup, Paths
 from stages.lte.polarization import antenna_vector, reflect_field
 from stages.lte.specular import Planes, specular_paths
@@ -29,14 +30,16 @@ from stages.scene import Scene
 
 
 class SceneGeometry:
-    """What the channel needs of a scene, derived once: wall quads, reflecting planes, wedges."""
+    """What the channel needs of a scene, derived once: wall quads, reflecting planes, wedges,
+    the ground's facets and the roof (and terrain) profile index."""
 
     def __init__(self, scene: Scene):
         self.scene = scene
+        self.ground = Ground(scene)
         self.quads = WallQuads.from_scene(scene)
         self.planes = Planes.from_quads(self.quads)
-        self.wedges = Wedges.from_scene(scene, self.quads.of_triangle)
-        self.roofs = rooftop.RoofIndex(self.quads)
+        self.wedges = Wedges.from_scene(scene, self.quads.of_triangle, self.ground.height_m)
+        self.roofs = rooftop.RoofIndex(self.quads, None if self.ground.is_flat else self.ground)
 
 
 def path_gain(group: PathGroup, frequency_hz: float, wedges: Wedges | None,
@@ -98,6 +101,24 @@ def _validation_points(group: PathGroup, wedges: Wedges | None) -> np.ndarray:
     return pts
 
 
+def _ground_bounces_on_plane(group: PathGroup, ground: Ground,
+                             planes_rx: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """Paths [M] whose every ground bounce lies on a facet of the receiver's ground plane it
+    was solved in (:meth:`Ground.on_plane`)."""
+    k = group.wedge.shape[1]
+    ok = np.ones(len(group), bool)
+    if ground.is_flat or k == 0 or len(group) == 0:
+        return ok
+    letters = group.label.astype("<U8").view("<U1").reshape(len(group), 8)[:, :k]
+    for b in range(k):
+        g = letters[:, b] == "G"
+        if g.any():
+            node = group.node[g]
+            ok[g] &= ground.on_plane(group.points_m[g, b + 1], planes_rx[0][node],
+                                     planes_rx[1][node])
+    return ok
+
+
 def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
                       frequency_hz: float, max_reflections: int = 2,
                       threshold_db: float = -130.0, n_rays: int = 200_000,
@@ -134,15 +155,19 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
     seen = walls_seen_from_points(scene, geometry.quads, rx) if seen is None else seen
     if lit is None and max_reflections >= 2:
         lit = walls_lit_from(scene, geometry.quads, tx, n_rays)
+    planes_rx = geometry.ground.plane_under(rx[:, :2])
     groups = specular_paths(tx, rx, geometry.planes, seen,
-                            np.zeros(0, np.int64) if lit is None else lit, max_reflections)
+                            np.zeros(0, np.int64) if lit is None else lit, max_reflections,
+                            planes_rx)
     if diffraction:
-        groups += diffraction_paths(tx, rx, geometry.wedges, seen, max_reflections >= 1)
+        groups += diffraction_paths(tx, rx, geometry.wedges, seen, max_reflections >= 1,
+                                    planes_rx)
     node, length, gain, label, points = [], [], [], [], []
     n_max = 2
     for group in groups:
         if len(group) == 0:
             continue
+        group = group.subset(_ground_bounces_on_plane(group, geometry.ground, planes_rx))
         g = path_gain(group, frequency_hz, geometry.wedges, tx_polarization, rx_polarization)
         strong = 20 * np.log10(np.maximum(np.abs(g), 1e-300)) >= threshold_db
         group, g = group.subset(strong), g[strong]

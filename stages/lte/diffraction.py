@@ -26,6 +26,7 @@ import numba
 import numpy as np
 from scipy.special import fresnel
 
+from stages.lte.ground import crossing, mirror
 from stages.lte.paths import PathGroup
 from stages.scene import FLOOR, GROUND, Scene
 
@@ -58,7 +59,8 @@ class Wedges:
         return np.linalg.norm(self.b_m - self.a_m, axis=1)
 
     @classmethod
-    def from_scene(cls, scene: Scene, wall_of_triangle: np.ndarray) -> Wedges:
+    def from_scene(cls, scene: Scene, wall_of_triangle: np.ndarray,
+                   ground_height=None) -> Wedges:
         """Convex mesh edges shared by exactly two faces, neither of them the ground or a floor
         resting on it.
 
@@ -68,6 +70,10 @@ class Wedges:
             The city mesh.
         wall_of_triangle : ndarray of int [T]
             Triangle → wall quad (−1: not a wall).
+        ground_height : callable, optional
+            Map points [M, 2] → ground height [M] (m); a floor at or below the ground under its
+            centre rests on it (a building on terrain stands at its lowest ground). Default:
+            flat ground z = 0.
 
         Returns
         -------
@@ -88,8 +94,11 @@ class Wedges:
         v = scene.vertices_m
 
         def grounded(f):  # the ground, or a floor resting on it
-            return (scene.kind[f] == GROUND) | ((scene.kind[f] == FLOOR)
-                                                & (v[tri[f]][:, :, 2].max(1) < 1e-6))
+            floor = scene.kind[f] == FLOOR
+            h = np.zeros(len(f))
+            if ground_height is not None and floor.any():
+                h[floor] = ground_height(v[tri[f[floor]]].mean(1)[:, :2])
+            return (scene.kind[f] == GROUND) | (floor & (v[tri[f]][:, :, 2].max(1) - h < 1e-6))
 
         na, nb = scene.normal[fa], scene.normal[fb]
         mid = 0.5 * (v[va] + v[vb])
@@ -306,19 +315,15 @@ def _edge_kernel(src, rx, offsets, seen, q_off, q_wedges, a, e, length, t0, n0,
     return out_k, out_w, out_d
 
 
-def _ground_point(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Where the segments a → b [M, 3] cross z = 0."""
-    t = a[:, 2] / (a[:, 2] - b[:, 2])
-    return a + t[:, None] * (b - a)
-
-
 def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
-                      with_ground: bool) -> list[PathGroup]:
+                      with_ground: bool, ground: tuple[np.ndarray, np.ndarray] | None = None
+                      ) -> list[PathGroup]:
     """Candidate first-order diffracted paths (not yet checked for occlusion).
 
     D and, with ``with_ground``, GD (ground bounce before the edge) and DG (after it); ground
-    bounces are solved by imaging the transmitter or the receiver in z = 0, so the diffraction
-    point (Fermat's principle on the edge) is exact for the unfolded path.
+    bounces are solved by imaging the transmitter or the receiver in the receiver's ground
+    plane (z = 0 on flat ground), so the diffraction point (Fermat's principle on the edge) is
+    exact for the unfolded path.
 
     Parameters
     ----------
@@ -332,6 +337,9 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
         CSR (offsets [N + 1], wall ids) of :func:`walls_seen_from_points`.
     with_ground : bool
         Add GD and DG.
+    ground : (normal [N, 3], offset [N]), optional
+        Each receiver's ground plane (:meth:`stages.lte.ground.Ground.plane_under`); default
+        z = 0.
 
     Returns
     -------
@@ -339,13 +347,14 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
     """
     tx, rx = np.asarray(tx_m, float), np.asarray(rx_m, float).reshape(-1, 3)
     offsets, seen_ids = seen
-    mirror = np.array([1.0, 1.0, -1.0])
+    g_n, g_c = ((np.tile([0.0, 0.0, 1.0], (len(rx), 1)), np.zeros(len(rx))) if ground is None
+                else ground)
+    tx_n = np.broadcast_to(tx, rx.shape)
     arrays = (wedges.quad_offsets, wedges.quad_wedges, wedges.a_m, wedges.e, wedges.length_m,
               wedges.t0, wedges.n0, wedges.n)
-    cases = [("D", np.broadcast_to(tx, rx.shape), rx)]
+    cases = [("D", tx_n, rx)]
     if with_ground:
-        cases += [("GD", np.broadcast_to(tx * mirror, rx.shape), rx), ("DG", np.broadcast_to(
-            tx, rx.shape), rx * mirror)]
+        cases += [("GD", mirror(tx_n, g_n, g_c), rx), ("DG", tx_n, mirror(rx, g_n, g_c))]
     groups = []
     for label, src, dst in cases:
         k, w, d = _edge_kernel(np.ascontiguousarray(src), np.ascontiguousarray(dst), offsets,
@@ -355,9 +364,9 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
         if label == "D":
             pts = [d]
         elif label == "GD":
-            pts = [_ground_point(np.broadcast_to(tx * mirror, d.shape), d), d]
+            pts = [crossing(src[k], d, g_n[k], g_c[k]), d]
         else:
-            pts = [d, _ground_point(d, rx[k] * mirror)]
+            pts = [d, crossing(d, dst[k], g_n[k], g_c[k])]
         m, nk = len(k), len(pts)
         verts = np.concatenate([np.broadcast_to(tx, (m, 1, 3)), np.stack(pts, 1),
                                 rx[k][:, None]], 1)
@@ -365,7 +374,7 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
         wedge = np.full((m, nk), -1, np.int64)
         for b, letter in enumerate(label):
             if letter == "G":
-                normal[:, b] = (0.0, 0.0, 1.0)
+                normal[:, b] = g_n[k]
             else:
                 wedge[:, b] = w
         groups.append(PathGroup(k, verts, normal, wedge, np.full(m, label, dtype="<U8")))

@@ -1,9 +1,11 @@
 """Over-rooftop multiple diffraction in the vertical plane through transmitter and receiver.
 
 Geometry: the roof profile along the ground track is where the track crosses building walls
-(each crossing a roof edge at the wall's top). The path is the taut string over that profile —
-the upper convex hull from the transmitter to the receiver — so its delay is exact for that
-plane: the sum of the straight legs through the roof edges it touches.
+(each crossing a roof edge at the wall's top) and, over terrain, the ground itself sampled
+along the track (a run of ground samples on the string counts as one rounded crest). The path
+is the taut string over that profile — the upper convex hull from the transmitter to the
+receiver — so its delay is exact for that plane: the sum of the straight legs through the roof
+edges it touches.
 
 Loss: the Bullington construction with its empirical correction, ITU-R P.526-15 §4.5.1 (the
 obstacle part of the delta-Bullington method; its smooth-Earth terms vanish on paths of a few
@@ -38,6 +40,7 @@ from stages.lte.polarization import antenna_vector
 from stages.lte.walls import WallQuads
 
 NU_MIN = -0.78  # J(ν) = 0 below (ITU-R P.526-15 §4.1)
+TERRAIN_PROFILE_STEP_M = 30.0  # SRTM1 post spacing: the profile misses no facet of SRTM3/GLO-30
 
 
 def knife_edge_loss_db(nu) -> np.ndarray:
@@ -145,12 +148,38 @@ def bullington_loss_db(d_m: np.ndarray, z_m: np.ndarray, wavelength_m: float) ->
 
 class RoofIndex:
     """Building walls as 2D segments with their top heights, in an STRtree for profile queries
-    (walls raised off the ground are left out: a path may pass under them)."""
+    (walls raised off the ground are left out: a path may pass under them), and over terrain
+    the ground profile along each track, sampled every :data:`TERRAIN_PROFILE_STEP_M`.
 
-    def __init__(self, quads: WallQuads):
-        on_ground = quads.z0 < 1e-6
+    Parameters
+    ----------
+    quads : WallQuads
+    ground : stages.lte.ground.Ground, optional
+        The terrain (None: flat ground z = 0, no terrain profile).
+    """
+
+    def __init__(self, quads: WallQuads, ground=None):
+        mid = 0.5 * (quads.p + quads.q)
+        base = np.zeros(len(quads)) if ground is None else ground.height_m(mid)
+        on_ground = quads.z0 - base < 1e-6
         self.p, self.q, self.top_m = quads.p[on_ground], quads.q[on_ground], quads.z1[on_ground]
         self.tree = shapely.STRtree(shapely.linestrings(np.stack([self.p, self.q], 1)))
+        self.ground = ground
+
+    def terrain_profile(self, tx_xy: np.ndarray, rx_xy: np.ndarray):
+        """Ground samples strictly between the ends of each track, as (track, fraction,
+        height_m) like :meth:`crossings`; empty on flat ground."""
+        if self.ground is None:
+            return np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
+        length = np.hypot(*(rx_xy - tx_xy).T)
+        n = np.maximum(np.ceil(length / TERRAIN_PROFILE_STEP_M).astype(np.int64) - 1, 0)
+        k = np.repeat(np.arange(len(rx_xy)), n)
+        start = np.repeat(np.cumsum(n) - n, n)
+        t = (np.arange(n.sum()) - start + 1) / np.repeat(n + 1, n)
+        xy = tx_xy + t[:, None] * (rx_xy[k] - tx_xy)
+        z = self.ground.height_m(xy)
+        keep = np.isfinite(z)
+        return k[keep], t[keep], z[keep]
 
     def crossings(self, tx_xy: np.ndarray, rx_xy: np.ndarray):
         """Where ground tracks cross walls.
@@ -202,12 +231,13 @@ def rooftop_paths(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray, frequenc
 
     None where the plane is clear (line of sight over the roofs), where the string touches more
     than ``max_diffractions`` edges, or, with ``first_order`` (first-order UTD diffraction
-    computed elsewhere), where it touches a single edge.
+    computed elsewhere), where it touches a single building edge (a single terrain crest is
+    kept: terrain has no UTD wedges).
 
     Parameters
     ----------
     roofs : RoofIndex
-        Wall tops of the scene.
+        Wall tops of the scene (and its terrain profile).
     tx_m : ndarray [3]
         Transmitter, ENU m.
     rx_m : ndarray [N, 3]
@@ -217,7 +247,7 @@ def rooftop_paths(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray, frequenc
     max_diffractions : int
         Most roof edges on a path.
     first_order : bool
-        Skip single-edge strings.
+        Skip single building-edge strings.
     tx_polarization, rx_polarization : str
         ``"V"`` or ``"H"``; the co-polar projection of the antennas' vectors.
 
@@ -228,9 +258,11 @@ def rooftop_paths(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray, frequenc
     tx, rx = np.asarray(tx_m, float), np.asarray(rx_m, float).reshape(-1, 3)
     wavelength = C_M_S / frequency_hz
     track_m = np.hypot(*(rx[:, :2] - tx[:2]).T)
-    k, t, top = roofs.crossings(tx[:2], rx[:, :2])
+    walls, terrain = roofs.crossings(tx[:2], rx[:, :2]), roofs.terrain_profile(tx[:2], rx[:, :2])
+    k, t, top = (np.concatenate(a) for a in zip(walls, terrain, strict=True))
+    is_terrain = np.arange(len(k)) >= len(walls[0])
     order = np.lexsort((t, k))
-    k, t, top = k[order], t[order], top[order]
+    k, t, top, is_terrain = k[order], t[order], top[order], is_terrain[order]
     bounds = np.searchsorted(k, np.arange(len(rx) + 1))
     out = {"node": [], "length_m": [], "loss_db": [], "points": [], "edges": []}
     for r in range(len(rx)):
@@ -240,8 +272,11 @@ def rooftop_paths(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray, frequenc
         d = np.concatenate([[0.0], t[a:b] * track_m[r], [track_m[r]]])
         z = np.concatenate([[tx[2]], top[a:b], [rx[r, 2]]])
         hull = taut_string(d, z)
-        m = len(hull) - 2
-        if m < (2 if first_order else 1) or m > max_diffractions:
+        on_terrain = is_terrain[a:b][hull[1:-1] - 1]
+        # a run of terrain samples on the string is one rounded crest: one edge
+        m = int((~on_terrain).sum() + (on_terrain & ~np.r_[False, on_terrain[:-1]]).sum())
+        single_wedge = m == 1 and not on_terrain.any()  # first-order UTD's case
+        if m == 0 or (first_order and single_wedge) or m > max_diffractions:
             continue
         dh, zh = d[hull], z[hull]
         out["node"].append(r)
@@ -251,7 +286,7 @@ def rooftop_paths(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray, frequenc
         out["points"].append(np.column_stack([tx[:2] + frac[:, None] * (rx[r, :2] - tx[:2]),
                                               zh[1:-1]]))
         out["edges"].append(m)
-    n_max = max(out["edges"], default=0)
+    n_max = max((len(p) for p in out["points"]), default=0)
     node = np.array(out["node"], np.int64)
     length = np.array(out["length_m"], float)
     loss = np.array(out["loss_db"], float)
@@ -261,7 +296,8 @@ def rooftop_paths(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray, frequenc
         pts[i, :len(p)] = p
     if len(node):
         first = pts[:, 0] - tx
-        last = rx[node] - pts[np.arange(len(node)), edges - 1]
+        n_pts = np.array([len(p) for p in out["points"]])
+        last = rx[node] - pts[np.arange(len(node)), n_pts - 1]
         k_first = first / np.linalg.norm(first, axis=1, keepdims=True)
         k_last = last / np.linalg.norm(last, axis=1, keepdims=True)
         pol = np.einsum("ij,ij->i", antenna_vector(k_first, tx_polarization),

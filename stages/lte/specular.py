@@ -6,7 +6,8 @@ bounce is on a wall the transmitter lights or the ground, the last on a wall the
 or the ground. Each sequence is solved exactly: the transmitter is mirrored in the planes in
 order, the receiver is joined to the last image, and the crossing points are traced back
 (Born & Wolf's image construction). A path is kept when every reflection point lies on its
-finite wall (the ground is unbounded) and, later, when every leg is clear.
+finite wall (the ground is unbounded) and, later, when every leg is clear. The ground plane is
+the one of the facet under each receiver (:mod:`stages.lte.ground`; z = 0 on flat ground).
 """
 
 from __future__ import annotations
@@ -67,14 +68,17 @@ def _side(nrm, off, i, x):  # pragma: no cover (compiled)
 
 
 @numba.njit(cache=True, nogil=True)
-def _single_kernel(tx, rx, offsets, seen, ground, nrm, off, p, q, z0, z1):  # pragma: no cover
-    """One bounce on plane i (seen walls and the ground): (node, i, Q [3])."""
+def _single_kernel(tx, rx, offsets, seen, ground, g_nrm, g_off, nrm, off, p, q, z0,
+                   z1):  # pragma: no cover (compiled)
+    """One bounce on plane i (seen walls and receiver k's ground plane): (node, i, Q [3])."""
     out_k = []
     out_i = []
     out_q = []
     img = np.empty(3)
     pt = np.empty(3)
     for k in range(rx.shape[0]):
+        nrm[ground] = g_nrm[k]
+        off[ground] = g_off[k]
         for idx in range(offsets[k], offsets[k + 1] + 1):
             i = seen[idx] if idx < offsets[k + 1] else ground
             d_tx, d_rx = _side(nrm, off, i, tx), _side(nrm, off, i, rx[k])
@@ -92,9 +96,10 @@ def _single_kernel(tx, rx, offsets, seen, ground, nrm, off, p, q, z0, z1):  # pr
 
 
 @numba.njit(cache=True, nogil=True)
-def _double_kernel(tx, rx, offsets, seen, lit, ground, nrm, off, p, q, z0, z1):  # pragma: no cover
+def _double_kernel(tx, rx, offsets, seen, lit, ground, g_nrm, g_off, nrm, off, p, q, z0,
+                   z1):  # pragma: no cover (compiled)
     """Two bounces tx → plane i (lit walls and the ground) → plane j (seen walls and the
-    ground) → rx: (node, i, j, Q1 [3], Q2 [3])."""
+    ground) → rx, the ground being receiver k's ground plane: (node, i, j, Q1 [3], Q2 [3])."""
     out_k = []
     out_i = []
     out_j = []
@@ -105,6 +110,8 @@ def _double_kernel(tx, rx, offsets, seen, lit, ground, nrm, off, p, q, z0, z1): 
     q2 = np.empty(3)
     n_lit = lit.shape[0]
     for k in range(rx.shape[0]):
+        nrm[ground] = g_nrm[k]
+        off[ground] = g_off[k]
         for jdx in range(offsets[k], offsets[k + 1] + 1):
             j = seen[jdx] if jdx < offsets[k + 1] else ground
             d_rx = _side(nrm, off, j, rx[k])
@@ -146,20 +153,24 @@ def _double_kernel(tx, rx, offsets, seen, lit, ground, nrm, off, p, q, z0, z1): 
 
 
 def _group(tx, rx, node, plane_ids: list[np.ndarray], points: list[np.ndarray],
-           planes: Planes) -> PathGroup:
+           planes: Planes, ground: tuple[np.ndarray, np.ndarray]) -> PathGroup:
     m, k = len(node), len(plane_ids)
     verts = np.empty((m, k + 2, 3))
     verts[:, 0], verts[:, -1] = tx, rx[node]
     for b, pts in enumerate(points):
         verts[:, b + 1] = pts
     ids = np.stack(plane_ids, 1) if k else np.zeros((m, 0), np.int64)
-    letters = np.where(ids == planes.ground, "G", "W")
+    is_ground = ids == planes.ground
+    normal = planes.normal[ids]
+    normal[is_ground] = np.broadcast_to(ground[0][node][:, None], normal.shape)[is_ground]
+    letters = np.where(is_ground, "G", "W")
     label = np.array(["".join(row) for row in letters], dtype="<U8") if k else np.full(m, "L")
-    return PathGroup(node, verts, planes.normal[ids], np.full((m, k), -1, np.int64), label)
+    return PathGroup(node, verts, normal, np.full((m, k), -1, np.int64), label)
 
 
 def specular_paths(tx_m: np.ndarray, rx_m: np.ndarray, planes: Planes, seen, lit: np.ndarray,
-                   max_reflections: int) -> list[PathGroup]:
+                   max_reflections: int, ground: tuple[np.ndarray, np.ndarray] | None = None
+                   ) -> list[PathGroup]:
     """Direct and specular path candidates (not yet checked for occlusion), by the image
     method.
 
@@ -177,6 +188,9 @@ def specular_paths(tx_m: np.ndarray, rx_m: np.ndarray, planes: Planes, seen, lit
         Walls the transmitter lights.
     max_reflections : int
         Bounces per path, ground included.
+    ground : (normal [N, 3], offset [N]), optional
+        Each receiver's ground plane (:meth:`stages.lte.ground.Ground.plane_under`); default
+        z = 0 for all.
 
     Returns
     -------
@@ -185,17 +199,22 @@ def specular_paths(tx_m: np.ndarray, rx_m: np.ndarray, planes: Planes, seen, lit
     """
     tx, rx = np.asarray(tx_m, float), np.asarray(rx_m, float).reshape(-1, 3)
     offsets, seen_ids = seen
-    arrays = (planes.normal, planes.offset, planes.p, planes.q, planes.z0, planes.z1)
-    groups = [_group(tx, rx, np.arange(len(rx)), [], [], planes)]
+    if ground is None:
+        ground = (np.tile([0.0, 0.0, 1.0], (len(rx), 1)), np.zeros(len(rx)))
+    g = (np.ascontiguousarray(ground[0], float), np.ascontiguousarray(ground[1], float))
+    # the kernels write each receiver's ground plane into the ground row: work on copies
+    arrays = (planes.normal.copy(), planes.offset.copy(), planes.p, planes.q, planes.z0,
+              planes.z1)
+    groups = [_group(tx, rx, np.arange(len(rx)), [], [], planes, g)]
     if max_reflections >= 1:
-        k, i, qp = _single_kernel(tx, rx, offsets, seen_ids, planes.ground, *arrays)
+        k, i, qp = _single_kernel(tx, rx, offsets, seen_ids, planes.ground, *g, *arrays)
         groups.append(_group(tx, rx, np.array(k, np.int64), [np.array(i, np.int64)],
-                             [np.array(qp, float).reshape(-1, 3)], planes))
+                             [np.array(qp, float).reshape(-1, 3)], planes, g))
     if max_reflections >= 2:
         k, i, j, q1, q2 = _double_kernel(tx, rx, offsets, seen_ids,
-                                         np.asarray(lit, np.int64), planes.ground, *arrays)
+                                         np.asarray(lit, np.int64), planes.ground, *g, *arrays)
         groups.append(_group(tx, rx, np.array(k, np.int64),
                              [np.array(i, np.int64), np.array(j, np.int64)],
                              [np.array(q1, float).reshape(-1, 3),
-                              np.array(q2, float).reshape(-1, 3)], planes))
+                              np.array(q2, float).reshape(-1, 3)], planes, g))
     return groups

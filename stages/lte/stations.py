@@ -146,8 +146,8 @@ def read_base_stations(path: str | Path, default_height_m: float = 30.0,
     return BaseStations(ids, *arr.T, counts=counts)
 
 
-def place_in_frame(bs: BaseStations, frame: EnuFrame, max_range_m: float, source: str = ""
-                   ) -> tuple[BaseStations, np.ndarray]:
+def place_in_frame(bs: BaseStations, frame: EnuFrame, max_range_m: float, source: str = "",
+                   ground_height=None) -> tuple[BaseStations, np.ndarray]:
     """The base stations within range of the area and their antenna positions.
 
     Parameters
@@ -161,12 +161,14 @@ def place_in_frame(bs: BaseStations, frame: EnuFrame, max_range_m: float, source
         area can receive them (the same gate as :func:`in_range_rows`).
     source : str
         File name for the error message.
+    ground_height : callable, optional
+        Map points [M, 2] → ground height [M] (m) at the sites (terrain); default 0.
 
     Returns
     -------
     (BaseStations, ndarray [B, 3])
         The kept stations and their antenna ENU positions (m; up = ``height_m`` above the
-        frame's ground).
+        ground at the site).
 
     Raises
     ------
@@ -180,7 +182,12 @@ def place_in_frame(bs: BaseStations, frame: EnuFrame, max_range_m: float, source
     if not bs.ids:
         raise BaseStationError(f"{source}: no base station within lte.max_range_m = "
                                f"{max_range_m} m of the area")
-    enu[:, 2] = bs.height_m
+    ground = np.zeros(len(enu)) if ground_height is None else ground_height(enu[:, :2])
+    if not np.isfinite(ground).all():
+        off = [i for i, g in zip(bs.ids, ground, strict=True) if not np.isfinite(g)]
+        raise BaseStationError(f"{source}: base stations {', '.join(map(str, off))} lie off the "
+                               f"terrain (area.terrain_horizon_m too small?)")
+    enu[:, 2] = ground + bs.height_m
     return bs, enu
 
 

@@ -1,0 +1,76 @@
+"""Terrain on the Andorra (Encamp) scenario: cost and effect of the DEM, side by side in one run.
+
+Three variants of data/scenarios/andorra.toml: the terrain out to the default 20 km horizon,
+out to 2 km only (``area.terrain_horizon_m = 2000``, just enough to hold the ridge base
+stations 1.3 km out), and flat ground (no ``area.terrain``). Per variant: scene triangles,
+atlas seconds and rays, and at the road nodes the share of sky cells (above the 5° mask) whose
+first hit is the terrain or a building; then LTE coverage, integrity (faulty share, HPL
+median / p95) and the route verdict.
+"""
+
+from __future__ import annotations
+
+import resource
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.config import load_config
+from pipeline.runner import Runner
+from stages.atlas import SkyGrid, primary_rays
+from stages.scene import GROUND
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / "data" / "scenarios" / "andorra.toml"
+VARIANTS = {"terrain_20km": [], "terrain_2km": ["area.terrain_horizon_m=2000"],
+            "flat": ["area.terrain="]}  # 2 km: the nearest horizon that still holds the ridge sites
+
+
+def masking_shares(scene, nodes_enu_m: np.ndarray, grid: SkyGrid, chunk: int = 64) -> dict:
+    """Shares of node × cell rays whose first hit is the terrain (ground) or a building."""
+    counts = np.zeros(2, np.int64)
+    for i in range(0, len(nodes_enu_m), chunk):
+        hit = scene.raycasting.cast_rays(primary_rays(nodes_enu_m[i:i + chunk], grid))
+        prim = hit["primitive_ids"].numpy()
+        blocked = np.isfinite(hit["t_hit"].numpy())
+        kind = scene.kind[prim[blocked]]
+        counts += [(kind == GROUND).sum(), (kind != GROUND).sum()]
+    total = len(nodes_enu_m) * int(np.prod(grid.shape))
+    return {"terrain": round(counts[0] / total, 4), "buildings": round(counts[1] / total, 4)}
+
+
+def _variant(overrides: list[str], cache: Path) -> dict:
+    cfg = load_config(SCENARIO, overrides)
+    runner = Runner(cfg, cache, echo=lambda s: None)
+    reports = {r.stage: r for r in runner.run("route")}
+    atlas, lte, integ, route = (reports[s].summary for s in ("atlas", "lte", "integrity",
+                                                            "route"))
+    grid = SkyGrid(cfg.atlas.az_step_deg, cfg.atlas.el_step_deg, cfg.gps.el_mask_deg)
+    shares = masking_shares(runner.artifact("scene"), runner.artifact("nodes").enu_m, grid)
+    return {
+        "scene_triangles": reports["scene"].summary["triangles"],
+        "terrain": reports["terrain"].summary,
+        "atlas_s": atlas["seconds"], "atlas_rays": atlas["rays"],
+        "los_fraction": round(atlas["los_fraction"], 4),
+        "blocked_first_hit": shares,
+        "lte_received": round(lte["received_fraction"], 4),
+        "lte_median_abs_bias_m": round(lte["median_abs_bias_m"], 3),
+        "faulty_fraction": round(integ["fault_fraction"], 4),
+        "hpl_median_m": round(integ["hpl_median_m"], 2),
+        "hpl_p95_m": round(integ["hpl_p95_m"], 2),
+        "route_feasible": route["feasible"],
+        "route_candidates_feasible": f"{route['candidates_feasible']}/{route['candidates']}",
+        "route_min_fault_max": route["min_fault_max"], "route_min_hal_m": route["min_hal_m"],
+    }
+
+
+def run() -> dict:
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, overrides in VARIANTS.items():
+            out[name] = _variant(overrides, Path(tmp) / name)
+    out["peak_rss_gb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6, 2)
+    out["atlas_time_ratio_20km_vs_flat"] = round(out["terrain_20km"]["atlas_s"]
+                                                 / out["flat"]["atlas_s"], 2)
+    return out
