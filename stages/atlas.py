@@ -19,7 +19,8 @@ node's distance to the plane), excess ``2 d (u_c·n)`` (= ``t(1 − v·u)``; for
 ``2 d cos el cos Δaz``). The candidate is valid if the ray node → ``v_c`` hits that same wall
 at ``t_c`` (the specular point lies on the wall and the node sees it) and the ray from the
 specular point toward ``u_c`` is unobstructed. Of several valid reflections the best is the one
-with the smallest excess path: the earliest reflected arrival.
+with the smallest excess path: the earliest reflected arrival. Only walls reflect: roofs, the
+ground and the terrain (:mod:`stages.terrain`) block rays but are not GPS reflectors.
 """
 
 from __future__ import annotations
