@@ -16,7 +16,7 @@ def _raw_open3d_seconds(scene, nodes: np.ndarray, grid, chunk: int) -> tuple[flo
     rc = scene.raycasting
     seconds, rays = 0.0, 0
     for i in range(0, len(nodes), chunk):
-        part = nodes[i:i + chunk]
+        part = scene.local(nodes[i:i + chunk])
         primary = atlas_mod.primary_rays(part, grid)
         t0 = time.perf_counter()
         hit = rc.cast_rays(primary)

@@ -31,7 +31,8 @@ def masking_shares(scene, nodes_enu_m: np.ndarray, grid: SkyGrid, chunk: int = 6
     """Shares of node × cell rays whose first hit is the terrain (ground) or a building."""
     counts = np.zeros(2, np.int64)
     for i in range(0, len(nodes_enu_m), chunk):
-        hit = scene.raycasting.cast_rays(primary_rays(nodes_enu_m[i:i + chunk], grid))
+        hit = scene.raycasting.cast_rays(primary_rays(scene.local(nodes_enu_m[i:i + chunk]),
+                                                      grid))
         prim = hit["primitive_ids"].numpy()
         blocked = np.isfinite(hit["t_hit"].numpy())
         kind = scene.kind[prim[blocked]]

@@ -226,7 +226,8 @@ def primary_rays(nodes_enu_m: np.ndarray, grid: SkyGrid):
     Parameters
     ----------
     nodes_enu_m : ndarray [K, 3]
-        Ray origins (antenna positions), ENU m.
+        Ray origins (antenna positions), ENU m relative to the scene's
+        :attr:`~stages.scene.Scene.origin_m`.
     grid : SkyGrid
         The sky cells (C of them).
 
@@ -267,7 +268,7 @@ def wall_planes(scene: Scene) -> dict:
     -------
     dict of ndarray [T]
         ``az_deg`` (outward-normal azimuth), ``n_x``, ``n_y`` (normal), ``offset_m`` (p·n of the
-        plane's points).
+        plane's points, p relative to :attr:`Scene.origin_m`).
 
     Raises
     ------
@@ -280,7 +281,7 @@ def wall_planes(scene: Scene) -> dict:
     n = scene.normal
     return {"az_deg": (np.degrees(np.arctan2(n[:, 0], n[:, 1])) % 360.0),
             "n_x": n[:, 0].copy(), "n_y": n[:, 1].copy(),
-            "offset_m": (scene.vertices_m[scene.triangles[:, 0]] * n).sum(axis=1)}
+            "offset_m": (scene.local(scene.vertices_m[scene.triangles[:, 0]]) * n).sum(axis=1)}
 
 
 @numba.njit(cache=True, nogil=True)
@@ -328,7 +329,8 @@ def _candidates_kernel(t_hit, prim, kind, wall_az, n_x, n_y, offset, nodes, dirs
 
 def specular_candidates(scene: Scene, nodes_enu_m: np.ndarray, grid: SkyGrid, hit,
                         planes: dict | None = None) -> dict:
-    """Reflection candidates from the primary hits: one per primary ray that hit a wall.
+    """Reflection candidates from the primary hits: one per primary ray that hit a wall
+    (``nodes_enu_m`` and the rays relative to the scene's ``origin_m``, as :func:`primary_rays`).
 
     A vertical wall mirrors azimuth only, ``az_u = 2 α_n + 180° − az_v``, and keeps the
     elevation row, so the satellite cell follows without trigonometry. Returns arrays over
@@ -449,7 +451,7 @@ def compute_chunk(scene: Scene, nodes_enu_m: np.ndarray, grid: SkyGrid,
     """
     rc = scene.raycasting
     planes = wall_planes(scene) if planes is None else planes
-    nodes = np.asarray(nodes_enu_m, dtype=float).reshape(-1, 3)
+    nodes = scene.local(nodes_enu_m).reshape(-1, 3)  # ray casting in the scene's local frame
     k, c = len(nodes), int(np.prod(grid.shape))
     # 1. one ray per node and cell centre: LOS, and the first wall in every direction
     hit = rc.cast_rays(primary_rays(nodes, grid))

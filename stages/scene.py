@@ -18,6 +18,7 @@ import shapely
 KINDS = {"ground": 0, "wall": 1, "roof": 2, "floor": 3}
 GROUND, WALL, ROOF, FLOOR = (KINDS[k] for k in ("ground", "wall", "roof", "floor"))
 
+ORIGIN_STEP_M = 1000.0  # local origin of the float32 copy: the scene centre, to the kilometre
 _FACE_DTYPE = np.dtype([("n", "u1"), ("v", "<i4", (3,)), ("building_id", "<i4"), ("kind", "u1")])
 
 
@@ -47,14 +48,30 @@ class Scene:
         return len(self.triangles)
 
     @property
+    def origin_m(self) -> np.ndarray:
+        """Local origin [3] (m) of the float32 ray-casting copy: the centre of the vertices'
+        bounding box rounded to :data:`ORIGIN_STEP_M` (0 for a scene already centred), so that
+        ray casting does not depend on where the coordinates sit. Ray origins given to
+        :attr:`raycasting` are relative to it (:meth:`local`)."""
+        if len(self.vertices_m) == 0:
+            return np.zeros(3)
+        centre = 0.5 * (self.vertices_m.min(0) + self.vertices_m.max(0))
+        return np.round(centre / ORIGIN_STEP_M) * ORIGIN_STEP_M
+
+    def local(self, points_m) -> np.ndarray:
+        """Points [..., 3] (ENU m) relative to :attr:`origin_m`, float64."""
+        return np.asarray(points_m, dtype=float) - self.origin_m
+
+    @property
     def raycasting(self):
-        """The ``open3d.t.geometry.RaycastingScene`` of this mesh (built once, lazily)."""
+        """The ``open3d.t.geometry.RaycastingScene`` of this mesh (built once, lazily), in
+        coordinates relative to :attr:`origin_m`."""
         if self._raycasting is None:
             import open3d as o3d
 
             rc = o3d.t.geometry.RaycastingScene()
             rc.add_triangles(
-                o3d.core.Tensor(self.vertices_m.astype(np.float32)),
+                o3d.core.Tensor(self.local(self.vertices_m).astype(np.float32)),
                 o3d.core.Tensor(self.triangles.astype(np.uint32)))
             self._raycasting = rc
         return self._raycasting

@@ -31,6 +31,7 @@ import numpy as np
 import shapely
 
 from stages.frames import EnuFrame
+from stages.scene import ORIGIN_STEP_M
 
 SRTM_VOID = -32768
 TERRAIN_HORIZON_M = 20000.0  # issue 16: ridges 20 km out still mask a few degrees of sky
@@ -318,9 +319,15 @@ class TerrainSurface:
         self.normal = nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
         self.offset = np.einsum("ij,ij->i", self.normal, v[:, 0])
         self.top_m = float(self.vertices_m[:, 2].max()) + 100.0
+        # a local origin for the float32 copy, as stages.scene.Scene.origin_m
+        self._origin = np.zeros(3)
+        if len(self.vertices_m):
+            c = 0.5 * (self.vertices_m.min(0) + self.vertices_m.max(0))
+            self._origin = np.round(c / ORIGIN_STEP_M) * ORIGIN_STEP_M
         self._scene = o3d.t.geometry.RaycastingScene()
-        self._scene.add_triangles(o3d.core.Tensor(self.vertices_m.astype(np.float32)),
-                                  o3d.core.Tensor(self.triangles.astype(np.uint32)))
+        self._scene.add_triangles(
+            o3d.core.Tensor((self.vertices_m - self._origin).astype(np.float32)),
+            o3d.core.Tensor(self.triangles.astype(np.uint32)))
 
     @property
     def is_flat(self) -> bool:
@@ -332,7 +339,8 @@ class TerrainSurface:
         import open3d as o3d
 
         xy = np.asarray(xy_m, float).reshape(-1, 2)
-        rays = np.column_stack([xy, np.full(len(xy), self.top_m), np.zeros((len(xy), 2)),
+        rays = np.column_stack([xy - self._origin[:2], np.full(len(xy), self.top_m)
+                                - self._origin[2], np.zeros((len(xy), 2)),
                                 -np.ones(len(xy))]).astype(np.float32)
         hit = self._scene.cast_rays(o3d.core.Tensor(rays))
         ids = hit["primitive_ids"].numpy().astype(np.int64)

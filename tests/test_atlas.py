@@ -8,6 +8,7 @@ import time
 import numpy as np
 import pytest
 import shapely
+import shapely.affinity
 
 from stages.atlas import SkyGrid, compute
 from stages.frames import F_L1_HZ
@@ -229,3 +230,32 @@ def test_storage_encoding_roundtrip():
         np.testing.assert_array_equal(np.isnan(back), np.isnan(floats[2][j]))
         np.testing.assert_allclose(back, np.minimum(floats[2][j], 254 * step),
                                    atol=step / 2 + 1e-4)
+
+
+def _shifted_atlas(city, nodes, shift):
+    b = city.buildings
+    feet = [shapely.affinity.translate(g, *shift[:2]) for g in b.geometry]
+    scene = scene_from_footprints(feet, b["height_m"].to_numpy() + shift[2],
+                                  base_m=b["base_m"].to_numpy() + shift[2])
+    return compute(scene, nodes.enu_m[::16] + shift)
+
+
+def test_atlas_does_not_depend_on_where_the_coordinates_sit(helsinki_city, helsinki_nodes,
+                                                             monkeypatch):
+    """The demo's buildings and 101 nodes at the origin and 58 km away: the same LOS cells and
+    reflections (excess and loss to 0.1 mm / 1e-4 dB, far below their
+    storage steps), because ray casting runs in the scene's local frame."""
+    from stages import scene as scene_mod
+
+    near = _shifted_atlas(helsinki_city, helsinki_nodes, np.zeros(3))
+    shift = np.array([50000.0, -30000.0, 0.0])
+    far = _shifted_atlas(helsinki_city, helsinki_nodes, shift)
+    assert np.array_equal(near.los, far.los)
+    present = np.isfinite(near.nlos_excess_m)
+    assert present.sum() > 10000 and np.array_equal(present, np.isfinite(far.nlos_excess_m))
+    assert np.abs(near.nlos_excess_m - far.nlos_excess_m)[present].max() < 1e-4
+    assert np.abs(near.reflection_loss_db - far.reflection_loss_db)[present].max() < 1e-4
+    monkeypatch.setattr(scene_mod, "ORIGIN_STEP_M", 1e9)  # no local origin: float32 at 58 km
+    raw = _shifted_atlas(helsinki_city, helsinki_nodes, shift)
+    assert not (np.array_equal(near.los, raw.los)
+                and np.array_equal(present, np.isfinite(raw.nlos_excess_m)))

@@ -7,7 +7,7 @@ from stages.scene import GROUND, ROOF, WALL, Scene, scene_from_footprints
 
 
 def _cast(scene: Scene, origins, directions):
-    rays = np.hstack([np.asarray(origins, float), np.asarray(directions, float)])
+    rays = np.hstack([scene.local(origins), np.asarray(directions, float)])
     hit = scene.raycasting.cast_rays(o3d.core.Tensor(rays.astype(np.float32)))
     return hit["t_hit"].numpy(), hit["primitive_ids"].numpy()
 

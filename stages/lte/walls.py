@@ -82,7 +82,7 @@ def _first_hit_quads(scene: Scene, quads: WallQuads, origins: np.ndarray,
     import open3d as o3d
 
     rays = np.empty((len(origins), 6), dtype=np.float32)
-    rays[:, :3], rays[:, 3:] = origins, directions
+    rays[:, :3], rays[:, 3:] = scene.local(origins), directions
     hit = scene.raycasting.cast_rays(o3d.core.Tensor.from_numpy(rays))
     t = hit["t_hit"].numpy()
     prim = np.where(np.isfinite(t), hit["primitive_ids"].numpy(), 0).astype(np.int64)
@@ -170,7 +170,7 @@ def legs_clear(scene: Scene, starts: list[np.ndarray], ends: list[np.ndarray]) -
     length = np.linalg.norm(vec, axis=1, keepdims=True)
     unit = vec / np.maximum(length, 1e-9)
     rays = np.empty((len(a), 6), dtype=np.float32)
-    rays[:, :3] = a + EPS_LEG_M * unit
+    rays[:, :3] = scene.local(a + EPS_LEG_M * unit)
     rays[:, 3:] = unit * np.maximum(length - 2 * EPS_LEG_M, 0.0)
     hit = scene.raycasting.test_occlusions(o3d.core.Tensor.from_numpy(rays), tnear=0.0,
                                            tfar=1.0).numpy().astype(bool)
