@@ -5,17 +5,26 @@ ground — the terrain where ``area.terrain`` is set; default ``roads.receiver_h
 The city and scene stages are built (or reused) as for a route; the atlas of the points is
 computed directly (not cached) and written as ``points_sky.csv`` (per point: LOS,
 reflected-only and blocked shares of the sky above the mask, whether it lies inside a building
-footprint) and one polar sky plot per point.
+footprint) and one polar sky plot per point. With ``gps.ephemeris`` set, the points also get
+the trip window's integrity, as the road nodes do (GPS from the atlas and the sky stage, LTE
+traced from ``lte.base_stations`` when set, MHSS): per point and epoch in
+``points_epochs.csv`` (HPL, fault, availability, satellites in line of sight / NLOS tracked /
+NLOS dropped / blocked, LTE stations received), summarised per point in ``points_sky.csv`` and
+``points.geojson``.
 """
 
 from __future__ import annotations
 
 import csv
+import json
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from stages import atlas as atlas_mod
+from stages import lte as lte_mod
+from stages import mhss as mhss_mod
 from stages.nodes import points_in_footprints
 from stages.terrain import TerrainSurface
 
@@ -67,15 +76,19 @@ def sky_at_points(runner, points_path: Path, out_dir: Path) -> Path:
     a = cfg.atlas
     atlas = atlas_mod.compute(scene.build_bvh(), enu, a.az_step_deg, a.el_step_deg,
                               cfg.gps.el_mask_deg)
-    shares = atlas_mod.sky_fractions(atlas)
+    shares = {k: np.round(v, 4) for k, v in atlas_mod.sky_fractions(atlas).items()}
     out_dir.mkdir(parents=True, exist_ok=True)
+    if cfg.gps.ephemeris:
+        per_epoch = _integrity_at(runner, atlas, enu)
+        _write_epochs(out_dir / "points_epochs.csv", names, per_epoch)
+        shares.update(_point_summary(per_epoch))
     table = out_dir / "points_sky.csv"
     with open(table, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["name", "lat", "lon", "height_m", "inside_building", *shares])
         for k, name in enumerate(names):
-            w.writerow([name, *points[k], bool(inside[k]),
-                        *(round(float(v[k]), 4) for v in shares.values())])
+            w.writerow([name, *points[k], bool(inside[k]), *(v[k] for v in shares.values())])
+    _write_geojson(out_dir / "points.geojson", names, points, inside, shares)
     for k in range(min(len(names), MAX_PLOTS)):
         atlas_mod.plot_node_sky(atlas, k, out_dir / f"sky_{k + 1:03d}.png",
                                 title=f"{names[k]}" + (" (inside a building footprint: its "
@@ -85,3 +98,74 @@ def sky_at_points(runner, points_path: Path, out_dir: Path) -> Path:
               f"footprint (e.g. {names[int(np.flatnonzero(inside)[0])]}): their sky is "
               f"blocked by that building")
     return table
+
+
+def _integrity_at(runner, atlas, enu: np.ndarray) -> dict:
+    """Per point × epoch integrity arrays [P, T] of the trip window (``times_utc`` [T])."""
+    from pipeline.steps.integrity import gps_receiver, integrity_params
+    from pipeline.steps.lte import stations_in_scene, trace_rows
+
+    cfg = runner.cfg
+    sky = runner.artifact("sky")
+    scene = runner.artifact("scene")
+    if cfg.lte.base_stations:
+        bs, tx = stations_in_scene(cfg, runner.artifact("city").frame, scene)
+        table = trace_rows(scene, lte_mod.SceneGeometry(scene), enu, tx, bs.tx_power_dbm,
+                           bs.frequency_hz, cfg.section("lte"))
+        sigma = lte_mod.sigma_received_m(table["power_dbm"], table["received"])
+        ranging = mhss_mod.LteRanging(tx, np.isfinite(sigma), table["bias_m"], sigma)
+    else:
+        empty = np.zeros((len(enu), 0))
+        ranging = mhss_mod.LteRanging(np.zeros((0, 3)), empty.astype(bool), empty, empty)
+    m = mhss_mod.build_measurements(atlas, np.arange(len(enu)), enu,
+                                    mhss_mod.SatelliteSky(sky.az_deg, sky.el_deg, sky.usable),
+                                    ranging, cfg.gps.sigma_ura_m, gps_receiver(cfg))
+    r = mhss_mod.solve(m.G, m.sigma_m, m.bias_m, m.valid, integrity_params(cfg))
+    above = np.broadcast_to(sky.usable.sum(axis=1), r.hpl_m.shape)
+    return {"times_utc": sky.times_utc, "hpl_m": r.hpl_m, "fault": r.fault,
+            "available": r.available, "n_gps_los": m.n_gps_los, "n_gps_nlos": m.n_gps_nlos,
+            "n_gps_dropped": m.n_gps_dropped,
+            "n_gps_blocked": above - m.n_gps_los - m.n_gps_nlos - m.n_gps_dropped,
+            "n_lte": m.n_lte}
+
+
+def _write_epochs(path: Path, names: list[str], e: dict) -> None:
+    cols = [c for c in e if c != "times_utc"]
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["name", "time_utc", *cols])
+        for k, name in enumerate(names):
+            for t, when in enumerate(e["times_utc"]):
+                w.writerow([name, np.datetime_as_string(when, unit="s") + "Z",
+                            *(_cell(e[c][k, t]) for c in cols)])
+
+
+def _cell(v):
+    return round(float(v), 3) if isinstance(v, float | np.floating) else int(v)
+
+
+def _point_summary(e: dict) -> dict:
+    """Per point [P]: HPL median / max over the available epochs, fault and availability
+    shares, median satellite counts."""
+    hpl = np.where(e["available"], e["hpl_m"], np.nan)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a point never available: NaN
+        out = {"hpl_median_m": np.round(np.nanmedian(hpl, axis=1), 2),
+               "hpl_max_m": np.round(np.nanmax(hpl, axis=1), 2)}
+    out["fault_share"] = np.round(e["fault"].mean(axis=1), 4)
+    out["available_share"] = np.round(e["available"].mean(axis=1), 4)
+    for c in ("n_gps_los", "n_gps_nlos", "n_gps_dropped", "n_gps_blocked", "n_lte"):
+        out[f"median_{c}"] = np.median(e[c], axis=1)
+    return out
+
+
+def _write_geojson(path: Path, names, points: np.ndarray, inside: np.ndarray,
+                   shares: dict) -> None:
+    features = [{"type": "Feature",
+                 "geometry": {"type": "Point", "coordinates": [points[k, 1], points[k, 0]]},
+                 "properties": {"name": name, "height_m": points[k, 2],
+                                "inside_building": bool(inside[k]),
+                                **{c: (None if not np.isfinite(v[k]) else float(v[k]))
+                                   for c, v in shares.items()}}}
+                for k, name in enumerate(names)]
+    path.write_text(json.dumps({"type": "FeatureCollection", "features": features}))

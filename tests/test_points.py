@@ -36,6 +36,26 @@ def test_points_equal_the_atlas_at_road_nodes_and_flag_buildings(tmp_path, capsy
     assert got[3]["inside_building"] == "True" and float(got[3]["blocked_fraction"]) == 1.0
     assert "1 of 4 points lie inside a building footprint" in capsys.readouterr().out
     assert len(list((tmp_path / "out").glob("sky_*.png"))) == 4
+    # the trip window's integrity at those nodes: the integrity stage's own rows (HPL to 0.2 %:
+    # the stage reads the stored atlas, excess in cm and losses in 0.05 / 0.2 dB steps)
+    integ = runner.artifact("integrity")
+    epochs = list(csv.DictReader((tmp_path / "out" / "points_epochs.csv").read_text()
+                                 .splitlines()))
+    t = integ.hpl_m.shape[1]
+    assert len(epochs) == 4 * t
+    for k, node in enumerate(picks.index):
+        rows = epochs[k * t:(k + 1) * t]
+        hpl = np.array([float(r["hpl_m"]) for r in rows])
+        assert hpl == pytest.approx(integ.hpl_m[node], rel=2e-3, nan_ok=True)
+        assert [r["fault"] == "1" for r in rows] == list(integ.fault[node])
+        assert [int(r["n_gps_los"]) for r in rows] == list(integ.n_gps_los[node])
+        assert float(got[k]["fault_share"]) == pytest.approx(integ.fault[node].mean(), abs=1e-4)
+    import json
+
+    features = json.loads((tmp_path / "out" / "points.geojson").read_text())["features"]
+    assert [f["properties"]["name"] for f in features][-1] == "in a building"
+    assert features[0]["geometry"]["coordinates"] == pytest.approx(
+        [picks.iloc[0].lon_deg, picks.iloc[0].lat_deg])
 
 
 def test_bad_points_files_name_the_line(tmp_path):

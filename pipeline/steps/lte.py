@@ -23,6 +23,32 @@ def base_station_source(cfg: Config) -> Path:
     return cfg.input_file("lte.base_stations")
 
 
+def trace_rows(scene, geometry: lte_mod.SceneGeometry, rx: np.ndarray, tx_enu: np.ndarray,
+               tx_power_dbm: np.ndarray, frequency_hz: np.ndarray, lte: dict,
+               lit_of=None) -> dict:
+    """The channel table (:func:`stages.lte.channel_table`) of receivers ``rx`` [K, 3] against
+    every base station in range, with the ``[lte]`` settings ``lte``; ``lit_of(j)`` gives
+    station j's lit walls when the caller caches them."""
+    seen = lte_mod.walls_seen_from_points(scene, geometry.quads, rx)
+    paths_by_bs = []
+    for j in range(len(tx_enu)):
+        rows = lte_mod.in_range_rows(rx, tx_enu[j], lte["max_range_m"])
+        paths = [None] * len(rx)
+        paths_by_bs.append(paths)
+        if len(rows) == 0:
+            continue
+        lit = (lit_of(j) if lit_of is not None else
+               lte_mod.walls_lit_from(scene, geometry.quads, tx_enu[j], lte["rays"]))
+        found = lte_mod.propagation_paths(
+            scene, tx_enu[j], rx[rows], frequency_hz[j], lte["max_reflections"],
+            lte["path_loss_threshold_db"], lte["rays"], geometry,
+            lte_mod.subset_rows(*seen, rows), lit, lte["diffraction"], lte["max_diffractions"],
+            lte["tx_polarization"], lte["rx_polarization"])
+        for r, path in zip(rows, found, strict=True):
+            paths[r] = path
+    return lte_mod.channel_table(paths_by_bs, rx, tx_enu, tx_power_dbm, MAX_PATHS)
+
+
 def _chunk(i0: int, i1: int, zarr_path: str, scene_dir: str, nodes_dir: str,
            tx_enu: np.ndarray, tx_power_dbm: np.ndarray, frequency_hz: np.ndarray,
            lte: dict) -> dict:
@@ -32,25 +58,11 @@ def _chunk(i0: int, i1: int, zarr_path: str, scene_dir: str, nodes_dir: str,
     scene = worker_cached(("scene", scene_dir), lambda: warm_scene(Path(scene_dir)))
     geometry = worker_cached(("geometry", scene_dir), lambda: lte_mod.SceneGeometry(scene))
     rx = worker_cached(("nodes", nodes_dir), lambda: node_positions(Path(nodes_dir)))[i0:i1]
-    seen = lte_mod.walls_seen_from_points(scene, geometry.quads, rx)
-    paths_by_bs = []
-    for j in range(len(tx_enu)):
-        rows = lte_mod.in_range_rows(rx, tx_enu[j], lte["max_range_m"])
-        paths = [None] * len(rx)
-        paths_by_bs.append(paths)
-        if len(rows) == 0:
-            continue
-        lit = worker_cached(("lit", scene_dir, tuple(tx_enu[j]), lte["rays"]),
-                            lambda j=j: lte_mod.walls_lit_from(scene, geometry.quads, tx_enu[j],
-                                                               lte["rays"]))
-        found = lte_mod.propagation_paths(
-            scene, tx_enu[j], rx[rows], frequency_hz[j], lte["max_reflections"],
-            lte["path_loss_threshold_db"], lte["rays"], geometry,
-            lte_mod.subset_rows(*seen, rows), lit, lte["diffraction"], lte["max_diffractions"],
-            lte["tx_polarization"], lte["rx_polarization"])
-        for r, path in zip(rows, found, strict=True):
-            paths[r] = path
-    table = lte_mod.channel_table(paths_by_bs, rx, tx_enu, tx_power_dbm, MAX_PATHS)
+    table = trace_rows(scene, geometry, rx, tx_enu, tx_power_dbm, frequency_hz, lte,
+                       lambda j: worker_cached(
+                           ("lit", scene_dir, tuple(tx_enu[j]), lte["rays"]),
+                           lambda: lte_mod.walls_lit_from(scene, geometry.quads, tx_enu[j],
+                                                          lte["rays"])))
     root = zarr.open_group(zarr_path, mode="r+")
     for name, arr in table.items():
         root[name][i0:i1] = arr
@@ -75,15 +87,22 @@ def _open_group(zpath: Path, bs: lte_mod.BaseStations, enu: np.ndarray, n_nodes:
         "path_gain": ((n_nodes, b, p), (c, b, p), "complex64", 0j)}, attrs)
 
 
+def stations_in_scene(cfg: Config, frame, scene) -> tuple[lte_mod.BaseStations, np.ndarray]:
+    """The base stations of ``lte.base_stations`` within range and their antenna ENU positions
+    (m), above the scene's ground at each site."""
+    lc = cfg.lte
+    source = base_station_source(cfg)
+    bs = lte_mod.read_base_stations(source, lc.default_height_m, lc.tx_power_dbm,
+                                    lc.frequency_hz)
+    ground = lte_mod.Ground(scene)
+    return lte_mod.place_in_frame(bs, frame, lc.max_range_m, str(source),
+                                  None if ground.is_flat else ground.height_m)
+
+
 def build(ctx: Context) -> dict:
     """Trace every node chunk (resuming finished ones); returns coverage and path figures."""
     lc = ctx.cfg.lte
-    source = base_station_source(ctx.cfg)
-    bs = lte_mod.read_base_stations(source, lc.default_height_m, lc.tx_power_dbm,
-                                    lc.frequency_hz)
-    ground = lte_mod.Ground(ctx.upstream("scene"))
-    bs, enu = lte_mod.place_in_frame(bs, ctx.upstream("city").frame, lc.max_range_m,
-                                     str(source), None if ground.is_flat else ground.height_m)
+    bs, enu = stations_in_scene(ctx.cfg, ctx.upstream("city").frame, ctx.upstream("scene"))
     n_nodes, c = len(load_nodes(ctx.paths["nodes"]).nodes), lc.chunk_nodes
     zpath = ctx.out_dir / "lte.zarr"
     _open_group(zpath, bs, enu, n_nodes, c)
