@@ -14,31 +14,13 @@ import resource
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
 from pipeline.config import load_config
 from pipeline.runner import Runner
-from stages.atlas import SkyGrid, primary_rays
-from stages.scene import GROUND
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "data" / "scenarios" / "andorra.toml"
 VARIANTS = {"terrain_20km": [], "terrain_2km": ["area.terrain_horizon_m=2000"],
             "flat": ["area.terrain="]}  # 2 km: the nearest horizon that still holds the ridge sites
-
-
-def masking_shares(scene, nodes_enu_m: np.ndarray, grid: SkyGrid, chunk: int = 64) -> dict:
-    """Shares of node × cell rays whose first hit is the terrain (ground) or a building."""
-    counts = np.zeros(2, np.int64)
-    for i in range(0, len(nodes_enu_m), chunk):
-        hit = scene.raycasting.cast_rays(primary_rays(scene.local(nodes_enu_m[i:i + chunk]),
-                                                      grid))
-        prim = hit["primitive_ids"].numpy()
-        blocked = np.isfinite(hit["t_hit"].numpy())
-        kind = scene.kind[prim[blocked]]
-        counts += [(kind == GROUND).sum(), (kind != GROUND).sum()]
-    total = len(nodes_enu_m) * int(np.prod(grid.shape))
-    return {"terrain": round(counts[0] / total, 4), "buildings": round(counts[1] / total, 4)}
 
 
 def _variant(overrides: list[str], cache: Path) -> dict:
@@ -47,14 +29,15 @@ def _variant(overrides: list[str], cache: Path) -> dict:
     reports = {r.stage: r for r in runner.run("route")}
     atlas, lte, integ, route = (reports[s].summary for s in ("atlas", "lte", "integrity",
                                                             "route"))
-    grid = SkyGrid(cfg.atlas.az_step_deg, cfg.atlas.el_step_deg, cfg.gps.el_mask_deg)
-    shares = masking_shares(runner.artifact("scene"), runner.artifact("nodes").enu_m, grid)
     return {
         "scene_triangles": reports["scene"].summary["triangles"],
         "terrain": reports["terrain"].summary,
         "atlas_s": atlas["seconds"], "atlas_rays": atlas["rays"],
         "los_fraction": round(atlas["los_fraction"], 4),
-        "blocked_first_hit": shares,
+        "blocked_first_hit": {
+            "terrain": round(atlas["blocked_by_terrain_fraction"], 4),
+            "buildings": round(1 - atlas["los_fraction"] - atlas["blocked_by_terrain_fraction"]
+                               - atlas["blocked_by_structure_fraction"], 4)},
         "lte_received": round(lte["received_fraction"], 4),
         "lte_median_abs_bias_m": round(lte["median_abs_bias_m"], 3),
         "faulty_fraction": round(integ["fault_fraction"], 4),

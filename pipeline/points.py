@@ -76,7 +76,10 @@ def sky_at_points(runner, points_path: Path, out_dir: Path) -> Path:
     a = cfg.atlas
     atlas = atlas_mod.compute(scene.build_bvh(), enu, a.az_step_deg, a.el_step_deg,
                               cfg.gps.el_mask_deg)
-    shares = {k: np.round(v, 4) for k, v in atlas_mod.sky_fractions(atlas).items()}
+    grid = atlas_mod.SkyGrid(a.az_step_deg, a.el_step_deg, cfg.gps.el_mask_deg)
+    shares = {k: np.round(v, 4) for k, v in {**atlas_mod.sky_fractions(atlas),
+                                             **atlas_mod.blocking_shares(scene, enu, grid)
+                                             }.items()}
     out_dir.mkdir(parents=True, exist_ok=True)
     if cfg.gps.ephemeris:
         per_epoch = _integrity_at(runner, atlas, enu)

@@ -33,7 +33,7 @@ import numpy as np
 
 from stages.frames import F_L1_HZ, unit_from_azel
 from stages.materials import circular_losses_db, reflection_loss_db
-from stages.scene import WALL, Scene
+from stages.scene import GROUND, STRUCTURE, WALL, Scene
 
 _SURFACE_OFFSET_M = 0.01  # lift ray origins off a surface against self-hits (float32 Embree)
 # L1 concrete reflection losses (total, co-, cross-polar) tabulated over cos(incidence);
@@ -425,6 +425,48 @@ def _best_buffers(n: int) -> tuple[np.ndarray, np.ndarray]:
     return _SCRATCH.best, _SCRATCH.un
 
 
+def first_hit_counts(scene: Scene, hit, los: np.ndarray) -> dict:
+    """Blocked primary rays whose first hit is the terrain (``terrain_cells``, the ground) or a
+    raised structure (``structure_cells``); a key only where its count is not zero."""
+    first = scene.kind[hit["primitive_ids"].numpy()[~los].astype(np.int64)]
+    counts = {"terrain_cells": int((first == GROUND).sum()),
+              "structure_cells": int((first == STRUCTURE).sum())}
+    return {key: n for key, n in counts.items() if n}
+
+
+def blocking_shares(scene: Scene, nodes_enu_m: np.ndarray, grid: SkyGrid,
+                    chunk_nodes: int = 64) -> dict:
+    """Per node, the share of sky cells whose direct ray first meets the terrain (the
+    ground), a raised structure, or a building.
+
+    Parameters
+    ----------
+    scene : Scene
+    nodes_enu_m : ndarray [K, 3]
+        Antenna positions, ENU m.
+    grid : SkyGrid
+
+    Returns
+    -------
+    dict of ndarray [K]
+        ``blocked_by_terrain_fraction``, ``blocked_by_structure_fraction``,
+        ``blocked_by_buildings_fraction``.
+    """
+    nodes = scene.local(nodes_enu_m).reshape(-1, 3)
+    out = np.zeros((3, len(nodes)))
+    c = int(np.prod(grid.shape))
+    for i in range(0, len(nodes), chunk_nodes):
+        hit = scene.raycasting.cast_rays(primary_rays(nodes[i:i + chunk_nodes], grid))
+        blocked = np.isfinite(hit["t_hit"].numpy()).reshape(-1, c)
+        kind = scene.kind[np.where(blocked.ravel(), hit["primitive_ids"].numpy(), 0)
+                          .astype(np.int64)].reshape(-1, c)
+        for j, is_kind in enumerate((kind == GROUND, kind == STRUCTURE,
+                                     (kind != GROUND) & (kind != STRUCTURE))):
+            out[j, i:i + chunk_nodes] = (blocked & is_kind).mean(axis=1)
+    return dict(zip(("blocked_by_terrain_fraction", "blocked_by_structure_fraction",
+                     "blocked_by_buildings_fraction"), out, strict=True))
+
+
 def compute_chunk(scene: Scene, nodes_enu_m: np.ndarray, grid: SkyGrid,
                   planes: dict | None = None, quantised: bool = False):
     """Atlas arrays of K nodes, and the ray counts.
@@ -447,7 +489,8 @@ def compute_chunk(scene: Scene, nodes_enu_m: np.ndarray, grid: SkyGrid,
     -------
     (los, excess, losses, rays)
         ``los`` bool [K, E, A]; ``excess`` [K, E, A] (m, NaN: none); ``losses`` [3, K, E, A]
-        (total, co-polar, cross-polar, dB); ``rays`` counts by kind.
+        (total, co-polar, cross-polar, dB); ``rays`` counts by kind (and
+        :func:`first_hit_counts`).
     """
     rc = scene.raycasting
     planes = wall_planes(scene) if planes is None else planes
@@ -479,7 +522,7 @@ def compute_chunk(scene: Scene, nodes_enu_m: np.ndarray, grid: SkyGrid,
                               quantised)
     shape = (k, *grid.shape)
     rays = {"primary": k * c, "validation": len(flat), "sky_leg": len(flat),
-            "excess_beyond_range": beyond}
+            "excess_beyond_range": beyond, **first_hit_counts(scene, hit, los)}
     return los.reshape(shape), excess.reshape(shape), losses.reshape(3, *shape), rays
 
 

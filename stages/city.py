@@ -429,6 +429,7 @@ def build_city(
     buildings_file: str | Path | None = None,
     columns: dict | None = None,
     bbox_deg: tuple[float, float, float, float] | None = None,
+    structures_file: str | Path | None = None,
 ) -> City:
     """Read an OSM file into a :class:`City` in a local ENU map.
 
@@ -444,6 +445,9 @@ def build_city(
         absent: the defaults of :mod:`stages.gis`).
     bbox_deg : (south, west, north, east) to clip to: road nodes inside it (the largest
         connected part kept), buildings whose centroid is inside it.
+    structures_file : a GIS file of raised structures (bridges, viaducts, overhangs; same
+        reader and columns as ``buildings_file``), added to the buildings with
+        ``structure = True`` (the scene makes them non-reflecting slabs).
 
     Raises
     ------
@@ -460,6 +464,14 @@ def build_city(
             tags, gis_counts = read_building_file(buildings_file, **(columns or {}))
         except GisError as exc:
             raise CityError(str(exc)) from None
+    if structures_file is not None:
+        try:
+            extra, _ = read_building_file(structures_file, **(columns or {}))
+        except GisError as exc:
+            raise CityError(str(exc)) from None
+        extra["id"] = [f"structure:{i}" for i in range(len(extra))]
+        frames = [] if tags is None else [tags.assign(structure=False)]
+        tags = pd.concat([*frames, extra.assign(structure=True)], ignore_index=True)
     if bbox_deg is not None:
         tags, graph = clip_to_bbox(tags, graph, bbox_deg, path)
     if tags is None or len(tags) == 0:
@@ -485,6 +497,8 @@ def build_city(
         "height_m": rows["height_m"].to_numpy()[~low],
         "base_m": rows["base_m"].to_numpy()[~low],
         "height_source": rows["height_source"].to_numpy()[~low],
+        **({"structure": tags["structure"].loc[polys.index].to_numpy(bool)[~low]}
+           if "structure" in tags else {}),
     }, geometry=shapely.orient_polygons(polys.to_numpy()[~low]), crs=map_proj_string(frame))
     if len(buildings) == 0:
         raise CityError(f"{path}: no usable building footprint remains after cleaning {counts}")
@@ -492,6 +506,8 @@ def build_city(
     counts.update({f"height_{k}": int(v) for k, v in
                    buildings["height_source"].value_counts().items()})
     counts["buildings"] = len(buildings)
+    if "structure" in buildings:
+        counts["structures"] = int(buildings["structure"].sum())
     counts["default_levels_used"] = heights.attrs["default_levels"]
     for key, value in gis_counts.items():  # (counts is a Counter: update() would add)
         counts[key] = value

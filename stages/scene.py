@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 import shapely
 
-KINDS = {"ground": 0, "wall": 1, "roof": 2, "floor": 3}
-GROUND, WALL, ROOF, FLOOR = (KINDS[k] for k in ("ground", "wall", "roof", "floor"))
+KINDS = {"ground": 0, "wall": 1, "roof": 2, "floor": 3, "structure": 4}
+GROUND, WALL, ROOF, FLOOR, STRUCTURE = (KINDS[k] for k in ("ground", "wall", "roof", "floor",
+                                                          "structure"))
 
 ORIGIN_STEP_M = 1000.0  # local origin of the float32 copy: the scene centre, to the kilometre
 _FACE_DTYPE = np.dtype([("n", "u1"), ("v", "<i4", (3,)), ("building_id", "<i4"), ("kind", "u1")])
@@ -209,6 +210,7 @@ def scene_from_footprints(
     base_m=None,
     building_ids=None,
     terrain: tuple[np.ndarray, np.ndarray] | None = None,
+    structure=None,
 ) -> Scene:
     """Extrude footprints into a closed mesh over a ground plane at z = 0, or over terrain.
 
@@ -222,6 +224,8 @@ def scene_from_footprints(
     building_ids : id per footprint [B] stored on its triangles (default 0..B-1).
     terrain : (vertices_m [V, 3], triangles [T, 3], CCW from above) replacing the ground plane
         (:func:`stages.terrain.terrain_mesh`); heights and bases are then absolute ENU up.
+    structure : bool per footprint [B]: raised structures (bridges, viaducts), every triangle
+        of kind ``STRUCTURE`` — they occlude, and reflect nothing (walls alone are reflectors).
     """
     heights = np.asarray(heights_m, dtype=float)
     base = np.zeros(len(polygons_enu)) if base_m is None else np.asarray(base_m, dtype=float)
@@ -234,6 +238,8 @@ def scene_from_footprints(
             if heights[i] <= base[i]:
                 raise ValueError(f"footprint {i}: height {heights[i]} m is not above its base")
             t, n, k = building_triangles(part, base[i], heights[i])
+            if structure is not None and structure[i]:
+                k = np.full(len(k), STRUCTURE, np.uint8)
             tris.append(t)
             normals.append(n)
             kinds.append(k)

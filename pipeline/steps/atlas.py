@@ -77,7 +77,9 @@ def build(ctx: Context) -> dict:
             "los_fraction": sum(r["los_cells"] for r in res) / max(cells, 1),
             "reflected_only_fraction": sum(r["reflected_only_cells"] for r in res) / max(cells, 1),
             "size_mb": round(size / 1e6, 2), "bytes_per_node": round(size / max(n_nodes, 1)),
-            "excess_beyond_range": sum(r["excess_beyond_range"] for r in res)}
+            "excess_beyond_range": sum(r["excess_beyond_range"] for r in res),
+            **{f"blocked_by_{what}_fraction": sum(r.get(f"{what}_cells", 0) for r in res)
+               / max(cells, 1) for what in ("terrain", "structure")}}
 
 
 def load_atlas(d: Path) -> atlas_mod.Atlas:
@@ -96,9 +98,12 @@ def load_atlas(d: Path) -> atlas_mod.Atlas:
 
 def describe(s: dict) -> str:
     """The summary line."""
+    first = "".join(f", blocked first by {what} {s[f'blocked_by_{what}_fraction']:.1%}"
+                    for what in ("terrain", "structure")
+                    if s.get(f"blocked_by_{what}_fraction"))
     return (f"{s['nodes']} nodes × {s['cells']} cells, {s['rays']:,} rays "
             f"({s['rays_per_s']:,.0f}/s), LOS {s['los_fraction']:.1%}, reflection only "
-            f"{s['reflected_only_fraction']:.1%}, {s['size_mb']} MB "
+            f"{s['reflected_only_fraction']:.1%}{first}, {s['size_mb']} MB "
             f"({s['bytes_per_node']:,} B/node); chunks {s['chunks_ran']} ran, "
             f"{s['chunks_reused']} resumed")
 

@@ -35,7 +35,8 @@ def build(ctx: Context) -> dict:
         area_source(ctx.cfg), center, b.level_height_m, b.default_levels, b.min_area_m2,
         ctx.cfg.input_file("area.buildings") if a.buildings else None,
         {"height_column": b.height_column, "base_column": b.base_column,
-         "levels_column": b.levels_column}, a.bbox)
+         "levels_column": b.levels_column}, a.bbox,
+        ctx.cfg.input_file("area.structures") if a.structures else None)
     save_city(city, ctx.out_dir)
     return city.counts
 
@@ -75,6 +76,7 @@ def describe(s: dict) -> str:
                                              "dropped_sliver", "dropped_no_height") if s.get(k))
     gis = (f"{s['gis_rows']} footprints from the GIS file ({s['gis_unknown_values']} unknown "
            f"values), " if s.get("gis_rows") else "")
+    gis += f"{s['structures']} raised structures, " if s.get("structures") else ""
     return (gis + f"{s['buildings']} buildings (height rules: {rules}, default "
             f"{s['default_levels_used']:g} levels; {drops or 'nothing dropped'}), "
             f"{s['road_nodes']} road nodes, {s['road_edges']} edges, {s['drivable_km']} km")
@@ -82,9 +84,8 @@ def describe(s: dict) -> str:
 
 STEP = Step("city", (), ("area", "buildings"),
             step_sources(__name__, "city", "gis", "frames"), build,
-            load_city, inputs=lambda cfg: {"area.source": area_source(cfg),
-                                           **({"area.buildings": cfg.input_file(
-                                               "area.buildings")} if cfg.area.buildings
-                                              else {})},
+            load_city, inputs=lambda cfg: {"area.source": area_source(cfg), **{
+                key: cfg.input_file(key) for key in ("area.buildings", "area.structures")
+                if getattr(cfg.area, key.split(".")[1])}},
             files=("buildings.parquet", "roads.graphml", "frame.json"), early=True,
             describe=describe)

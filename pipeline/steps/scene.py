@@ -20,7 +20,8 @@ def build(ctx: Context) -> dict:
     scene = scene_mod.scene_from_footprints(
         footprints, b["height_m"].to_numpy() + lift, ctx.cfg.scene.ground_margin_m,
         base_m=b["base_m"].to_numpy() + lift, building_ids=b["building_id"].to_numpy(),
-        terrain=None if mesh is None else (mesh.vertices_m, mesh.triangles))
+        terrain=None if mesh is None else (mesh.vertices_m, mesh.triangles),
+        structure=b["structure"].to_numpy() if "structure" in b else None)
     scene.save(ctx.out_dir / "scene.ply", ctx.out_dir / "scene.npz")
     kinds = {k: int((scene.kind == v).sum()) for k, v in scene_mod.KINDS.items()}
     return {"triangles": scene.n_triangles, "vertices": len(scene.vertices_m), **kinds}
@@ -40,4 +41,5 @@ STEP = Step("scene", ("city", "terrain"), ("scene",), step_sources(__name__, "sc
             build, load_scene,
             files=("scene.ply", "scene.npz"),
             describe=lambda s: f"{s['triangles']} triangles ({s['wall']} wall, "
-                               f"{s['roof']} roof)")
+                               f"{s['roof']} roof" + (f", {s['structure']} of raised structures"
+                                                      if s.get("structure") else "") + ")")
