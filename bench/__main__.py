@@ -6,7 +6,7 @@ from bench.common import write
 
 ALL = ["foundation", "sky", "atlas", "lte", "mhss", "route", "araim", "sweep", "nogil",
        "report", "terrain"]
-OPTIONAL = ["mutation"]  # run by name only (make mutation): needs mutmut, takes minutes
+OPTIONAL = ["mutation", "scale"]  # by name only: mutmut (make mutation); scale takes ~40 min
 
 names = sys.argv[1:] or ALL
 for name in names:

@@ -1,4 +1,5 @@
-"""MHSS throughput: Numba fast path vs brute force, Dask scaling, the Helsinki stage."""
+"""MHSS throughput: Numba fast path vs brute force, mixed measurement counts, Dask scaling,
+the Helsinki stage."""
 
 from __future__ import annotations
 
@@ -41,6 +42,18 @@ def run() -> dict:
             "fast_node_epochs_per_s": round(len(G) / fast),
             "brute_force_node_epochs_per_s": round(k / ref, 1),
             "speedup": round((len(G) / fast) / (k / ref), 1)}
+    # many base stations: 12-measurement epochs alone, and with 0.1 % 40-measurement epochs
+    # mixed into the same padded batch (each walks its own 10,701 fault modes)
+    G, s, b = _batch(rng, 20000, 40)
+    valid = np.zeros((20000, 40), bool)
+    valid[:, :12] = True
+    alone = best_of(lambda: solve(G[:, :12], s[:, :12], b[:, :12]), 3)
+    valid[:20] = True
+    solve(G[:2], s[:2], b[:2], valid[:2])  # compile the 40-measurement group
+    mixed = best_of(lambda: solve(G, s, b, valid), 3)
+    out["mixed_counts_n12"] = {"epochs": 20000, "epochs_with_40": 20,
+                               "alone_s": round(alone, 3), "mixed_s": round(mixed, 3),
+                               "ratio": round(mixed / alone, 2)}
     # Dask scaling: Numba pinned to one thread per task, 1 vs 2 Dask workers
     G, s, b = _batch(rng, 40000, 12)
     chunks = [(G[i:i + 5000], s[i:i + 5000], b[i:i + 5000]) for i in range(0, len(G), 5000)]

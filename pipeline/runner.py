@@ -22,10 +22,37 @@ class StageReport:
     path: Path
 
     def line(self) -> str:
-        """The stage's one summary line for the terminal."""
+        """The stage's one summary line for the terminal (a built stage: with its peak RSS)."""
         text = STEPS[self.stage].describe(self.summary) if self.summary else ""
+        rss = (f"  [peak RSS {self.summary['peak_rss_gb']:.2f} GB]"
+               if self.status == "ran" and "peak_rss_gb" in self.summary else "")
         return (f"{self.stage:<10} {self.status:<7} {self.seconds:7.1f} s  {self.key}  "
-                f"{text}")
+                f"{text}{rss}")
+
+
+def reset_peak_rss() -> bool:
+    """Reset this process's peak resident set size (Linux ``/proc/self/clear_refs`` = 5, see
+    proc(5)); False where the system has no such reset (the peak is then the process's)."""
+    try:
+        with open("/proc/self/clear_refs", "w") as fh:
+            fh.write("5")
+        return True
+    except OSError:
+        return False
+
+
+def peak_rss_gb() -> float:
+    """Peak resident set size (GB) since the last :func:`reset_peak_rss` (``VmHWM``), or of the
+    process (``ru_maxrss``) where ``/proc`` has none. Dask worker processes are not counted."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) * 1024 / 1e9
+    except OSError:
+        pass
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e9
 
 
 def plan(target: str) -> list[str]:
@@ -125,7 +152,10 @@ class Runner:
         paths = {u: self.reports[u].path for u in step.upstream}
         history = {s: {"key": r.key, "status": r.status, "seconds": round(r.seconds, 3)}
                    for s, r in self.reports.items()}
+        reset = reset_peak_rss()  # the stage's own peak, its upstream artifacts' loading included
         summary = step.build(Context(self.cfg, out, loaders, paths, self.scheduler, history))
+        summary["peak_rss_gb"] = round(peak_rss_gb(), 3)
+        summary["peak_rss_scope"] = "stage" if reset else "process"
         return self.cache.commit(step.name, key, {"summary": json_safe(summary)})
 
     def artifact(self, name: str, keys: dict[str, str] | None = None):

@@ -1,0 +1,50 @@
+"""The whole pipeline on procedural cities of growing size (bench/city_gen.py).
+
+Sizes from ``INTEGROUTE_SCALE_NODES`` (comma-separated road-node targets; default
+10000,30000,100000). Each size runs city → report in a fresh cache, one process, the default
+threaded scheduler; per stage its wall seconds and its own peak RSS (the runner's
+``peak_rss_gb``: ``VmHWM`` reset before the stage). ``exponent``: the least-squares slope of
+log(total seconds) on log(nodes). Results: ``bench/results/scale.json``.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bench.city_gen import write_city
+from pipeline.config import load_config
+from pipeline.runner import Runner
+
+SIZES = tuple(int(n) for n in os.environ.get("INTEGROUTE_SCALE_NODES",
+                                             "10000,30000,100000").split(","))
+
+
+def one_run(nodes: int, tmp: Path) -> dict:
+    """City → report on a procedural city of about ``nodes`` road nodes."""
+    made = write_city(tmp / f"city{nodes}", nodes)
+    runner = Runner(load_config(made["scenario"]), tmp / f"cache{nodes}", echo=print)
+    t0 = time.perf_counter()
+    reports = runner.run("report")
+    total = time.perf_counter() - t0
+    stages = {r.stage: {"seconds": round(r.seconds, 2),
+                        "peak_rss_gb": r.summary.get("peak_rss_gb")} for r in reports}
+    return {"nodes": runner.reports["nodes"].summary["nodes"], "buildings": made["buildings"],
+            "grid_side": made["side"], "stages": stages, "total_s": round(total, 1),
+            "peak_rss_gb": max(s["peak_rss_gb"] or 0.0 for s in stages.values())}
+
+
+def run() -> dict:
+    runs = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in SIZES:
+            runs.append(one_run(n, Path(tmp)))
+    x = np.log([r["nodes"] for r in runs])
+    y = np.log([r["total_s"] for r in runs])
+    exponent = float(np.polyfit(x, y, 1)[0]) if len(runs) > 1 else None
+    return {"runs": runs, "exponent": None if exponent is None else round(exponent, 3),
+            "scheduler": "threads (default)"}
