@@ -173,6 +173,10 @@ class LteSection:
     rx_polarization: str = _opt("V", choices=("V", "H"), doc="vehicle monopole: vertical")
     path_loss_threshold_db: float = _opt(-130.0, -250.0, 0.0, doc="seed")
     max_range_m: float = _opt(3000.0, 10.0, 1e5, doc="farther base stations are not received")
+    max_stations_per_node: int = _opt(8, 1, 1000, doc="stations traced per node, the "
+                                      "strongest in range by free-space estimate: a UE "
+                                      "measures at least 8 intra-frequency cells (3GPP TS "
+                                      "36.133 §8.1.2.2.1); more multiply the MHSS fault modes")
     rays: int = _opt(200000, 1000, 100000000, doc="rays shot per base station (SBR)")
     chunk_nodes: int = _opt(256, 1, 100000)
 

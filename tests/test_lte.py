@@ -240,3 +240,21 @@ def test_reflection_loss_at_normal_incidence_and_dll_thermal_limit():
     cn0 = 10 ** (70 / 10)
     expect = C_M_S * T_S_S * np.sqrt(0.05 * 1.0 / (2 * cn0))
     assert sigma_lte_m(70.0, floor_m=0.0) == pytest.approx(expect, rel=1e-5)
+
+
+def test_strongest_stations_per_node_against_brute_force():
+    from stages.lte import strongest_stations
+
+    rng = np.random.default_rng(5)
+    rx = np.column_stack([rng.uniform(-2000, 2000, (200, 2)), np.full(200, 1.5)])
+    tx = np.column_stack([rng.uniform(-4000, 4000, (30, 2)), rng.uniform(10, 60, 30)])
+    power = rng.uniform(40, 49, 30)
+    got = strongest_stations(rx, tx, power, 3000.0, 8)
+    for k in range(len(rx)):
+        ranked = sorted((p - 20 * np.log10(np.linalg.norm(rx[k] - t)), j)
+                        for j, (t, p) in enumerate(zip(tx, power, strict=True))
+                        if np.hypot(*(rx[k, :2] - t[:2])) <= 3000.0)
+        assert set(np.flatnonzero(got[k])) == {j for _, j in ranked[-8:]}
+    assert got.sum(1).max() == 8 and got.sum() < 200 * 30
+    assert np.array_equal(strongest_stations(rx, tx[:5], power[:5], 3000.0, 8),
+                          np.linalg.norm(rx[:, None, :2] - tx[None, :5, :2], axis=2) <= 3000.0)

@@ -30,9 +30,11 @@ def trace_rows(scene, geometry: lte_mod.SceneGeometry, rx: np.ndarray, tx_enu: n
     every base station in range, with the ``[lte]`` settings ``lte``; ``lit_of(j)`` gives
     station j's lit walls when the caller caches them."""
     seen = lte_mod.walls_seen_from_points(scene, geometry.quads, rx)
+    traced = lte_mod.strongest_stations(rx, tx_enu, tx_power_dbm, lte["max_range_m"],
+                                        lte["max_stations_per_node"])
     paths_by_bs = []
     for j in range(len(tx_enu)):
-        rows = lte_mod.in_range_rows(rx, tx_enu[j], lte["max_range_m"])
+        rows = np.flatnonzero(traced[:, j])
         paths = [None] * len(rx)
         paths_by_bs.append(paths)
         if len(rows) == 0:
@@ -46,7 +48,9 @@ def trace_rows(scene, geometry: lte_mod.SceneGeometry, rx: np.ndarray, tx_enu: n
             lte["tx_polarization"], lte["rx_polarization"])
         for r, path in zip(rows, found, strict=True):
             paths[r] = path
-    return lte_mod.channel_table(paths_by_bs, rx, tx_enu, tx_power_dbm, MAX_PATHS)
+    table = lte_mod.channel_table(paths_by_bs, rx, tx_enu, tx_power_dbm, MAX_PATHS)
+    table["pairs_traced"] = int(traced.sum())
+    return table
 
 
 def _chunk(i0: int, i1: int, zarr_path: str, scene_dir: str, nodes_dir: str,
@@ -63,10 +67,12 @@ def _chunk(i0: int, i1: int, zarr_path: str, scene_dir: str, nodes_dir: str,
                            ("lit", scene_dir, tuple(tx_enu[j]), lte["rays"]),
                            lambda: lte_mod.walls_lit_from(scene, geometry.quads, tx_enu[j],
                                                           lte["rays"])))
+    traced = table.pop("pairs_traced")
     root = zarr.open_group(zarr_path, mode="r+")
     for name, arr in table.items():
         root[name][i0:i1] = arr
-    return {"pairs": table["n_paths"].size, "paths": int(table["n_paths"].sum())}
+    return {"pairs": table["n_paths"].size, "paths": int(table["n_paths"].sum()),
+            **({"pairs_traced": traced} if traced < table["n_paths"].size else {})}
 
 
 def _open_group(zpath: Path, bs: lte_mod.BaseStations, enu: np.ndarray, n_nodes: int,
@@ -116,7 +122,9 @@ def build(ctx: Context) -> dict:
     rec = lte.received
     return {"base_stations": len(bs.ids), "nodes": n_nodes, "chunks_ran": ran,
             "chunks_reused": resumed, "seconds": round(seconds, 2),
-            "pairs_per_s": round(sum(r["pairs"] for r in res) / max(seconds, 1e-9), 1),
+            "pairs_traced": sum(r.get("pairs_traced", r["pairs"]) for r in res),
+            "pairs_per_s": round(sum(r.get("pairs_traced", r["pairs"]) for r in res)
+                                 / max(seconds, 1e-9), 1),
             "received_fraction": float(rec.mean()),
             "median_paths": float(np.median(lte.n_paths[rec])) if rec.any() else 0.0,
             "median_abs_bias_m": float(np.nanmedian(np.abs(lte.bias_m))) if rec.any() else 0.0,
@@ -151,7 +159,8 @@ def load_lte(d: Path) -> LteArtifact:
 def describe(s: dict) -> str:
     """The summary line."""
     return (f"{s['base_stations']} base stations × {s['nodes']} nodes "
-            f"({s['pairs_per_s']:,.0f} pairs/s), received {s['received_fraction']:.1%}, median "
+            f"({s.get('pairs_traced', 0):,} pairs traced, {s['pairs_per_s']:,.0f}/s), "
+            f"received {s['received_fraction']:.1%}, median "
             f"{s['median_paths']:g} paths, median |bias| {s['median_abs_bias_m']:.2f} m, "
             f"{s['bad_rows_skipped']} bad rows skipped, {s.get('out_of_range', 0)} stations "
             f"beyond lte.max_range_m; chunks {s['chunks_ran']} ran, "

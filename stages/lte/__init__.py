@@ -44,6 +44,7 @@ from stages.lte.stations import (
     in_range_rows,
     place_in_frame,
     read_base_stations,
+    strongest_stations,
 )
 from stages.lte.walls import (
     WallQuads,
@@ -61,6 +62,7 @@ __all__ = [
     "cn0_dbhz", "bullington_loss_db", "discriminator", "discriminator_bias_m", "fibonacci_sphere",
     "free_space_gain", "fresnel_parameter", "knife_edge_loss_db", "legs_clear",
     "multipath_error_envelope", "path_gain", "propagation_paths", "read_base_stations",
+    "strongest_stations",
     "reflect_field", "rooftop_paths", "sigma_lte_m", "sigma_received_m", "in_range_rows",
     "place_in_frame", "subset_rows", "taut_string",
     "tracking_error_ts", "transition_function", "utd_coefficients", "walls_lit_from",

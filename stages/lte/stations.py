@@ -210,3 +210,35 @@ def in_range_rows(rx_enu_m: np.ndarray, tx_enu_m: np.ndarray, max_range_m: float
         Row indices; the others are not traced and count as not received.
     """
     return np.flatnonzero(np.linalg.norm(rx_enu_m[:, :2] - tx_enu_m[:2], axis=1) <= max_range_m)
+
+
+def strongest_stations(rx_enu_m: np.ndarray, tx_enu_m: np.ndarray, tx_power_dbm: np.ndarray,
+                       max_range_m: float, max_per_node: int) -> np.ndarray:
+    """Which base stations each receiver traces: those in range (:func:`in_range_rows`), at
+    most ``max_per_node`` of them, the strongest by the free-space estimate
+    P_tx − 20 log10(d) (Friis; the same carrier for all, so its constant term drops out).
+
+    Parameters
+    ----------
+    rx_enu_m : ndarray [N, 3]
+        Receivers, ENU m.
+    tx_enu_m : ndarray [B, 3]
+        Antennas.
+    tx_power_dbm : ndarray [B]
+    max_range_m : float
+        ``lte.max_range_m`` (horizontal).
+    max_per_node : int
+        ``lte.max_stations_per_node``.
+
+    Returns
+    -------
+    ndarray of bool [N, B]
+    """
+    rx, tx = np.asarray(rx_enu_m, float), np.asarray(tx_enu_m, float)
+    near = np.linalg.norm(rx[:, None, :2] - tx[None, :, :2], axis=2) <= max_range_m
+    if tx.shape[0] <= max_per_node:
+        return near
+    d = np.maximum(np.linalg.norm(rx[:, None, :] - tx[None, :, :], axis=2), 1.0)
+    score = np.where(near, np.asarray(tx_power_dbm, float) - 20 * np.log10(d), -np.inf)
+    rank = np.argsort(np.argsort(-score, axis=1, kind="stable"), axis=1, kind="stable")
+    return near & (rank < max_per_node)
