@@ -1,15 +1,19 @@
 """The whole pipeline on procedural cities of growing size (bench/city_gen.py).
 
 Sizes from ``INTEGROUTE_SCALE_NODES`` (comma-separated road-node targets; default
-10000,30000,100000). Each size runs city → report in a fresh cache, one process, the default
-threaded scheduler; per stage its wall seconds and its own peak RSS (the runner's
-``peak_rss_gb``: ``VmHWM`` reset before the stage). ``exponent``: the least-squares slope of
-log(total seconds) on log(nodes). Results: ``bench/results/scale.json``.
+10000,30000,100000). Each size runs city → report in a fresh cache and a fresh process (so no
+size inherits another's memory), the default threaded scheduler; per stage its wall seconds
+and its own peak RSS (the runner's ``peak_rss_gb``: ``VmHWM`` reset before the stage).
+``exponent``: the least-squares slope of log(total seconds) on log(nodes). Results:
+``bench/results/scale.json``.
 """
 
 from __future__ import annotations
 
+import json
 import os
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -19,6 +23,8 @@ import numpy as np
 from bench.city_gen import write_city
 from pipeline.config import load_config
 from pipeline.runner import Runner
+
+ROOT = Path(__file__).resolve().parents[1]
 
 SIZES = tuple(int(n) for n in os.environ.get("INTEGROUTE_SCALE_NODES",
                                              "10000,30000,100000").split(","))
@@ -42,7 +48,12 @@ def run() -> dict:
     runs = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in SIZES:
-            runs.append(one_run(n, Path(tmp)))
+            out = Path(tmp) / f"run{n}.json"
+            subprocess.run([sys.executable, "-c", "import json, sys; from pathlib import Path; "
+                            "from bench.scale import one_run; Path(sys.argv[3]).write_text("
+                            "json.dumps(one_run(int(sys.argv[1]), Path(sys.argv[2]))))",
+                            str(n), tmp, str(out)], check=True, cwd=ROOT)
+            runs.append(json.loads(out.read_text()))
     x = np.log([r["nodes"] for r in runs])
     y = np.log([r["total_s"] for r in runs])
     exponent = float(np.polyfit(x, y, 1)[0]) if len(runs) > 1 else None
