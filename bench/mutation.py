@@ -20,6 +20,11 @@ EQUIVALENT = [
      "np.asarray's dtype=float dropped: the inputs are numbers and every use promotes to float"),
     (re.compile(r"errstate\("), "np.errstate's settings only silence warnings"),
     (re.compile(r"strict=True\).*\n\+.*strict=False"), "zip's strict: the lengths are equal"),
+    (re.compile(r"/ 1e9\n\+.*/ 1000000001\.0"),
+     "the unit constant moved by one part in 10^9: below any tolerance of the science"),
+    (re.compile(r"\+ 0j\)\n\+.*- 0j\)"),
+     "the sign of a zero imaginary part: the lossy permittivity's own imaginary part sets the "
+     "square root's branch"),
 ]
 
 

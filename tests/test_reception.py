@@ -104,3 +104,29 @@ def test_geometric_reception_keeps_every_reflection_with_the_elevation_sigma():
 def test_unknown_reception_is_refused():
     with pytest.raises(ValueError, match="reception 'magic'"):
         GpsReceiver(reception="magic")
+
+
+def test_antenna_pattern_and_range_sigma_by_hand():
+    """The receiver's published numbers: +3 dBic at zenith, −5.5 dBic at 5° (DO-228), the log
+    law between; LHCP rejection 20 log10((AR+1)/(AR−1)) at zenith, × sin el; the ADD/DO-229
+    σ terms and the DLL noise in place of σ_noise for a tracked signal."""
+    q = (-5.5 - 3.0) / (10 * np.log10(np.sin(np.radians(5.0))))
+    el = np.array([5.0, 15.0, 30.0, 60.0, 90.0])
+    assert rhcp_gain_dbic(el) == pytest.approx(3.0 + 10 * q * np.log10(np.sin(np.radians(el))))
+    assert rhcp_gain_dbic([90.0, 5.0]) == pytest.approx([3.0, -5.5])
+    ar = 10 ** (3.0 / 20)
+    rejection = 20 * np.log10((ar + 1) / (ar - 1))  # 15.3 dB for a 3 dB axial ratio
+    assert rejection == pytest.approx(15.3, abs=0.05)
+    assert lhcp_rejection_db(el) == pytest.approx(rejection * np.sin(np.radians(el)))
+    tropo = 0.12 * 1.001 / np.sqrt(0.002001 + np.sin(np.radians(el)) ** 2)
+    mp = 0.13 + 0.53 * np.exp(-el / 10.0)
+    noise = 0.15 + 0.43 * np.exp(-el / 6.9)
+    for ura in (0.5, 2.0):
+        assert sigma_gps_m(el, ura) == pytest.approx(np.sqrt(ura ** 2 + tropo ** 2 + mp ** 2
+                                                             + noise ** 2))
+    cn0 = np.array([30.0, 35.0, 40.0, 45.0, 50.0])
+    c_over_n0 = 10 ** (cn0 / 10)  # DLL, coherent early-minus-late (Kaplan & Hegarty eq. 5.65)
+    dll_chips = np.sqrt(1.0 * 0.1 / (2 * c_over_n0) * (1 + 2 / ((2 - 0.1) * 0.02 * c_over_n0)))
+    dll_m = dll_chips * 299792458.0 / 1.023e6
+    assert sigma_tracked_m(el, cn0, 1.5) == pytest.approx(
+        np.sqrt(1.5 ** 2 + tropo ** 2 + mp ** 2 + dll_m ** 2), rel=1e-9)
