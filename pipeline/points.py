@@ -1,7 +1,8 @@
 """The sky at any points, without a road graph: ``integroute sky --points FILE``.
 
-Points come from a CSV with ``lat,lon`` and optionally ``height_m`` (antenna above the
-ground — the terrain where ``area.terrain`` is set; default ``roads.receiver_height_m``).
+Points come from a CSV with ``lat,lon`` (or a GIS file of points in any CRS) and optionally
+``height_m`` (antenna above the ground — the terrain where ``area.terrain`` is set; default
+``roads.receiver_height_m``).
 The city and scene stages are built (or reused) as for a route; the atlas of the points is
 computed directly (not cached) and written as ``points_sky.csv`` (per point: LOS,
 reflected-only and blocked shares of the sky above the mask, whether it lies inside a building
@@ -36,13 +37,21 @@ class PointsError(ValueError):
 
 
 def read_points(path: Path, default_height_m: float) -> tuple[np.ndarray, list[str]]:
-    """(lat, lon, height_m) [P, 3] and a name per point from a CSV; PointsError otherwise."""
-    try:
-        rows = list(csv.DictReader(path.read_text().splitlines()))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise PointsError(f"{path}: cannot read the points ({exc})") from None
-    if not rows or not {"lat", "lon"} <= set(rows[0]):
-        raise PointsError(f"{path}: expected a header with lat,lon[,height_m][,name]")
+    """(lat, lon, height_m) [P, 3] and a name per point; PointsError otherwise.
+
+    A CSV with ``lat,lon[,height_m][,name]``, or a GIS file of points (GeoJSON, GeoPackage,
+    GeoParquet, FlatGeobuf, Shapefile) in any CRS — projected coordinates included — with
+    optional ``height_m`` and ``name`` columns, reprojected to WGS-84."""
+    if path.suffix.lower() in (".geojson", ".json", ".gpkg", ".parquet", ".geoparquet", ".fgb",
+                               ".shp"):
+        rows = _gis_rows(path)
+    else:
+        try:
+            rows = list(csv.DictReader(path.read_text().splitlines()))
+        except (OSError, UnicodeDecodeError) as exc:
+            raise PointsError(f"{path}: cannot read the points ({exc})") from None
+        if not rows or not {"lat", "lon"} <= set(rows[0]):
+            raise PointsError(f"{path}: expected a header with lat,lon[,height_m][,name]")
     out, names = [], []
     for line, row in enumerate(rows, start=2):
         try:
@@ -56,6 +65,29 @@ def read_points(path: Path, default_height_m: float) -> tuple[np.ndarray, list[s
         out.append((lat, lon, h))
         names.append(row.get("name") or f"point {line - 1}")
     return np.array(out, dtype=float), names
+
+
+def _gis_rows(path: Path) -> list[dict]:
+    """A GIS point file's rows as ``lat``, ``lon``, ``height_m``, ``name`` dicts (WGS-84)."""
+    import geopandas as gpd
+
+    try:
+        frame = (gpd.read_parquet(path) if path.suffix.lower() in (".parquet", ".geoparquet")
+                 else gpd.read_file(path))
+    except Exception as exc:  # pyogrio / pyarrow raise many types on bad files
+        raise PointsError(f"{path}: cannot read the points ({type(exc).__name__}: {exc})") \
+            from None
+    if frame.crs is None:
+        raise PointsError(f"{path}: the points file has no CRS")
+    kinds = frame.geometry.geom_type
+    if len(frame) == 0 or (kinds != "Point").any():
+        bad = int(np.flatnonzero((kinds != "Point").to_numpy())[0]) if len(frame) else 0
+        raise PointsError(f"{path}: row {bad + 1} is not a point" if len(frame)
+                          else f"{path}: no points")
+    geo = frame.to_crs("EPSG:4326")
+    return [{"lat": g.y, "lon": g.x, "height_m": r.get("height_m"), "name": r.get("name")}
+            for g, (_, r) in zip(geo.geometry, geo.drop(columns="geometry").iterrows(),
+                                  strict=True)]
 
 
 def sky_at_points(runner, points_path: Path, out_dir: Path) -> Path:

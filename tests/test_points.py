@@ -76,3 +76,25 @@ def _ok(tmp_path):
     p = tmp_path / "ok.csv"
     p.write_text("lat,lon\n60.17,24.94\n")
     return p
+
+
+def test_points_from_a_projected_gis_file(tmp_path):
+    """A GeoPackage of points in UTM 35N (EPSG:32635): the same lat/lon as written, heights and
+    names kept; a line in it is an error naming the row."""
+    import geopandas as gpd
+    import shapely
+
+    lonlat = gpd.GeoSeries([shapely.Point(24.94, 60.17), shapely.Point(24.95, 60.168)],
+                           crs="EPSG:4326")
+    utm = gpd.GeoDataFrame({"height_m": [2.0, 5.0], "name": ["a", "b"]},
+                           geometry=lonlat.to_crs("EPSG:32635"))
+    path = tmp_path / "pts.gpkg"
+    utm.to_file(path)
+    pts, names = read_points(path, 1.5)
+    assert names == ["a", "b"]
+    assert pts == pytest.approx(np.array([[60.17, 24.94, 2.0], [60.168, 24.95, 5.0]]), abs=1e-7)
+    bad = gpd.GeoDataFrame(geometry=[shapely.Point(0, 0), shapely.LineString([(0, 0), (1, 1)])],
+                           crs="EPSG:4326")
+    bad.to_file(tmp_path / "bad.geojson")
+    with pytest.raises(PointsError, match="bad.geojson: row 2 is not a point"):
+        read_points(tmp_path / "bad.geojson", 1.5)
