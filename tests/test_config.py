@@ -56,3 +56,15 @@ def test_overrides():
 def test_missing_file():
     with pytest.raises(ConfigError, match="no such scenario file"):
         load_config(ROOT / "data/scenarios/nowhere.toml")
+
+
+def test_durations_by_unit():
+    from pipeline.config import duration_s
+
+    assert duration_s("2h") == 7200.0 and duration_s("90min") == 5400.0
+    assert duration_s("1h30min") == 5400.0 and duration_s("45s") == 45.0
+    assert duration_s("1.5h") == 5400.0 and duration_s("600") == 600.0
+    assert duration_s(" 1h 5s ") == 3605.0
+    for bad in ("2 hours", "h", "1h30", "-5min", ""):
+        with pytest.raises(ValueError, match="is not a duration"):
+            duration_s(bad)

@@ -98,3 +98,20 @@ def test_points_from_a_projected_gis_file(tmp_path):
     bad.to_file(tmp_path / "bad.geojson")
     with pytest.raises(PointsError, match="bad.geojson: row 2 is not a point"):
         read_points(tmp_path / "bad.geojson", 1.5)
+
+
+def test_sky_fractions_of_a_hand_built_atlas():
+    from stages.atlas import Atlas, SkyGrid
+
+    grid = SkyGrid(90.0, 42.5, 5.0)  # 4 azimuths × 2 elevations = 8 cells
+    los = np.zeros((2, 2, 4), bool)
+    los[0, 1, :] = True  # node 0: upper row clear (4 of 8)
+    excess = np.full((2, 2, 4), np.nan, np.float32)
+    excess[0, 0, 0] = 3.0  # node 0: one reflected-only cell
+    excess[0, 1, 1] = 2.0  # ...and one reflection in a LOS cell (not "reflected only")
+    excess[1, :, :2] = 5.0  # node 1: all blocked, 4 with reflections
+    loss = np.zeros_like(excess)
+    f = sky_fractions(Atlas(grid, los, excess, loss, loss, loss))
+    assert f["los_fraction"] == pytest.approx([0.5, 0.0])
+    assert f["reflected_only_fraction"] == pytest.approx([1 / 8, 0.5])
+    assert f["blocked_fraction"] == pytest.approx([3 / 8, 0.5])
