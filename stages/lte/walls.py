@@ -117,10 +117,12 @@ def walls_seen_from_points(scene: Scene, quads: WallQuads, points_m: np.ndarray,
     fan = unit_from_azel(a.ravel(), e.ravel())  # elevation-major
     m = len(fan)
     q = _first_hit_quads(scene, quads, np.repeat(points_m, m, 0), np.tile(fan, (len(points_m), 1)))
-    q = q.reshape(len(points_m), m)
-    ids = [np.unique(row[row >= 0]) for row in q]
-    offsets = np.concatenate([[0], np.cumsum([len(i) for i in ids])])
-    return offsets, (np.concatenate(ids) if ids else np.zeros(0, np.int64))
+    q = np.sort(q.reshape(len(points_m), m), axis=1)  # per row: its distinct walls, sorted
+    first = np.ones(q.shape, bool)
+    first[:, 1:] = q[:, 1:] != q[:, :-1]
+    keep = first & (q >= 0)
+    offsets = np.concatenate([[0], np.cumsum(keep.sum(axis=1))]).astype(np.int64)
+    return offsets, q[keep].astype(np.int64)
 
 
 def walls_lit_from(scene: Scene, quads: WallQuads, tx_m: np.ndarray, n_rays: int) -> np.ndarray:
