@@ -154,7 +154,7 @@ def test_void_filling_takes_the_neighbours_mean():
 
 
 def test_geotiff_reader_and_its_errors(tmp_path):
-    rasterio = pytest.importorskip("rasterio")  # a declared dependency: present in CI
+    import rasterio  # a declared dependency: a failure, never a skip, where it is missing
     from rasterio.transform import from_origin
 
     data = np.arange(12, dtype=np.float32).reshape(3, 4) * 10
