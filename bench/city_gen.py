@@ -1,7 +1,7 @@
 """A procedural city for scale benchmarks: an OSM XML street grid with blocks of buildings.
 
 The grid: k × k intersections 100 m apart (residential streets, two-way), so the drivable
-length is 2 k (k − 1) × 100 m and the road nodes at 11.1 m spacing number about 18 k². Each
+length is 2 k (k − 1) × 100 m and the road nodes at 11.1 m spacing number 17 k² − 16 k. Each
 block keeps an 8 m setback from the street centrelines and is cut into 3 × 3 lots; a lot holds
 a building with probability 0.8, a rectangle covering 60–95 % of the lot's width and depth,
 its height log-normal with median 12 m and σ_ln 0.6, clipped to 3–150 m (tagged ``height``):
@@ -27,8 +27,10 @@ M_PER_DEG_LAT = 111320.0
 
 
 def side_for_nodes(nodes: int) -> int:
-    """Intersections per side k for about ``nodes`` road nodes (≈ 18 k² at 11.1 m)."""
-    return max(2, int(round(np.sqrt(nodes / 18.0))))
+    """The smallest intersections per side k giving at least ``nodes`` road nodes at the default
+    11.1 m spacing: each 100 m street segment holds 8 nodes between its intersections, so
+    N = 8 · 2k(k − 1) + k² = 17k² − 16k."""
+    return max(2, int(np.ceil((16 + np.sqrt(256 + 68 * nodes)) / 34)))
 
 
 def _latlon(e_m, n_m):
