@@ -50,6 +50,10 @@ def _variant(overrides: list[str], cache: Path) -> dict:
 
 
 def run() -> dict:
+    shared = ROOT.parent / "shared" / "data"
+    needed = [shared / "osm/andorra.osm.pbf", shared / "dem/N42E001.hgt.zip"]
+    if not all(p.is_file() for p in needed):
+        return {"skipped": f"needs the shared test data beside the checkout: {needed}"}
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name, overrides in VARIANTS.items():
