@@ -137,7 +137,7 @@ def sky_at_points(runner, points_path: Path, out_dir: Path) -> Path:
 
 def _integrity_at(runner, atlas, enu: np.ndarray) -> dict:
     """Per point × epoch integrity arrays [P, T] of the trip window (``times_utc`` [T])."""
-    from pipeline.steps.integrity import gps_receiver, integrity_params
+    from pipeline.steps.integrity import gps_receiver, integrity_params, measure_and_solve
     from pipeline.steps.lte import stations_in_scene, trace_rows
 
     cfg = runner.cfg
@@ -152,10 +152,10 @@ def _integrity_at(runner, atlas, enu: np.ndarray) -> dict:
     else:
         empty = np.zeros((len(enu), 0))
         ranging = mhss_mod.LteRanging(np.zeros((0, 3)), empty.astype(bool), empty, empty)
-    m = mhss_mod.build_measurements(atlas, np.arange(len(enu)), enu,
-                                    mhss_mod.SatelliteSky(sky.az_deg, sky.el_deg, sky.usable),
-                                    ranging, cfg.gps.sigma_ura_m, gps_receiver(cfg))
-    r = mhss_mod.solve(m.G, m.sigma_m, m.bias_m, m.valid, integrity_params(cfg))
+    m, r = measure_and_solve(atlas, enu, mhss_mod.SatelliteSky(sky.az_deg, sky.el_deg,
+                                                                sky.usable),
+                             ranging, cfg.gps.sigma_ura_m, gps_receiver(cfg),
+                             integrity_params(cfg))
     above = np.broadcast_to(sky.usable.sum(axis=1), r.hpl_m.shape)
     return {"times_utc": sky.times_utc, "hpl_m": r.hpl_m, "fault": r.fault,
             "available": r.available, "n_gps_los": m.n_gps_los, "n_gps_nlos": m.n_gps_nlos,

@@ -23,6 +23,15 @@ ORIGIN_STEP_M = 1000.0  # local origin of the float32 copy: the scene centre, to
 _FACE_DTYPE = np.dtype([("n", "u1"), ("v", "<i4", (3,)), ("building_id", "<i4"), ("kind", "u1")])
 
 
+def local_origin_m(vertices_m: np.ndarray) -> np.ndarray:
+    """The centre [3] (m) of the points' bounding box rounded to :data:`ORIGIN_STEP_M`; zeros
+    for no points. Float32 ray-casting copies are placed relative to it."""
+    if len(vertices_m) == 0:
+        return np.zeros(3)
+    centre = 0.5 * (vertices_m.min(0) + vertices_m.max(0))
+    return np.round(centre / ORIGIN_STEP_M) * ORIGIN_STEP_M
+
+
 @dataclass
 class Scene:
     """A triangle mesh with per-triangle attributes, in ENU metres.
@@ -54,10 +63,7 @@ class Scene:
         bounding box rounded to :data:`ORIGIN_STEP_M` (0 for a scene already centred), so that
         ray casting does not depend on where the coordinates sit. Ray origins given to
         :attr:`raycasting` are relative to it (:meth:`local`)."""
-        if len(self.vertices_m) == 0:
-            return np.zeros(3)
-        centre = 0.5 * (self.vertices_m.min(0) + self.vertices_m.max(0))
-        return np.round(centre / ORIGIN_STEP_M) * ORIGIN_STEP_M
+        return local_origin_m(self.vertices_m)
 
     def local(self, points_m) -> np.ndarray:
         """Points [..., 3] (ENU m) relative to :attr:`origin_m`, float64."""

@@ -31,7 +31,7 @@ import numpy as np
 import shapely
 
 from stages.frames import EnuFrame
-from stages.scene import ORIGIN_STEP_M
+from stages.scene import local_origin_m
 
 SRTM_VOID = -32768
 TERRAIN_HORIZON_M = 20000.0  # issue 16: ridges 20 km out still mask a few degrees of sky
@@ -319,11 +319,7 @@ class TerrainSurface:
         self.normal = nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
         self.offset = np.einsum("ij,ij->i", self.normal, v[:, 0])
         self.top_m = float(self.vertices_m[:, 2].max()) + 100.0
-        # a local origin for the float32 copy, as stages.scene.Scene.origin_m
-        self._origin = np.zeros(3)
-        if len(self.vertices_m):
-            c = 0.5 * (self.vertices_m.min(0) + self.vertices_m.max(0))
-            self._origin = np.round(c / ORIGIN_STEP_M) * ORIGIN_STEP_M
+        self._origin = local_origin_m(self.vertices_m)  # as Scene.origin_m
         self._scene = o3d.t.geometry.RaycastingScene()
         self._scene.add_triangles(
             o3d.core.Tensor((self.vertices_m - self._origin).astype(np.float32)),

@@ -40,6 +40,15 @@ def gps_receiver(cfg: Config) -> reception_mod.GpsReceiver:
         g.dll_spacing_chips)
 
 
+def measure_and_solve(atlas, enu_m: np.ndarray, sky: mhss_mod.SatelliteSky,
+                      lte: mhss_mod.LteRanging, sigma_ura_m: float,
+                      receiver: reception_mod.GpsReceiver, params: mhss_mod.IntegrityParams):
+    """(Measurements, MHSSResult) of the K receivers ``enu_m`` whose atlas rows are ``atlas``."""
+    m = mhss_mod.build_measurements(atlas, np.arange(len(enu_m)), enu_m, sky, lte, sigma_ura_m,
+                                    receiver)
+    return m, mhss_mod.solve(m.G, m.sigma_m, m.bias_m, m.valid, params)
+
+
 def _lte_ranging(lte_dir: str, i0: int, i1: int) -> mhss_mod.LteRanging:
     import zarr
 
@@ -60,9 +69,8 @@ def _chunk(i0: int, i1: int, zarr_path: str, atlas_dir: str, lte_dir: str,
                            full.reflection_loss_db[i0:i1], full.co_loss_db[i0:i1],
                            full.cross_loss_db[i0:i1])  # decoded to numpy
     nodes = worker_cached(("nodes", nodes_dir), lambda: node_positions(Path(nodes_dir)))
-    m = mhss_mod.build_measurements(part, np.arange(i1 - i0), nodes[i0:i1], sky,
-                                    _lte_ranging(lte_dir, i0, i1), sigma_ura_m, receiver)
-    r = mhss_mod.solve(m.G, m.sigma_m, m.bias_m, m.valid, params)
+    m, r = measure_and_solve(part, nodes[i0:i1], sky, _lte_ranging(lte_dir, i0, i1),
+                             sigma_ura_m, receiver, params)
     root = zarr.open_group(zarr_path, mode="r+")
     for name, arr in (("hpl_m", r.hpl_m), ("fault", r.fault), ("available", r.available),
                       ("n_modes", r.n_modes), ("kmd_clamped", r.kmd_clamped),
