@@ -8,6 +8,11 @@ mesh (shared vertices, so Sionna finds the wedges) and the antennas, runs
 coverage, path delays, per-path power, first arrivals, total power and pairs per second.
 Over-rooftop paths (two or more diffractions) have no Sionna counterpart and are left out of
 the path matching; they are counted separately.
+
+A third check takes the UTD coefficient itself to an exact truth: a perfectly conducting 90°
+roof edge (``pec_wedge``), where the eigenfunction series of the wedge
+(:mod:`stages.lte.reference`) gives the diffracted field; the project's coefficient and Sionna
+RT's (ITU metal) are both compared with it, per polarisation.
 """
 
 from __future__ import annotations
@@ -24,7 +29,8 @@ import shapely
 
 from bench.common import write
 from stages.frames import C_M_S
-from stages.lte import propagation_paths
+from stages.lte import propagation_paths, utd_coefficients
+from stages.lte.reference import wedge_scattered_field
 from stages.scene import scene_from_footprints
 
 F_HZ = 2.1e9
@@ -131,10 +137,67 @@ def _compare(ours, theirs, n_rx: int) -> dict:
     return out
 
 
+def _sionna(scene, tx, rx, **case) -> dict:
+    """Sionna RT's paths for one scene (``bench/sionna/trace.py`` in ``.venv-sionna``)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        _write_ply(scene, d / "mesh.ply")
+        np.savez(d / "case.npz", tx=tx, rx=rx, frequency_hz=F_HZ, samples=10**6, **case)
+        subprocess.run([str(SIONNA_PY), "bench/sionna/trace.py", tmp], check=True,
+                       env=dict(os.environ, DRJIT_LIBLLVM_PATH=LLVM), stdout=subprocess.DEVNULL)
+        return dict(np.load(d / "sionna.npz"))
+
+
+def _pec_wedge() -> dict:
+    """A perfectly conducting 90° roof edge (100 m slab, ITU metal in Sionna): a source 2 km
+    away 10° above the roof plane, receivers 30 m from the edge in the plane across it, every
+    10° from the lit side into the shadow. V polarisation is the hard case (E across the
+    edge), H the soft one. Diffracted power of the exact series
+    (:func:`stages.lte.reference.wedge_scattered_field`, spherical spreading), the project's
+    UTD coefficient and Sionna RT's D path."""
+    scene = scene_from_footprints([shapely.box(-20, -300, 20, 300)], np.array([100.0]))
+    edge, s_prime, rho, n = np.array([20.0, 0.0, 100.0]), 2000.0, 30.0, 1.5
+    phi_p = np.radians(10.0)  # from the roof (0-face, t̂0 = −x̂), above it
+    tx = edge + s_prime * np.array([-np.cos(phi_p), 0.0, np.sin(phi_p)])
+    phis = np.radians(np.arange(60.0, 266.0, 10.0))
+    rx = edge + rho * np.column_stack([-np.cos(phis), np.zeros_like(phis), np.sin(phis)])
+    k, wavelength = 2 * np.pi * F_HZ / C_M_S, C_M_S / F_HZ
+    spread = wavelength / (4 * np.pi) / np.sqrt(rho * s_prime * (rho + s_prime))
+    dist_l = rho * s_prime / (rho + s_prime)
+    d_s, d_h = utd_coefficients(phis, np.full_like(phis, phi_p), 1.0, n, dist_l, k,
+                                -1.0, 1.0, -1.0, 1.0)
+    length = s_prime + rho
+    out = {"phi_deg": np.degrees(phis).round(1).tolist()}
+    for pol, hard, d in (("V", True, d_h), ("H", False, d_s)):
+        exact = [abs(wedge_scattered_field(p, phi_p, n, k * rho, hard)) * np.sqrt(rho)
+                 * spread for p in phis]
+        theirs = _sionna(scene, tx, rx, material="metal", polarization=pol)
+        sionna = np.full(len(phis), np.nan)
+        for i in range(len(phis)):
+            c = np.flatnonzero((theirs["rx"] == i) & (theirs["label"] == "D")
+                               & (np.abs(theirs["delay_s"] * C_M_S - length) <= MATCH_M))
+            if len(c):
+                sionna[i] = 20 * np.log10(np.abs(theirs["gain"][c[0]]))
+        out[pol] = {"exact_db": np.round(20 * np.log10(exact), 2).tolist(),
+                    "project_db": np.round(20 * np.log10(np.abs(d) * spread), 2).tolist(),
+                    "sionna_db": np.round(sionna, 2).tolist()}
+    for pol, other in (("V", "H"), ("H", "V")):
+        e, o = np.array(out[pol]["exact_db"]), np.array(out[other]["exact_db"])
+        p, t = np.array(out[pol]["project_db"]), np.array(out[pol]["sionna_db"])
+        on = np.isin(np.degrees(phis).round(), [170.0, 190.0])  # π − φ' and π + φ'
+        out[pol].update({
+            "project_minus_exact_db_max_abs": round(float(np.nanmax(np.abs(p - e)[~on])), 3),
+            "project_minus_exact_db_max_abs_on_the_boundaries":
+                round(float(np.nanmax(np.abs(p - e)[on])), 3),
+            "sionna_minus_exact_db_max_abs": round(float(np.nanmax(np.abs(t - e)[~on])), 3),
+            f"sionna_minus_exact_{other}_db_max_abs": round(float(np.nanmax(np.abs(t - o)[~on])),
+                                                            3)})
+    return out
+
+
 def run() -> dict:
     if not SIONNA_PY.exists():
         raise SystemExit("no .venv-sionna: run 'make validate-lte'")
-    env = dict(os.environ, DRJIT_LIBLLVM_PATH=LLVM)
     cases, results = [_canyon(), *_helsinki_patches()], []
     for name, polys, heights, tx, rx in cases:
         scene = scene_from_footprints(polys, heights)
@@ -142,12 +205,7 @@ def run() -> dict:
         t0 = time.perf_counter()
         ours = propagation_paths(scene, tx, rx, F_HZ, threshold_db=THRESHOLD_DB)
         ours_s = time.perf_counter() - t0
-        with tempfile.TemporaryDirectory() as tmp:
-            d = Path(tmp)
-            _write_ply(scene, d / "mesh.ply")
-            np.savez(d / "case.npz", tx=tx, rx=rx, frequency_hz=F_HZ, samples=10**6)
-            subprocess.run([str(SIONNA_PY), "bench/sionna/trace.py", tmp], check=True, env=env)
-            theirs = dict(np.load(d / "sionna.npz"))
+        theirs = _sionna(scene, tx, rx)
         row = {"case": name, "buildings": len(polys), "triangles": scene.n_triangles,
                **_compare(ours, theirs, len(rx)), "project_seconds": round(ours_s, 3),
                "sionna_seconds": round(float(theirs["seconds"]), 3),
@@ -162,7 +220,7 @@ def run() -> dict:
                         "Sionna RT: max_depth 2, LOS, specular, diffraction (wedges, lit region "
                         "too), no refraction/diffuse, ITU concrete 1 m slab, 1e6 samples/src; "
                         "both V-pol isotropic; Sionna timed after a warm-up call, CPU (LLVM)",
-            "cases": results}
+            "cases": results, "pec_wedge": _pec_wedge()}
 
 
 if __name__ == "__main__":

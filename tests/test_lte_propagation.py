@@ -20,6 +20,7 @@ from stages.lte import (
     utd_coefficients,
 )
 from stages.lte.diffraction import diffract_field
+from stages.lte.reference import wedge_scattered_field
 from stages.materials import fresnel_coefficients, relative_permittivity
 from stages.scene import scene_from_footprints
 
@@ -91,6 +92,34 @@ def test_utd_half_plane_equals_knife_edge_in_the_shadow(h_m):
     assert nu > 0.9
     assert soft == pytest.approx(-knife_edge_loss_db(nu), abs=1.0)
     assert hard == pytest.approx(-knife_edge_loss_db(nu), abs=1.0)
+
+
+@pytest.mark.parametrize("phi_p_deg", [7.0, 30.0, 100.0])
+def test_utd_equals_the_exact_wedge_series(phi_p_deg):
+    """A perfectly conducting 90° wedge (n = 1.5) under a plane wave, kρ ≈ 350: the UTD
+    diffracted field equals the exact eigenfunction series minus GO
+    (:func:`stages.lte.reference.wedge_scattered_field`) in amplitude and phase, both
+    polarisations, lit and shadowed, off the boundaries (the boundary limit: next test)."""
+    rho, n = 8.0, 1.5
+    phi_p = np.radians(phi_p_deg)
+    for phi in np.radians(np.arange(15.0, 270.0, 10.0)):
+        d_s, d_h = utd_coefficients(phi, phi_p, 1.0, n, rho, K, -1.0, 1.0, -1.0, 1.0)
+        for d, hard in ((d_s, False), (d_h, True)):
+            utd = d * np.exp(-1j * K * rho) / np.sqrt(rho)
+            exact = wedge_scattered_field(phi, phi_p, n, K * rho, hard)
+            assert abs(utd - exact) <= 0.02 * abs(exact) + 1e-4, (phi_p_deg, np.degrees(phi))
+
+
+def test_utd_on_a_boundary_is_its_limit_not_zero():
+    """Exactly on the 0-face reflection boundary the diffracted field is half the reflected
+    field's jump (the exact series says so too), not the 0 of F(0)."""
+    rho, n, phi_p = 8.0, 1.5, np.radians(60.0)
+    phi = np.pi - phi_p
+    d_s, d_h = utd_coefficients(phi, phi_p, 1.0, n, rho, K, -1.0, 1.0, -1.0, 1.0)
+    for d, hard in ((d_s, False), (d_h, True)):
+        exact = wedge_scattered_field(phi, phi_p, n, K * rho, hard)
+        assert abs(d) / np.sqrt(rho) == pytest.approx(0.5, rel=0.06)
+        assert abs(exact) == pytest.approx(0.5, rel=0.06)
 
 
 def _square_wedge() -> Wedges:

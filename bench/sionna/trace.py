@@ -1,10 +1,11 @@
 """Sionna RT side of ``bench/lte_vs_sionna.py``; runs in ``.venv-sionna`` (no project imports).
 
-Reads ``case.npz`` (tx [3], rx [N, 3], frequency) and ``mesh.ply`` (shared vertices) from the
-folder given, traces with the same interactions as the project (LOS, specular up to depth 2,
-first-order wedge diffraction, no refraction, no diffuse scattering, ITU concrete as a 1 m slab
-— concrete attenuates ~57 dB/m at 2.1 GHz, so that is the project's half-space), V-polarised
-isotropic antennas, and writes ``sionna.npz``: per path rx index, delay, complex gain, labels.
+Reads ``case.npz`` (tx [3], rx [N, 3], frequency; optional ``material``, an ITU name, default
+concrete, and ``polarization``, default V) and ``mesh.ply`` (shared vertices) from the folder
+given, traces with the same interactions as the project (LOS, specular up to depth 2,
+first-order wedge diffraction, no refraction, no diffuse scattering, the material as a 1 m slab
+— concrete attenuates ~57 dB/m at 2.1 GHz, so that is the project's half-space), isotropic
+antennas, and writes ``sionna.npz``: per path rx index, delay, complex gain, labels.
 """
 
 import sys
@@ -22,9 +23,12 @@ def main(folder: str) -> None:
     case = np.load(d / "case.npz")
     scene = rt.load_scene()
     scene.frequency = float(case["frequency_hz"])
-    concrete = rt.ITURadioMaterial("concrete", "concrete", thickness=1.0)
-    scene.edit(add=rt.SceneObject(fname=str(d / "mesh.ply"), name="city", radio_material=concrete))
-    scene.tx_array = rt.PlanarArray(num_rows=1, num_cols=1, pattern="iso", polarization="V")
+    kind = str(case["material"]) if "material" in case else "concrete"
+    material = rt.ITURadioMaterial(kind, kind, thickness=1.0)
+    scene.edit(add=rt.SceneObject(fname=str(d / "mesh.ply"), name="city", radio_material=material))
+    polarization = str(case["polarization"]) if "polarization" in case else "V"
+    scene.tx_array = rt.PlanarArray(num_rows=1, num_cols=1, pattern="iso",
+                                    polarization=polarization)
     scene.rx_array = scene.tx_array
     scene.add(rt.Transmitter("tx", position=case["tx"].tolist()))
     for i, r in enumerate(case["rx"]):

@@ -170,12 +170,18 @@ def _a(beta: np.ndarray, n: np.ndarray, sign: int) -> np.ndarray:
     return 2.0 * np.cos((2 * np.pi * n * big_n - beta) / 2.0) ** 2
 
 
-def _cot_f(arg: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """cot(arg)·F(x); at a shadow or reflection boundary (sin arg → 0, F → 0) the product's
-    finite limit is taken by evaluating a hair away from it."""
-    tiny = np.abs(np.sin(arg)) < 1e-9
-    arg = np.where(tiny, arg + 1e-7, arg)
-    return transition_function(x) / np.tan(arg)
+def _cot_f(arg: np.ndarray, x: np.ndarray, n: np.ndarray, kl: np.ndarray) -> np.ndarray:
+    """cot(arg)·F(x). On a shadow or reflection boundary (sin arg → 0 and F → 0 together) the
+    product's one-sided limit from arg + 0, n·√(2πkL)·e^{jπ/4} (Kouyoumjian–Pathak's
+    small-argument form F(x) ≈ √(πx) e^{jπ/4}, with a ≈ 2n²(arg − mπ)² there)."""
+    x, n, kl = np.broadcast_arrays(x, n, kl)
+    on_boundary = np.abs(np.sin(arg)) < 1e-9
+    product = np.empty(np.broadcast(arg, x).shape, complex)
+    off = ~on_boundary
+    product[off] = transition_function(x[off]) / np.tan(arg[off])
+    product[on_boundary] = n[on_boundary] * np.sqrt(2 * np.pi * kl[on_boundary]) \
+        * np.exp(1j * np.pi / 4)
+    return product
 
 
 def utd_coefficients(phi, phi_prime, sin_beta0, n, distance_l_m, wavenumber: float,
@@ -206,10 +212,10 @@ def utd_coefficients(phi, phi_prime, sin_beta0, n, distance_l_m, wavenumber: flo
     phi, phi_p, n = (np.asarray(a, dtype=float) for a in (phi, phi_prime, n))
     kl = wavenumber * np.asarray(distance_l_m, dtype=float)
     dif, tot = phi - phi_p, phi + phi_p
-    t1 = _cot_f((np.pi + dif) / (2 * n), kl * _a(dif, n, +1))
-    t2 = _cot_f((np.pi - dif) / (2 * n), kl * _a(dif, n, -1))
-    t3 = _cot_f((np.pi - tot) / (2 * n), kl * _a(tot, n, -1))
-    t4 = _cot_f((np.pi + tot) / (2 * n), kl * _a(tot, n, +1))
+    t1 = _cot_f((np.pi + dif) / (2 * n), kl * _a(dif, n, +1), n, kl)
+    t2 = _cot_f((np.pi - dif) / (2 * n), kl * _a(dif, n, -1), n, kl)
+    t3 = _cot_f((np.pi - tot) / (2 * n), kl * _a(tot, n, -1), n, kl)
+    t4 = _cot_f((np.pi + tot) / (2 * n), kl * _a(tot, n, +1), n, kl)
     factor = -np.exp(-1j * np.pi / 4) / (2 * n * np.sqrt(2 * np.pi * wavenumber) * sin_beta0)
     return (factor * (t1 + t2 + r0_soft * t3 + rn_soft * t4),
             factor * (t1 + t2 + r0_hard * t3 + rn_hard * t4))
