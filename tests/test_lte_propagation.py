@@ -71,6 +71,39 @@ def test_roof_edge_diffraction_follows_fermat():
     assert p.delay_s[0] * C_M_S == pytest.approx(best, abs=1e-3)
 
 
+@pytest.mark.parametrize("label", ["WD", "DW"])
+def test_wall_and_edge_paths_follow_fermat_through_the_image(label):
+    """A street canyon lit from its end: every WD / DW path on a roof edge along the street has
+    the length of the shortest unfolded path from the imaged transmitter (WD) or to the imaged
+    receiver (DW) through that edge, to 1 mm, and its wall point obeys the law of reflection."""
+    scene = scene_from_footprints([shapely.box(-25, -300, -10, 300),
+                                   shapely.box(10, -300, 25, 300)], [20.0, 24.0])
+    tx, rx = np.array([0.0, -330.0, 22.0]), np.array([[6.0, -100.0, 1.5], [-6.0, 40.0, 1.5]])
+    checked = 0
+    for r, p in enumerate(propagation_paths(scene, tx, rx, F_HZ, threshold_db=-200)):
+        for pts, length in zip(p.points_m[p.label == label], _labelled(p, label), strict=True):
+            d, q = (pts[1], pts[0]) if label == "WD" else (pts[0], pts[1])
+            if abs(abs(q[0]) - 10.0) > 1e-6 or abs(d[2] - round(d[2])) > 1e-6:
+                continue  # keep the inner walls and the edges along the street
+            mirror = np.array([2 * q[0], 0.0, 0.0])  # x → 2 q_x − x
+            a, b = (mirror * [1, 0, 0] + tx * [-1, 1, 1], rx[r]) if label == "WD" else \
+                (tx, mirror * [1, 0, 0] + rx[r] * [-1, 1, 1])
+
+            def unfolded(y, a=a, b=b, d=d):
+                e = np.array([d[0], y, d[2]])
+                return np.linalg.norm(a - e) + np.linalg.norm(e - b)
+
+            best = minimize_scalar(unfolded, bounds=(-300, 300), method="bounded",
+                                   options={"xatol": 1e-10}).fun
+            assert length == pytest.approx(best, abs=1e-3)
+            before, after = (tx, d) if label == "WD" else (d, rx[r])
+            k_in, k_out = q - before, after - q
+            k_in, k_out = k_in / np.linalg.norm(k_in), k_out / np.linalg.norm(k_out)
+            np.testing.assert_allclose(k_out, k_in * [-1, 1, 1], atol=1e-9)  # wall x = const
+            checked += 1
+    assert checked >= 2
+
+
 def _half_plane_ratio_db(h_m: float, d1: float = 500.0, d2: float = 500.0):
     """UTD field of a perfectly conducting half-plane x = 0, z < h (edge along y) relative to
     free space, for terminals 10 m up on either side: (soft, hard) in dB, and ν."""

@@ -139,9 +139,9 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
     geometry, seen, lit : :class:`SceneGeometry`, the receivers' seen walls
         (:func:`walls_seen_from_points`) and the transmitter's lit walls
         (:func:`walls_lit_from`), when the caller reuses them.
-    diffraction : first-order edge diffraction (D; GD and DG when ``max_reflections`` ≥ 1 —
-        one bounce with the diffraction stays within the two-interaction depth) and over-rooftop
-        multiple diffraction.
+    diffraction : first-order edge diffraction (D; GD, DG, WD and DW when ``max_reflections``
+        ≥ 1 — one bounce with the diffraction stays within the two-interaction depth) and
+        over-rooftop multiple diffraction.
     max_diffractions : most roof edges of an over-rooftop path (:mod:`stages.lte.rooftop`).
     tx_polarization, rx_polarization : ``"V"`` or ``"H"`` (isotropic patterns).
 
@@ -153,7 +153,7 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
     rx = np.asarray(rx_enu_m, dtype=float).reshape(-1, 3)
     geometry = SceneGeometry(scene) if geometry is None else geometry
     seen = walls_seen_from_points(scene, geometry.quads, rx) if seen is None else seen
-    if lit is None and max_reflections >= 2:
+    if lit is None and (max_reflections >= 2 or (diffraction and max_reflections >= 1)):
         lit = walls_lit_from(scene, geometry.quads, tx, n_rays)
     planes_rx = geometry.ground.plane_under(rx[:, :2])
     groups = specular_paths(tx, rx, geometry.planes, seen,
@@ -161,7 +161,7 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
                             planes_rx)
     if diffraction:
         groups += diffraction_paths(tx, rx, geometry.wedges, seen, max_reflections >= 1,
-                                    planes_rx)
+                                    planes_rx, geometry.planes, lit)
     node, length, gain, label, points = [], [], [], [], []
     n_max = 2
     for group in groups:

@@ -1,5 +1,5 @@
 """First-order edge diffraction: wedges of the building mesh, the uniform theory of diffraction
-(UTD) coefficient for a finitely conducting wedge, and the diffracted paths D, GD, DG.
+(UTD) coefficient for a finitely conducting wedge, and the diffracted paths D, GD, DG, WD, DW.
 
 Coefficient: R. G. Kouyoumjian, P. H. Pathak, "A uniform geometrical theory of diffraction for
 an edge in a perfectly conducting surface", Proc. IEEE 62(11), 1974, eqs. (25)–(27), with the
@@ -28,6 +28,7 @@ from scipy.special import fresnel
 
 from stages.lte.ground import crossing, mirror
 from stages.lte.paths import PathGroup
+from stages.lte.specular import Planes
 from stages.scene import FLOOR, GROUND, Scene
 
 VALIDATION_OFFSET_M = 0.02  # diffraction points are tested this far off the edge, outward
@@ -276,13 +277,38 @@ def _angle(dx, dy, dz, t0, n0):  # pragma: no cover (compiled)
 
 
 @numba.njit(cache=True, nogil=True)
+def _edge_point(src, dst, w, a, e, length, t0, n0, n):  # pragma: no cover (compiled)
+    """Diffraction point on wedge ``w`` of the unfolded path ``src`` → edge → ``dst``:
+    (kept, x, y, z), kept when it lies inside the edge and both ends are outside the wedge
+    (0 < φ, φ' < nπ)."""
+    at = ar = 0.0
+    for c in range(3):
+        at += (src[c] - a[w, c]) * e[w, c]
+        ar += (dst[c] - a[w, c]) * e[w, c]
+    rt = rr = 0.0
+    for c in range(3):
+        rt += (src[c] - a[w, c] - at * e[w, c]) ** 2
+        rr += (dst[c] - a[w, c] - ar * e[w, c]) ** 2
+    rt, rr = np.sqrt(rt), np.sqrt(rr)
+    if rt + rr <= 0.0:
+        return False, 0.0, 0.0, 0.0
+    s = at + (ar - at) * rt / (rt + rr)
+    if s <= 1e-6 or s >= length[w] - 1e-6:
+        return False, 0.0, 0.0, 0.0
+    dx, dy, dz = a[w, 0] + s * e[w, 0], a[w, 1] + s * e[w, 1], a[w, 2] + s * e[w, 2]
+    top = n[w] * np.pi
+    ps = _angle(src[0] - dx, src[1] - dy, src[2] - dz, t0[w], n0[w])
+    pr = _angle(dst[0] - dx, dst[1] - dy, dst[2] - dz, t0[w], n0[w])
+    return (0.0 < ps < top and 0.0 < pr < top), dx, dy, dz
+
+
+@numba.njit(cache=True, nogil=True)
 def _edge_kernel(src, rx, offsets, seen, q_off, q_wedges, a, e, length, t0, n0,
                  n):  # pragma: no cover (compiled)
     """Diffraction points on the wedges of the walls each receiver sees: (node, wedge, D [3]).
 
     ``src`` [N, 3] (a transmitter or its image, per receiver) and ``rx`` [N, 3] (a receiver or
-    its image); a point is kept when it lies inside the edge and both ends are outside the
-    wedge (0 < φ, φ' < nπ)."""
+    its image)."""
     stamp = np.full(len(length), -1, np.int64)
     out_k = []
     out_w = []
@@ -295,41 +321,88 @@ def _edge_kernel(src, rx, offsets, seen, q_off, q_wedges, a, e, length, t0, n0,
                 if stamp[w] == k:
                     continue
                 stamp[w] = k
-                at = ar = 0.0
-                for c in range(3):
-                    at += (src[k, c] - a[w, c]) * e[w, c]
-                    ar += (rx[k, c] - a[w, c]) * e[w, c]
-                rt = rr = 0.0
-                for c in range(3):
-                    rt += (src[k, c] - a[w, c] - at * e[w, c]) ** 2
-                    rr += (rx[k, c] - a[w, c] - ar * e[w, c]) ** 2
-                rt, rr = np.sqrt(rt), np.sqrt(rr)
-                if rt + rr <= 0.0:
-                    continue
-                s = at + (ar - at) * rt / (rt + rr)
-                if s <= 1e-6 or s >= length[w] - 1e-6:
-                    continue
-                dx, dy, dz = (a[w, 0] + s * e[w, 0], a[w, 1] + s * e[w, 1], a[w, 2] + s * e[w, 2])
-                top = n[w] * np.pi
-                ps = _angle(src[k, 0] - dx, src[k, 1] - dy, src[k, 2] - dz, t0[w], n0[w])
-                pr = _angle(rx[k, 0] - dx, rx[k, 1] - dy, rx[k, 2] - dz, t0[w], n0[w])
-                if not (0.0 < ps < top and 0.0 < pr < top):
-                    continue
-                out_k.append(k)
-                out_w.append(w)
-                out_d.append((dx, dy, dz))
+                kept, dx, dy, dz = _edge_point(src[k], rx[k], w, a, e, length, t0, n0, n)
+                if kept:
+                    out_k.append(k)
+                    out_w.append(w)
+                    out_d.append((dx, dy, dz))
     return out_k, out_w, out_d
 
 
+@numba.njit(cache=True, nogil=True)
+def _wall_edge_kernel(tx, rx, offsets, seen, lit, wall_first, nrm, off, p, q, z0, z1, q_off,
+                      q_wedges, a, e, length, t0, n0, n):  # pragma: no cover (compiled)
+    """One wall bounce and one diffraction, both on walls receiver k sees and the transmitter
+    lights (``lit`` a mask over the walls): WD (``wall_first``: tx → wall → edge → rx, tx imaged
+    in the wall) or DW (tx → edge → wall → rx, rx imaged in the wall). Returns (node, wall,
+    wedge, Q [3] on the wall, D [3] on the edge)."""
+    stamp = np.full(len(length), -1, np.int64)
+    tag = -1
+    out_k = []
+    out_i = []
+    out_w = []
+    out_q = []
+    out_d = []
+    img = np.empty(3)
+    for k in range(rx.shape[0]):
+        for idx in range(offsets[k], offsets[k + 1]):
+            i = seen[idx]
+            if not lit[i]:
+                continue
+            mirrored = tx if wall_first else rx[k]
+            d_m = (nrm[i, 0] * mirrored[0] + nrm[i, 1] * mirrored[1]
+                   + nrm[i, 2] * mirrored[2] - off[i])
+            if d_m <= 0.0:
+                continue
+            for c in range(3):
+                img[c] = mirrored[c] - 2.0 * d_m * nrm[i, c]
+            src = img if wall_first else tx
+            dst = rx[k] if wall_first else img
+            tag += 1
+            for jdx in range(offsets[k], offsets[k + 1]):
+                quad = seen[jdx]
+                if not lit[quad]:
+                    continue
+                for ldx in range(q_off[quad], q_off[quad + 1]):
+                    w = q_wedges[ldx]
+                    if stamp[w] == tag:
+                        continue
+                    stamp[w] = tag
+                    kept, dx, dy, dz = _edge_point(src, dst, w, a, e, length, t0, n0, n)
+                    if not kept:
+                        continue
+                    d_d = nrm[i, 0] * dx + nrm[i, 1] * dy + nrm[i, 2] * dz - off[i]
+                    if d_d <= 1e-6:
+                        continue
+                    t = d_d / (d_d + d_m)  # D → the image crosses wall i
+                    qx, qy = dx + t * (img[0] - dx), dy + t * (img[1] - dy)
+                    qz = dz + t * (img[2] - dz)
+                    ex, ey = q[i, 0] - p[i, 0], q[i, 1] - p[i, 1]
+                    u = ((qx - p[i, 0]) * ex + (qy - p[i, 1]) * ey) / (ex * ex + ey * ey)
+                    if not (0.0 <= u <= 1.0 and z0[i] <= qz <= z1[i]):
+                        continue
+                    out_k.append(k)
+                    out_i.append(i)
+                    out_w.append(w)
+                    out_q.append((qx, qy, qz))
+                    out_d.append((dx, dy, dz))
+    return out_k, out_i, out_w, out_q, out_d
+
+
 def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
-                      with_ground: bool, ground: tuple[np.ndarray, np.ndarray] | None = None
+                      with_ground: bool, ground: tuple[np.ndarray, np.ndarray] | None = None,
+                      planes: Planes | None = None, lit: np.ndarray | None = None
                       ) -> list[PathGroup]:
     """Candidate first-order diffracted paths (not yet checked for occlusion).
 
     D and, with ``with_ground``, GD (ground bounce before the edge) and DG (after it); ground
     bounces are solved by imaging the transmitter or the receiver in the receiver's ground
     plane (z = 0 on flat ground), so the diffraction point (Fermat's principle on the edge) is
-    exact for the unfolded path.
+    exact for the unfolded path. With ``planes`` and ``lit`` as well, WD and DW: a wall bounce
+    before or after the edge, the wall and the edge's wall both among those the receiver sees
+    and the transmitter lights (a pruning rule symmetric in the two ends, so that the
+    candidates stay reciprocal), solved the same way with the transmitter or the receiver
+    imaged in the wall; the bounce must land on the finite wall.
 
     Parameters
     ----------
@@ -342,10 +415,14 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
     seen : tuple
         CSR (offsets [N + 1], wall ids) of :func:`walls_seen_from_points`.
     with_ground : bool
-        Add GD and DG.
+        Add GD and DG (and WD, DW with ``planes``): one bounce with the diffraction.
     ground : (normal [N, 3], offset [N]), optional
         Each receiver's ground plane (:meth:`stages.lte.ground.Ground.plane_under`); default
         z = 0.
+    planes : Planes, optional
+        The walls' planes (:class:`stages.lte.specular.Planes`), for WD and DW.
+    lit : ndarray of int, optional
+        Walls the transmitter lights (:func:`walls_lit_from`), for WD and DW.
 
     Returns
     -------
@@ -373,15 +450,34 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
             pts = [crossing(src[k], d, g_n[k], g_c[k]), d]
         else:
             pts = [d, crossing(d, dst[k], g_n[k], g_c[k])]
-        m, nk = len(k), len(pts)
-        verts = np.concatenate([np.broadcast_to(tx, (m, 1, 3)), np.stack(pts, 1),
-                                rx[k][:, None]], 1)
-        normal = np.full((m, nk, 3), np.nan)
-        wedge = np.full((m, nk), -1, np.int64)
-        for b, letter in enumerate(label):
-            if letter == "G":
-                normal[:, b] = g_n[k]
-            else:
-                wedge[:, b] = w
-        groups.append(PathGroup(k, verts, normal, wedge, np.full(m, label, dtype="<U8")))
+        normals = [g_n[k] if letter == "G" else None for letter in label]
+        groups.append(_diffracted_group(tx, rx, k, w, label, pts, normals))
+    if with_ground and planes is not None and lit is not None:
+        walls = (planes.normal, planes.offset, planes.p, planes.q, planes.z0, planes.z1)
+        lit_mask = np.zeros(len(planes.offset), bool)
+        lit_mask[np.asarray(lit, np.int64)] = True
+        for label in ("WD", "DW"):
+            k, i, w, qp, d = _wall_edge_kernel(tx, rx, offsets, seen_ids, lit_mask,
+                                               label == "WD", *walls, *arrays)
+            k, i, w = (np.array(x, np.int64) for x in (k, i, w))
+            qp, d = (np.array(x, float).reshape(-1, 3) for x in (qp, d))
+            pts = [qp, d] if label == "WD" else [d, qp]
+            normals = [planes.normal[i] if letter == "W" else None for letter in label]
+            groups.append(_diffracted_group(tx, rx, k, w, label, pts, normals))
     return groups
+
+
+def _diffracted_group(tx, rx, node, wedge, label, points, normals) -> PathGroup:
+    """A PathGroup of one diffraction and at most one bounce: ``points`` and ``normals`` (None
+    at the diffraction) per interaction, in path order."""
+    m, nk = len(node), len(points)
+    verts = np.concatenate([np.broadcast_to(tx, (m, 1, 3)), np.stack(points, 1).reshape(m, nk, 3),
+                            rx[node][:, None]], 1)
+    normal = np.full((m, nk, 3), np.nan)
+    wedges = np.full((m, nk), -1, np.int64)
+    for b, nrm in enumerate(normals):
+        if nrm is None:
+            wedges[:, b] = wedge
+        else:
+            normal[:, b] = nrm
+    return PathGroup(node, verts, normal, wedges, np.full(m, label, dtype="<U8"))
