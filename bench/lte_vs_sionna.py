@@ -85,7 +85,49 @@ def _write_ply(scene, path: Path) -> None:
     path.write_bytes(header + scene.vertices_m.astype("<f4").tobytes() + faces.tobytes())
 
 
-def _compare(ours, theirs, n_rx: int) -> dict:
+def _clear_of_buildings(a: np.ndarray, b: np.ndarray, polys, heights, margin_m: float = 0.05,
+                        step_m: float = 0.05) -> bool:
+    """An independent occlusion test of the segment a → b: no point of it, sampled every
+    ``step_m``, lies inside a building prism shrunk by ``margin_m`` (shapely, not the mesh)."""
+    n = int(np.linalg.norm(b - a) / step_m) + 2
+    pts = a + np.linspace(0, 1, n)[1:-1, None] * (b - a)
+    for poly, h in zip(polys, heights, strict=True):
+        if (shapely.contains_xy(poly.buffer(-margin_m), pts[:, 0], pts[:, 1])
+                & (pts[:, 2] < h - margin_m)).any():
+            return False
+    return True
+
+
+def _first_arrivals(ours, s_rx, s_len, s_all_rx, s_all_len, tx, rx, polys, heights) -> dict:
+    """First arrivals over the paths both tools can find (the project's over-rooftop paths left
+    out): equal, or which side is first and why — a project path Sionna lacks is checked for
+    occlusion independently (:func:`_clear_of_buildings`)."""
+    counts = {"equal": 0, "project_first_sionna_has_it_below_threshold": 0,
+              "project_first_sionna_lacks_it_clear_by_2_5d_check": 0,
+              "project_first_sionna_lacks_it_blocked_by_2_5d_check": 0, "sionna_first": 0}
+    for r, p in enumerate(ours):
+        single = np.char.count(p.label.astype(str), "D") <= 1
+        mine = np.flatnonzero(s_rx == r)
+        if not single.any() or len(mine) == 0:
+            continue
+        first, theirs = p.delay_s[single][0] * C_M_S, s_len[mine].min()
+        if abs(first - theirs) <= MATCH_M:
+            counts["equal"] += 1
+        elif theirs < first:
+            counts["sionna_first"] += 1
+        elif (np.abs(s_all_len[s_all_rx == r] - first) <= MATCH_M).any():
+            counts["project_first_sionna_has_it_below_threshold"] += 1
+        else:
+            pts = p.points_m[single][0]
+            verts = [tx, *pts[~np.isnan(pts[:, 0])], rx[r]]
+            clear = all(_clear_of_buildings(a, b, polys, heights)
+                        for a, b in zip(verts[:-1], verts[1:], strict=True))
+            counts["project_first_sionna_lacks_it_" + ("clear" if clear else "blocked")
+                   + "_by_2_5d_check"] += 1
+    return counts
+
+
+def _compare(ours, theirs, n_rx: int, tx, rx, polys, heights, ours_weak) -> dict:
     strong = 20 * np.log10(np.maximum(np.abs(theirs["gain"]), 1e-300)) >= THRESHOLD_DB
     s_rx, s_len = theirs["rx"][strong], theirs["delay_s"][strong] * C_M_S
     s_db = 20 * np.log10(np.abs(theirs["gain"][strong]))
@@ -104,18 +146,20 @@ def _compare(ours, theirs, n_rx: int) -> dict:
             best = cand[np.argmin(np.abs(s_db[cand] - 20 * np.log10(abs(gain))))]
             found_theirs[best] = True
             rows[kind].append((True, 20 * np.log10(abs(gain)) - s_db[best]))
+    first = _first_arrivals(ours, s_rx, s_len, theirs["rx"], theirs["delay_s"] * C_M_S, tx, rx,
+                            polys, heights)
     ours_rx = np.array([len(p.delay_s) > 0 for p in ours])
     theirs_rx = np.isin(np.arange(n_rx), s_rx)
-    first_equal, total_db = [], []
+    total_db = []
     for r, p in enumerate(ours):
         mine = np.flatnonzero(s_rx == r)
         if len(p.delay_s) and len(mine):
-            first_equal.append(abs(p.delay_s[0] * C_M_S - s_len[mine].min()) <= MATCH_M)
             total_db.append(10 * np.log10((np.abs(p.gain) ** 2).sum())
                             - 10 * np.log10((10 ** (s_db[mine] / 10)).sum()))
     out = {"receivers": n_rx, "received_project": int(ours_rx.sum()),
            "received_sionna": int(theirs_rx.sum()),
-           "first_arrival_equal_fraction": float(np.mean(first_equal)) if first_equal else None,
+           "first_arrival": first,
+           "first_arrival_equal_fraction": first["equal"] / max(sum(first.values()), 1),
            "total_power_diff_db_median": float(np.median(total_db)) if total_db else None,
            "total_power_diff_db_p90_abs": float(np.percentile(np.abs(total_db), 90))
            if total_db else None,
@@ -124,6 +168,9 @@ def _compare(ours, theirs, n_rx: int) -> dict:
            if len(s_rx) else None,
            "sionna_missed_by_label": {lab: int(((s_lab == lab) & ~found_theirs).sum())
                                       for lab in np.unique(s_lab)},
+           "sionna_missed_found_by_project_below_threshold": int(sum(
+               (np.abs(ours_weak[r].delay_s * C_M_S - length) <= MATCH_M).any()
+               for r, length in zip(s_rx[~found_theirs], s_len[~found_theirs], strict=True))),
            "over_rooftop_paths_project": int(sum((np.char.count(p.label.astype(str), "D") > 1
                                                   ).sum() for p in ours))}
     for kind, tol in (("specular", 1.0), ("diffracted", 2.0)):
@@ -207,7 +254,9 @@ def run() -> dict:
         ours_s = time.perf_counter() - t0
         theirs = _sionna(scene, tx, rx)
         row = {"case": name, "buildings": len(polys), "triangles": scene.n_triangles,
-               **_compare(ours, theirs, len(rx)), "project_seconds": round(ours_s, 3),
+               **_compare(ours, theirs, len(rx), tx, rx, polys, heights,
+                          propagation_paths(scene, tx, rx, F_HZ, threshold_db=-250.0)),
+               "project_seconds": round(ours_s, 3),
                "sionna_seconds": round(float(theirs["seconds"]), 3),
                "project_pairs_per_s": round(len(rx) / ours_s, 1),
                "sionna_pairs_per_s": round(len(rx) / float(theirs["seconds"]), 1),

@@ -104,6 +104,26 @@ def test_wall_and_edge_paths_follow_fermat_through_the_image(label):
     assert checked >= 2
 
 
+def test_edges_of_lit_walls_are_candidates_when_the_receiver_sees_no_wall():
+    """A receiver whose wall fan saw nothing still gets the diffraction around the corner of a
+    wall the transmitter lights, at the Fermat length through that vertical edge."""
+    from stages.lte.diffraction import diffraction_paths
+
+    scene = scene_from_footprints([shapely.box(-100, 0, 100, 10)], [20.0])
+    geometry = SceneGeometry(scene)
+    tx, rx = np.array([0.0, -60.0, 25.0]), np.array([[140.0, 30.0, 1.5]])
+    lit = np.flatnonzero(geometry.quads.n[:, 1] < -0.5)  # the wall facing the transmitter
+    seen_nothing = (np.zeros(2, np.int64), np.zeros(0, np.int64))
+    assert len(diffraction_paths(tx, rx, geometry.wedges, seen_nothing, False)[0]) == 0
+    d = diffraction_paths(tx, rx, geometry.wedges, seen_nothing, False, lit=lit)[0]
+    corner = np.all(np.isclose(d.points_m[:, 1, :2], [100.0, 0.0]), axis=1)
+    best = minimize_scalar(lambda z: np.linalg.norm(tx - [100, 0, z]) +
+                           np.linalg.norm(rx[0] - [100, 0, z]), bounds=(0, 20),
+                           method="bounded", options={"xatol": 1e-10}).fun
+    assert corner.sum() == 1
+    assert d.length_m[corner][0] == pytest.approx(best, abs=1e-6)
+
+
 def _half_plane_ratio_db(h_m: float, d1: float = 500.0, d2: float = 500.0):
     """UTD field of a perfectly conducting half-plane x = 0, z < h (edge along y) relative to
     free space, for terminals 10 m up on either side: (soft, hard) in dB, and ν."""

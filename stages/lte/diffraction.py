@@ -411,7 +411,9 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
     rx_m : ndarray [N, 3]
         Receivers.
     wedges : Wedges
-        The scene's wedges; only those of the walls each receiver sees are tried.
+        The scene's wedges; those of the walls each receiver sees are tried, and with ``lit``
+        those of the walls the transmitter lights (a distant roof edge over a wall whose foot is
+        hidden falls between the rings of the receiver's fan).
     seen : tuple
         CSR (offsets [N + 1], wall ids) of :func:`walls_seen_from_points`.
     with_ground : bool
@@ -422,7 +424,8 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
     planes : Planes, optional
         The walls' planes (:class:`stages.lte.specular.Planes`), for WD and DW.
     lit : ndarray of int, optional
-        Walls the transmitter lights (:func:`walls_lit_from`), for WD and DW.
+        Walls the transmitter lights (:func:`walls_lit_from`): their wedges join every
+        receiver's candidates, and WD and DW need them.
 
     Returns
     -------
@@ -435,13 +438,23 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
     tx_n = np.broadcast_to(tx, rx.shape)
     arrays = (wedges.quad_offsets, wedges.quad_wedges, wedges.a_m, wedges.e, wedges.length_m,
               wedges.t0, wedges.n0, wedges.n)
+    edge_offsets, edge_walls, edge_arrays = offsets, seen_ids, arrays
+    if lit is not None:  # the lit walls' wedges as one more "wall" every receiver sees
+        lit_wedges = np.unique(np.concatenate(
+            [wedges.quad_wedges[wedges.quad_offsets[q]:wedges.quad_offsets[q + 1]]
+             for q in np.asarray(lit, np.int64)] + [np.zeros(0, np.int64)]))
+        pseudo = len(wedges.quad_offsets) - 1
+        edge_walls = np.insert(seen_ids, offsets[1:], pseudo)
+        edge_offsets = offsets + np.arange(len(offsets))
+        edge_arrays = (np.append(wedges.quad_offsets, wedges.quad_offsets[-1] + len(lit_wedges)),
+                       np.concatenate([wedges.quad_wedges, lit_wedges]), *arrays[2:])
     cases = [("D", tx_n, rx)]
     if with_ground:
         cases += [("GD", mirror(tx_n, g_n, g_c), rx), ("DG", tx_n, mirror(rx, g_n, g_c))]
     groups = []
     for label, src, dst in cases:
-        k, w, d = _edge_kernel(np.ascontiguousarray(src), np.ascontiguousarray(dst), offsets,
-                               seen_ids, *arrays)
+        k, w, d = _edge_kernel(np.ascontiguousarray(src), np.ascontiguousarray(dst),
+                               edge_offsets, edge_walls, *edge_arrays)
         k, w = np.array(k, np.int64), np.array(w, np.int64)
         d = np.array(d, float).reshape(-1, 3)
         if label == "D":
