@@ -17,6 +17,7 @@ RT's (ITU metal) are both compared with it, per polarisation.
 
 from __future__ import annotations
 
+import collections
 import os
 import subprocess
 import sys
@@ -98,6 +99,14 @@ def _clear_of_buildings(a: np.ndarray, b: np.ndarray, polys, heights, margin_m: 
     return True
 
 
+def _path_clear(tx, points_m, rx_m, polys, heights) -> bool:
+    """Every leg of a project path (interaction points [K, 3], NaN-padded) clear by
+    :func:`_clear_of_buildings`."""
+    verts = [tx, *points_m[~np.isnan(points_m[:, 0])], rx_m]
+    return all(_clear_of_buildings(a, b, polys, heights)
+               for a, b in zip(verts[:-1], verts[1:], strict=True))
+
+
 def _first_arrivals(ours, s_rx, s_len, s_all_rx, s_all_len, tx, rx, polys, heights) -> dict:
     """First arrivals over the paths both tools can find (the project's over-rooftop paths left
     out): equal, or which side is first and why — a project path Sionna lacks is checked for
@@ -118,10 +127,7 @@ def _first_arrivals(ours, s_rx, s_len, s_all_rx, s_all_len, tx, rx, polys, heigh
         elif (np.abs(s_all_len[s_all_rx == r] - first) <= MATCH_M).any():
             counts["project_first_sionna_has_it_below_threshold"] += 1
         else:
-            pts = p.points_m[single][0]
-            verts = [tx, *pts[~np.isnan(pts[:, 0])], rx[r]]
-            clear = all(_clear_of_buildings(a, b, polys, heights)
-                        for a, b in zip(verts[:-1], verts[1:], strict=True))
+            clear = _path_clear(tx, p.points_m[single][0], rx[r], polys, heights)
             counts["project_first_sionna_lacks_it_" + ("clear" if clear else "blocked")
                    + "_by_2_5d_check"] += 1
     return counts
@@ -133,15 +139,23 @@ def _compare(ours, theirs, n_rx: int, tx, rx, polys, heights, ours_weak) -> dict
     s_db = 20 * np.log10(np.abs(theirs["gain"][strong]))
     s_lab = theirs["label"][strong]
     rows = {"specular": [], "diffracted": []}
+    unmatched = {kind: collections.Counter() for kind in rows}
+    all_rx, all_len = theirs["rx"], theirs["delay_s"] * C_M_S
     found_theirs = np.zeros(len(s_rx), bool)
     for r, p in enumerate(ours):
         single = np.array([lab.count("D") <= 1 for lab in p.label], bool)
-        for length, gain, lab in zip(p.delay_s[single] * C_M_S, p.gain[single],
-                                     p.label[single], strict=True):
+        for length, gain, lab, pts in zip(p.delay_s[single] * C_M_S, p.gain[single],
+                                          p.label[single], p.points_m[single], strict=True):
             cand = np.flatnonzero((s_rx == r) & (np.abs(s_len - length) <= MATCH_M))
             kind = "diffracted" if "D" in lab else "specular"
             if len(cand) == 0:
                 rows[kind].append((False, np.nan))
+                if (np.abs(all_len[all_rx == r] - length) <= MATCH_M).any():
+                    unmatched[kind]["sionna_has_it_below_threshold"] += 1
+                elif _path_clear(tx, pts, rx[r], polys, heights):
+                    unmatched[kind]["sionna_lacks_it_clear_by_2_5d_check"] += 1
+                else:
+                    unmatched[kind]["sionna_lacks_it_blocked_by_2_5d_check"] += 1
                 continue
             best = cand[np.argmin(np.abs(s_db[cand] - 20 * np.log10(abs(gain))))]
             found_theirs[best] = True
@@ -180,7 +194,8 @@ def _compare(ours, theirs, n_rx: int, tx, rx, polys, heights, ours_weak) -> dict
                      "matched_within_1cm_fraction": float(ok.mean()) if len(ok) else None,
                      f"power_within_{tol:g}dB_fraction": float(np.mean(np.abs(diff) <= tol))
                      if len(diff) else None,
-                     "power_diff_db_median": float(np.median(diff)) if len(diff) else None}
+                     "power_diff_db_median": float(np.median(diff)) if len(diff) else None,
+                     "unmatched": dict(unmatched[kind])}
     return out
 
 
