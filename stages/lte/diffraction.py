@@ -271,16 +271,10 @@ def diffract_field(field: np.ndarray, k_in: np.ndarray, k_out: np.ndarray, wedge
 # --------------------------------------------------------------------------- diffracted paths
 
 @numba.njit(cache=True, nogil=True)
-def _angle(dx, dy, dz, t0, n0):  # pragma: no cover (compiled)
-    a = np.arctan2(dx * n0[0] + dy * n0[1] + dz * n0[2], dx * t0[0] + dy * t0[1] + dz * t0[2])
-    return a + 2 * np.pi if a < 0 else a
-
-
-@numba.njit(cache=True, nogil=True)
-def _edge_point(src, dst, w, a, e, length, t0, n0, n):  # pragma: no cover (compiled)
+def _edge_point(src, dst, w, a, e, length, n0, nn):  # pragma: no cover (compiled)
     """Diffraction point on wedge ``w`` of the unfolded path ``src`` → edge → ``dst``:
     (kept, x, y, z), kept when it lies inside the edge and both ends are outside the wedge
-    (0 < φ, φ' < nπ)."""
+    (0 < φ, φ' < nπ: for a convex wedge, in front of one face or the other)."""
     at = ar = 0.0
     for c in range(3):
         at += (src[c] - a[w, c]) * e[w, c]
@@ -296,15 +290,21 @@ def _edge_point(src, dst, w, a, e, length, t0, n0, n):  # pragma: no cover (comp
     if s <= 1e-6 or s >= length[w] - 1e-6:
         return False, 0.0, 0.0, 0.0
     dx, dy, dz = a[w, 0] + s * e[w, 0], a[w, 1] + s * e[w, 1], a[w, 2] + s * e[w, 2]
-    top = n[w] * np.pi
-    ps = _angle(src[0] - dx, src[1] - dy, src[2] - dz, t0[w], n0[w])
-    pr = _angle(dst[0] - dx, dst[1] - dy, dst[2] - dz, t0[w], n0[w])
-    return (0.0 < ps < top and 0.0 < pr < top), dx, dy, dz
+    return (_outside(src, dx, dy, dz, w, n0, nn) and _outside(dst, dx, dy, dz, w, n0, nn)), \
+        dx, dy, dz
 
 
 @numba.njit(cache=True, nogil=True)
-def _edge_kernel(src, rx, offsets, seen, q_off, q_wedges, a, e, length, t0, n0,
-                 n):  # pragma: no cover (compiled)
+def _outside(x, dx, dy, dz, w, n0, nn):  # pragma: no cover (compiled)
+    """Point ``x`` strictly in front of face 0 or face n of wedge ``w`` seen from (dx, dy, dz)."""
+    f0 = (x[0] - dx) * n0[w, 0] + (x[1] - dy) * n0[w, 1] + (x[2] - dz) * n0[w, 2]
+    fn = (x[0] - dx) * nn[w, 0] + (x[1] - dy) * nn[w, 1] + (x[2] - dz) * nn[w, 2]
+    return f0 > 0.0 or fn > 0.0
+
+
+@numba.njit(cache=True, nogil=True)
+def _edge_kernel(src, rx, offsets, seen, q_off, q_wedges, a, e, length, n0,
+                 nn):  # pragma: no cover (compiled)
     """Diffraction points on the wedges of the walls each receiver sees: (node, wedge, D [3]).
 
     ``src`` [N, 3] (a transmitter or its image, per receiver) and ``rx`` [N, 3] (a receiver or
@@ -321,7 +321,7 @@ def _edge_kernel(src, rx, offsets, seen, q_off, q_wedges, a, e, length, t0, n0,
                 if stamp[w] == k:
                     continue
                 stamp[w] = k
-                kept, dx, dy, dz = _edge_point(src[k], rx[k], w, a, e, length, t0, n0, n)
+                kept, dx, dy, dz = _edge_point(src[k], rx[k], w, a, e, length, n0, nn)
                 if kept:
                     out_k.append(k)
                     out_w.append(w)
@@ -331,7 +331,7 @@ def _edge_kernel(src, rx, offsets, seen, q_off, q_wedges, a, e, length, t0, n0,
 
 @numba.njit(cache=True, nogil=True)
 def _wall_edge_kernel(tx, rx, offsets, seen, lit, wall_first, nrm, off, p, q, z0, z1, q_off,
-                      q_wedges, a, e, length, t0, n0, n):  # pragma: no cover (compiled)
+                      q_wedges, a, e, length, n0, nn):  # pragma: no cover (compiled)
     """One wall bounce and one diffraction, both on walls receiver k sees and the transmitter
     lights (``lit`` a mask over the walls): WD (``wall_first``: tx → wall → edge → rx, tx imaged
     in the wall) or DW (tx → edge → wall → rx, rx imaged in the wall). Returns (node, wall,
@@ -368,7 +368,7 @@ def _wall_edge_kernel(tx, rx, offsets, seen, lit, wall_first, nrm, off, p, q, z0
                     if stamp[w] == tag:
                         continue
                     stamp[w] = tag
-                    kept, dx, dy, dz = _edge_point(src, dst, w, a, e, length, t0, n0, n)
+                    kept, dx, dy, dz = _edge_point(src, dst, w, a, e, length, n0, nn)
                     if not kept:
                         continue
                     d_d = nrm[i, 0] * dx + nrm[i, 1] * dy + nrm[i, 2] * dz - off[i]
@@ -437,7 +437,7 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
                 else ground)
     tx_n = np.broadcast_to(tx, rx.shape)
     arrays = (wedges.quad_offsets, wedges.quad_wedges, wedges.a_m, wedges.e, wedges.length_m,
-              wedges.t0, wedges.n0, wedges.n)
+              wedges.n0, wedges.nn)
     edge_offsets, edge_walls, edge_arrays = offsets, seen_ids, arrays
     if lit is not None:  # the lit walls' wedges as one more "wall" every receiver sees
         lit_wedges = np.unique(np.concatenate(
