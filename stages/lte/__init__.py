@@ -6,11 +6,14 @@ A package split by concern (DESIGN.md §3 "lte"):
 - :mod:`~stages.lte.walls` — wall quads, what each end of a link sees, leg occlusion tests.
 - :mod:`~stages.lte.ground` — the ground's facet planes (flat or terrain), images in them.
 - :mod:`~stages.lte.specular` — image-method paths over walls and the ground (G, W, WW, WG, GW).
-- :mod:`~stages.lte.diffraction` — mesh wedges, UTD (Kouyoumjian–Pathak / Luebbers), D, GD, DG.
+- :mod:`~stages.lte.diffraction` — mesh wedges, UTD (Kouyoumjian–Pathak / Luebbers), D, GD, DG,
+  WD, DW.
 - :mod:`~stages.lte.rooftop` — over-rooftop multiple diffraction (taut string, Bullington).
 - :mod:`~stages.lte.polarization` — field vectors, TE/TM split at every bounce.
 - :mod:`~stages.lte.channel` — :func:`propagation_paths` and the per-receiver channel table.
 - :mod:`~stages.lte.discriminator` — the early-minus-late discriminator bias and DLL noise.
+- :mod:`~stages.lte.reference` — exact solutions the UTD is validated against (not used by the
+  pipeline).
 """
 
 from stages.lte.channel import SceneGeometry, channel_table, path_gain, propagation_paths
