@@ -164,7 +164,7 @@ class LteSection:
     frequency_hz: float = _opt(2.1e9, 4e8, 6e9, doc="band 1 downlink; the seed's carrier")
     max_reflections: int = _opt(2, 0, 2, doc="specular bounces per path, walls and ground "
                                 "alike (Sionna RT's max_depth for the same paths)")
-    diffraction: bool = _opt(True, doc="first-order UTD edge diffraction (D, GD, DG) and "
+    diffraction: bool = _opt(True, doc="first-order UTD edge diffraction (D, GD, DG, WD, DW) and "
                              "over-rooftop multiple diffraction")
     max_diffractions: int = _opt(8, 1, 64, doc="most roof edges on an over-rooftop path; 8 "
                                  "covers the demo's strings (longest 7 within 3 km)")
@@ -275,6 +275,12 @@ def _coerce(value, hint, where: str):
         if not isinstance(value, list | tuple) or len(value) != len(args):
             raise ConfigError(f"{where}: expected {len(args)} numbers, got {value!r}")
         return tuple(_coerce(v, a, where) for v, a in zip(value, args, strict=True))
+    if hint is bool:
+        if isinstance(value, str) and value.strip().lower() in ("true", "false"):
+            value = value.strip().lower() == "true"
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true or false, got {value!r}")
+        return value
     if hint is float:
         if isinstance(value, str):
             try:

@@ -36,6 +36,7 @@ def test_defaults_follow_seed_table_1(tmp_path):
                                                 r"\[south, west, north, east\]"),
     ("[area]\nbbox = [42.5, 1.6]\n", r"area.bbox: expected 4 numbers"),
     ("[area]\nterrain_horizon_m = -5\n", r"area.terrain_horizon_m: -5.0 is below"),
+    ("[lte]\ndiffraction = 1\n", r"lte.diffraction: expected true or false, got 1"),
 ])
 def test_bad_values_name_file_and_key(tmp_path, text, message):
     with pytest.raises(ConfigError, match=message):
@@ -47,6 +48,10 @@ def test_overrides():
                                  "route.candidates=2", "trip.departure_utc=2020-12-01T17:00:00Z"])
     assert cfg.trip.speed_kmh == 30.0 and cfg.trip.start == (60.165, 24.94)
     assert cfg.route.candidates == 2 and cfg.trip.departure_utc == "2020-12-01T17:00:00Z"
+    assert load_config(HELSINKI, ["lte.diffraction=false"]).lte.diffraction is False
+    assert load_config(HELSINKI, ["lte.diffraction=True"]).lte.diffraction is True
+    with pytest.raises(ConfigError, match="lte.diffraction: expected true or false"):
+        load_config(HELSINKI, ["lte.diffraction=maybe"])
     with pytest.raises(ConfigError, match="trip.sped_kmh: unknown key"):
         load_config(HELSINKI, ["trip.sped_kmh=30"])
     with pytest.raises(ConfigError, match="expected section.key=value"):
