@@ -559,7 +559,8 @@ def compute(scene: Scene, nodes_enu_m: np.ndarray, az_step_deg: float = 1.0,
     return Atlas(grid, los, excess, *losses)
 
 
-def plot_node_sky(atlas: Atlas, node: int, path, tracks=None, title: str = "") -> None:
+def plot_node_sky(  # pragma: no mutate block (plotting is not science: issue 20)
+        atlas: Atlas, node: int, path, tracks=None, title: str = "") -> None:
     """Polar map of one node's sky: LOS / reflected only / blocked, with satellite tracks.
 
     Parameters

@@ -651,7 +651,7 @@ def utc_instant(value) -> np.datetime64:
     return t
 
 
-def plot_sky(sky: Sky, path: Path, title: str = "") -> None:
+def plot_sky(sky: Sky, path: Path, title: str = "") -> None:  # pragma: no mutate block
     """Polar sky plot of the satellite tracks (north up, azimuth clockwise), PRN-labelled.
 
     Parameters

@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED_DATA = ROOT.parent / "shared" / "data"
+# a copy of the tests elsewhere (mutmut's mutants/) names the real folder
+SHARED_DATA = Path(os.environ.get("INTEGROUTE_SHARED_DATA", ROOT.parent / "shared" / "data"))
 
 
 def shared_file(rel: str) -> Path:
