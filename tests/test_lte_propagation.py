@@ -286,6 +286,19 @@ def test_taut_string_and_two_screen_delay():
     assert over.loss_db[0] == pytest.approx(bullington_loss_db(d, z, LAMBDA))
 
 
+def test_rooftop_path_is_reciprocal():
+    """Swapping the ends of a three-edge string keeps its length, its loss and its gain."""
+    scene = scene_from_footprints([shapely.box(300, -50, 310, 50), shapely.box(600, -50, 610, 50)],
+                                  [25.0, 18.0])
+    a, b = np.array([0.0, 0.0, 12.0]), np.array([1000.0, 0.0, 1.5])
+    roofs = SceneGeometry(scene).roofs
+    ab, ba = rooftop_paths(roofs, a, b[None], F_HZ), rooftop_paths(roofs, b, a[None], F_HZ)
+    assert ab.label.tolist() == ba.label.tolist() == ["DDD"]
+    assert ba.length_m[0] == pytest.approx(ab.length_m[0], abs=1e-9)
+    assert ba.loss_db[0] == pytest.approx(ab.loss_db[0], abs=1e-9)
+    assert abs(ba.gain[0]) == pytest.approx(abs(ab.gain[0]), rel=1e-9)
+
+
 def test_line_of_sight_gets_no_rooftop_path():
     scene = scene_from_footprints([shapely.box(300, -50, 310, 50)], [10.0])
     geometry = SceneGeometry(scene)
