@@ -123,6 +123,34 @@ def test_hal_binding_is_reported_with_locations():
     r = best_path(g, 0, 1, samples)
     assert not r.feasible and "hal" in r.diagnosis["binding"]
     assert r.diagnosis["shortest_path_over_hal_at_m"] == [20.0]
+    # no path meets the HAL even alone: that search says so, proven; the fault ratio alone is met
+    assert r.diagnosis["hal_only"] == {"feasible": False, "proven": True}
+    assert r.diagnosis["binding"] == ["hal"] and r.diagnosis["jointly"] is False
+    assert r.diagnosis["fault_only"]["nodes"] == [0, 1]
+    assert r.diagnosis["shortest_path_nodes_over_hal"] == 1
+
+
+def test_route_summary_has_the_route_json_fields_by_hand():
+    """DESIGN.md §4 route.json fields of a two-edge path, each worked out from its samples:
+    cost Σ d·HPL, distance, mean/max HPL (all nodes and the available ones), fault ratio, the
+    verdict, and one node unavailable (HPL +inf)."""
+    g = nx.MultiDiGraph()
+    g.add_edge(0, 1, 0, length=20.0)
+    g.add_edge(1, 2, 0, length=10.0)
+    samples = {(0, 1, 0): (np.array([10.0, 10.0]), np.array([12.0, 30.0]), np.array([0.0, 1.0])),
+               (1, 2, 0): (np.array([10.0]), np.array([np.inf]), np.array([0.0]))}
+    s = evaluate_path(g, [(0, 1, 0), (1, 2, 0)], samples).summary()
+    assert set(s) == {"nodes", "edges", "cost", "distance_m", "mean_hpl_m", "max_hpl_m",
+                      "fault_ratio", "feasible", "unavailable_nodes", "mean_hpl_available_m",
+                      "max_hpl_available_m", "labels", "proven_optimal"}
+    assert s["nodes"] == [0, 1, 2] and s["edges"] == [[0, 1, 0], [1, 2, 0]]
+    assert s["cost"] == np.inf and s["distance_m"] == 30.0
+    assert s["max_hpl_m"] == np.inf and s["unavailable_nodes"] == 1
+    assert s["mean_hpl_available_m"] == 21.0 and s["max_hpl_available_m"] == 30.0
+    assert s["fault_ratio"] == pytest.approx(1 / 3) and s["feasible"] is False
+    assert s["labels"] == 0 and s["proven_optimal"] is True
+    clean = evaluate_path(g, [(0, 1, 0)], samples).summary()
+    assert clean["cost"] == 10 * 12 + 10 * 30 and clean["mean_hpl_m"] == 21.0
 
 
 def test_unknown_node_is_an_error():
