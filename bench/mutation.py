@@ -94,12 +94,16 @@ def collect() -> dict:
                 equivalent[label] = why
             else:
                 live.append(label)
+        # suspicious: mutmut's word for a test run that ended abnormally (a crash, a signal):
+        # no verdict; the score counts it as a survivor, score_decided leaves it out
+        decided = total - counts["suspicious"]
         out[module] = {"mutants": total, "killed": killed,
                        "score": round(killed / max(total, 1), 3),
+                       "score_decided": round(killed / max(decided, 1), 3),
                        "no_tests": counts["no tests"], "suspicious": counts["suspicious"],
                        "not_checked": unchecked, "equivalent": equivalent,
-                       "score_without_equivalent": round(killed / max(total - len(equivalent),
-                                                                      1), 3),
+                       "score_without_equivalent":
+                           round(killed / max(total - len(equivalent), 1), 3),
                        "survivors": live}
     return {"tool": "mutmut 3.8.1", "modules": out,
             "note": "Numba-compiled kernels (decorated functions) are not mutated by mutmut; "
