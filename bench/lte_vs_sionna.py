@@ -86,28 +86,33 @@ def _write_ply(scene, path: Path) -> None:
     path.write_bytes(header + scene.vertices_m.astype("<f4").tobytes() + faces.tobytes())
 
 
-def _clear_of_buildings(a: np.ndarray, b: np.ndarray, polys, heights, margin_m: float = 0.05,
-                        step_m: float = 0.05) -> bool:
+MARGIN_M = 0.05  # the independent occlusion test's prisms are shrunk by this much
+
+
+def _prisms(polys, heights) -> tuple:
+    """The buildings as prisms shrunk by :data:`MARGIN_M` (footprints, tops), for
+    :func:`_clear_of_buildings`."""
+    return shapely.buffer(np.asarray(polys), -MARGIN_M), np.asarray(heights) - MARGIN_M
+
+
+def _clear_of_buildings(a: np.ndarray, b: np.ndarray, prisms, step_m: float = 0.05) -> bool:
     """An independent occlusion test of the segment a → b: no point of it, sampled every
-    ``step_m``, lies inside a building prism shrunk by ``margin_m`` (shapely, not the mesh)."""
+    ``step_m``, lies inside a building prism of :func:`_prisms` (shapely, not the mesh)."""
     n = int(np.linalg.norm(b - a) / step_m) + 2
     pts = a + np.linspace(0, 1, n)[1:-1, None] * (b - a)
-    for poly, h in zip(polys, heights, strict=True):
-        if (shapely.contains_xy(poly.buffer(-margin_m), pts[:, 0], pts[:, 1])
-                & (pts[:, 2] < h - margin_m)).any():
-            return False
-    return True
+    return not any((shapely.contains_xy(poly, pts[:, 0], pts[:, 1]) & (pts[:, 2] < top)).any()
+                   for poly, top in zip(*prisms, strict=True))
 
 
-def _path_clear(tx, points_m, rx_m, polys, heights) -> bool:
+def _path_clear(tx, points_m, rx_m, prisms) -> bool:
     """Every leg of a project path (interaction points [K, 3], NaN-padded) clear by
     :func:`_clear_of_buildings`."""
     verts = [tx, *points_m[~np.isnan(points_m[:, 0])], rx_m]
-    return all(_clear_of_buildings(a, b, polys, heights)
+    return all(_clear_of_buildings(a, b, prisms)
                for a, b in zip(verts[:-1], verts[1:], strict=True))
 
 
-def _first_arrivals(ours, s_rx, s_len, s_all_rx, s_all_len, tx, rx, polys, heights) -> dict:
+def _first_arrivals(ours, s_rx, s_len, s_all_rx, s_all_len, tx, rx, prisms) -> dict:
     """First arrivals over the paths both tools can find (the project's over-rooftop paths left
     out): equal, or which side is first and why — a project path Sionna lacks is checked for
     occlusion independently (:func:`_clear_of_buildings`)."""
@@ -127,7 +132,7 @@ def _first_arrivals(ours, s_rx, s_len, s_all_rx, s_all_len, tx, rx, polys, heigh
         elif (np.abs(s_all_len[s_all_rx == r] - first) <= MATCH_M).any():
             counts["project_first_sionna_has_it_below_threshold"] += 1
         else:
-            clear = _path_clear(tx, p.points_m[single][0], rx[r], polys, heights)
+            clear = _path_clear(tx, p.points_m[single][0], rx[r], prisms)
             counts["project_first_sionna_lacks_it_" + ("clear" if clear else "blocked")
                    + "_by_2_5d_check"] += 1
     return counts
@@ -141,6 +146,7 @@ def _compare(ours, theirs, n_rx: int, tx, rx, polys, heights, ours_weak) -> dict
     rows = {"specular": [], "diffracted": []}
     unmatched = {kind: collections.Counter() for kind in rows}
     all_rx, all_len = theirs["rx"], theirs["delay_s"] * C_M_S
+    prisms = _prisms(polys, heights)
     found_theirs = np.zeros(len(s_rx), bool)
     for r, p in enumerate(ours):
         single = np.array([lab.count("D") <= 1 for lab in p.label], bool)
@@ -152,7 +158,7 @@ def _compare(ours, theirs, n_rx: int, tx, rx, polys, heights, ours_weak) -> dict
                 rows[kind].append((False, np.nan))
                 if (np.abs(all_len[all_rx == r] - length) <= MATCH_M).any():
                     unmatched[kind]["sionna_has_it_below_threshold"] += 1
-                elif _path_clear(tx, pts, rx[r], polys, heights):
+                elif _path_clear(tx, pts, rx[r], prisms):
                     unmatched[kind]["sionna_lacks_it_clear_by_2_5d_check"] += 1
                 else:
                     unmatched[kind]["sionna_lacks_it_blocked_by_2_5d_check"] += 1
@@ -160,8 +166,7 @@ def _compare(ours, theirs, n_rx: int, tx, rx, polys, heights, ours_weak) -> dict
             best = cand[np.argmin(np.abs(s_db[cand] - 20 * np.log10(abs(gain))))]
             found_theirs[best] = True
             rows[kind].append((True, 20 * np.log10(abs(gain)) - s_db[best]))
-    first = _first_arrivals(ours, s_rx, s_len, theirs["rx"], theirs["delay_s"] * C_M_S, tx, rx,
-                            polys, heights)
+    first = _first_arrivals(ours, s_rx, s_len, all_rx, all_len, tx, rx, prisms)
     ours_rx = np.array([len(p.delay_s) > 0 for p in ours])
     theirs_rx = np.isin(np.arange(n_rx), s_rx)
     total_db = []

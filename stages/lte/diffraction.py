@@ -28,7 +28,7 @@ from scipy.special import fresnel
 
 from stages.lte.ground import crossing, mirror
 from stages.lte.paths import PathGroup
-from stages.lte.specular import Planes
+from stages.lte.specular import Planes, _on_plane_patch, _side
 from stages.scene import FLOOR, GROUND, Scene
 
 VALIDATION_OFFSET_M = 0.02  # diffraction points are tested this far off the edge, outward
@@ -350,8 +350,7 @@ def _wall_edge_kernel(tx, rx, offsets, seen, lit, wall_first, nrm, off, p, q, z0
             if not lit[i]:
                 continue
             mirrored = tx if wall_first else rx[k]
-            d_m = (nrm[i, 0] * mirrored[0] + nrm[i, 1] * mirrored[1]
-                   + nrm[i, 2] * mirrored[2] - off[i])
+            d_m = _side(nrm, off, i, mirrored)
             if d_m <= 0.0:
                 continue
             for c in range(3):
@@ -377,9 +376,7 @@ def _wall_edge_kernel(tx, rx, offsets, seen, lit, wall_first, nrm, off, p, q, z0
                     t = d_d / (d_d + d_m)  # D → the image crosses wall i
                     qx, qy = dx + t * (img[0] - dx), dy + t * (img[1] - dy)
                     qz = dz + t * (img[2] - dz)
-                    ex, ey = q[i, 0] - p[i, 0], q[i, 1] - p[i, 1]
-                    u = ((qx - p[i, 0]) * ex + (qy - p[i, 1]) * ey) / (ex * ex + ey * ey)
-                    if not (0.0 <= u <= 1.0 and z0[i] <= qz <= z1[i]):
+                    if not _on_plane_patch(qx, qy, qz, i, -1, p, q, z0, z1):
                         continue
                     out_k.append(k)
                     out_i.append(i)
@@ -440,9 +437,10 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
               wedges.n0, wedges.nn)
     edge_offsets, edge_walls, edge_arrays = offsets, seen_ids, arrays
     if lit is not None:  # the lit walls' wedges as one more "wall" every receiver sees
-        lit_wedges = np.unique(np.concatenate(
-            [wedges.quad_wedges[wedges.quad_offsets[q]:wedges.quad_offsets[q + 1]]
-             for q in np.asarray(lit, np.int64)] + [np.zeros(0, np.int64)]))
+        lit = np.asarray(lit, np.int64)
+        first, count = wedges.quad_offsets[lit], np.diff(wedges.quad_offsets)[lit]
+        lit_wedges = np.unique(wedges.quad_wedges[np.repeat(first - np.cumsum(count) + count,
+                                                            count) + np.arange(count.sum())])
         pseudo = len(wedges.quad_offsets) - 1
         edge_walls = np.insert(seen_ids, offsets[1:], pseudo)
         edge_offsets = offsets + np.arange(len(offsets))
@@ -468,7 +466,7 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
     if with_ground and planes is not None and lit is not None:
         walls = (planes.normal, planes.offset, planes.p, planes.q, planes.z0, planes.z1)
         lit_mask = np.zeros(len(planes.offset), bool)
-        lit_mask[np.asarray(lit, np.int64)] = True
+        lit_mask[lit] = True
         for label in ("WD", "DW"):
             k, i, w, qp, d = _wall_edge_kernel(tx, rx, offsets, seen_ids, lit_mask,
                                                label == "WD", *walls, *arrays)
