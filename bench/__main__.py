@@ -5,7 +5,7 @@ import sys
 from bench.common import write
 
 ALL = ["foundation", "sky", "atlas", "lte", "mhss", "route", "araim", "sweep", "nogil",
-       "report", "terrain", "distributed", "lte_vs_p1411", "stations"]
+       "report", "terrain", "distributed", "lte_vs_p1411", "stations", "rooftop"]
 OPTIONAL = ["mutation", "scale"]  # by name only: mutmut (make mutation); scale takes ~40 min
 
 names = sys.argv[1:] or ALL
