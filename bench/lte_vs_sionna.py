@@ -112,23 +112,35 @@ def _path_clear(tx, points_m, rx_m, prisms) -> bool:
                for a, b in zip(verts[:-1], verts[1:], strict=True))
 
 
-def _first_arrivals(ours, s_rx, s_len, s_all_rx, s_all_len, tx, rx, prisms) -> dict:
+def _first_arrivals(ours, ours_weak, s_rx, s_len, s_lab, s_all_rx, s_all_len, tx, rx,
+                    prisms) -> dict:
     """First arrivals over the paths both tools can find (the project's over-rooftop paths left
     out): equal, or which side is first and why — a project path Sionna lacks is checked for
-    occlusion independently (:func:`_clear_of_buildings`)."""
-    counts = {"equal": 0, "project_first_sionna_has_it_below_threshold": 0,
+    occlusion independently (:func:`_clear_of_buildings`); a Sionna path the project lacks
+    above the threshold is looked up among the project's weaker paths, else named by its
+    interaction label."""
+    counts = {"compared": 0, "equal": 0, "project_first_sionna_has_it_below_threshold": 0,
               "project_first_sionna_lacks_it_clear_by_2_5d_check": 0,
-              "project_first_sionna_lacks_it_blocked_by_2_5d_check": 0, "sionna_first": 0}
+              "project_first_sionna_lacks_it_blocked_by_2_5d_check": 0, "sionna_first": 0,
+              "sionna_first_project_has_it_below_threshold": 0,
+              "sionna_first_project_lacks_it_by_label": {}}
     for r, p in enumerate(ours):
         single = np.char.count(p.label.astype(str), "D") <= 1
         mine = np.flatnonzero(s_rx == r)
         if not single.any() or len(mine) == 0:
             continue
+        counts["compared"] += 1
         first, theirs = p.delay_s[single][0] * C_M_S, s_len[mine].min()
         if abs(first - theirs) <= MATCH_M:
             counts["equal"] += 1
         elif theirs < first:
             counts["sionna_first"] += 1
+            if (np.abs(ours_weak[r].delay_s * C_M_S - theirs) <= MATCH_M).any():
+                counts["sionna_first_project_has_it_below_threshold"] += 1
+            else:
+                lab = str(s_lab[mine][np.argmin(s_len[mine])])
+                by = counts["sionna_first_project_lacks_it_by_label"]
+                by[lab] = by.get(lab, 0) + 1
         elif (np.abs(s_all_len[s_all_rx == r] - first) <= MATCH_M).any():
             counts["project_first_sionna_has_it_below_threshold"] += 1
         else:
@@ -166,7 +178,8 @@ def _compare(ours, theirs, n_rx: int, tx, rx, polys, heights, ours_weak) -> dict
             best = cand[np.argmin(np.abs(s_db[cand] - 20 * np.log10(abs(gain))))]
             found_theirs[best] = True
             rows[kind].append((True, 20 * np.log10(abs(gain)) - s_db[best]))
-    first = _first_arrivals(ours, s_rx, s_len, all_rx, all_len, tx, rx, prisms)
+    first = _first_arrivals(ours, ours_weak, s_rx, s_len, s_lab, all_rx, all_len, tx, rx,
+                            prisms)
     ours_rx = np.array([len(p.delay_s) > 0 for p in ours])
     theirs_rx = np.isin(np.arange(n_rx), s_rx)
     total_db = []
@@ -175,10 +188,29 @@ def _compare(ours, theirs, n_rx: int, tx, rx, polys, heights, ours_weak) -> dict
         if len(p.delay_s) and len(mine):
             total_db.append(10 * np.log10((np.abs(p.gain) ** 2).sum())
                             - 10 * np.log10((10 ** (s_db[mine] / 10)).sum()))
+    only_ours = {"over_rooftop_paths_only": 0, "sionna_has_its_paths_below_threshold": 0,
+                 "sionna_lacks_them_clear_by_2_5d_check": 0,
+                 "sionna_lacks_them_blocked_by_2_5d_check": 0}
+    for r in np.flatnonzero(ours_rx & ~theirs_rx):  # why Sionna receives nothing there
+        p = ours[r]
+        single = np.char.count(p.label.astype(str), "D") <= 1
+        if not single.any():  # no Sionna counterpart at depth 2
+            only_ours["over_rooftop_paths_only"] += 1
+            continue
+        weak = [(np.abs(all_len[all_rx == r] - length) <= MATCH_M).any()
+                for length in p.delay_s[single] * C_M_S]
+        if all(weak):
+            only_ours["sionna_has_its_paths_below_threshold"] += 1
+        else:
+            clear = all(_path_clear(tx, pts, rx[r], prisms) for pts, w
+                        in zip(p.points_m[single], weak, strict=True) if not w)
+            only_ours["sionna_lacks_them_" + ("clear" if clear else "blocked")
+                      + "_by_2_5d_check"] += 1
     out = {"receivers": n_rx, "received_project": int(ours_rx.sum()),
            "received_sionna": int(theirs_rx.sum()),
+           "received_project_only": only_ours,
            "first_arrival": first,
-           "first_arrival_equal_fraction": first["equal"] / max(sum(first.values()), 1),
+           "first_arrival_equal_fraction": first["equal"] / max(first["compared"], 1),
            "total_power_diff_db_median": float(np.median(total_db)) if total_db else None,
            "total_power_diff_db_p90_abs": float(np.percentile(np.abs(total_db), 90))
            if total_db else None,

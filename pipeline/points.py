@@ -145,8 +145,9 @@ def _integrity_at(runner, atlas, enu: np.ndarray) -> dict:
     scene = runner.artifact("scene")
     if cfg.lte.base_stations:
         bs, tx = stations_in_scene(cfg, runner.artifact("city").frame, scene)
-        table = trace_rows(scene, lte_mod.SceneGeometry(scene), enu, tx, bs.tx_power_dbm,
-                           bs.frequency_hz, cfg.section("lte"))
+        lte = cfg.section("lte")
+        table = trace_rows(scene, lte_mod.SceneGeometry(scene, lte["wall_edge_radius_m"]), enu,
+                           tx, bs.tx_power_dbm, bs.frequency_hz, lte)
         sigma = lte_mod.sigma_received_m(table["power_dbm"], table["received"])
         ranging = mhss_mod.LteRanging(tx, np.isfinite(sigma), table["bias_m"], sigma)
     else:

@@ -559,8 +559,9 @@ def compute(scene: Scene, nodes_enu_m: np.ndarray, az_step_deg: float = 1.0,
     return Atlas(grid, los, excess, *losses)
 
 
-def plot_node_sky(  # pragma: no mutate block (plotting is not science: issue 20)
-        atlas: Atlas, node: int, path, tracks=None, title: str = "") -> None:
+def plot_node_sky(
+        atlas: Atlas, node: int, path, tracks=None, title: str = ""
+) -> None:  # pragma: no mutate block (on the colon's line; plotting is not science)
     """Polar map of one node's sky: LOS / reflected only / blocked, with satellite tracks.
 
     Parameters

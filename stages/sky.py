@@ -426,9 +426,8 @@ def _parse_rinex_nav(path: Path, lines: list[str]) -> KeplerEphemeris:
                 vals += [_num(ln[col + k:col + k + 19]) for k in (0, 19, 38, 57)]
             if len(vals) < 31:
                 raise ValueError("short record")
-            y = int(epoch[0])
-            y = y + (2000 if y < 80 else 1900) if y < 100 else y
-            civil_gps_seconds(y, *epoch[1:5], epoch[5])  # validates the epoch fields
+            # validates the epoch fields (the toe is week + seconds: a 2-digit year may stay)
+            civil_gps_seconds(int(epoch[0]), *epoch[1:5], epoch[5])
         except (ValueError, IndexError, TypeError):
             dropped["corrupt"].append(prn)
             continue
@@ -531,8 +530,9 @@ def _parse_yuma(path: Path, text: str) -> KeplerEphemeris:
                         values[name] = float(val.split()[0])
                     except (ValueError, IndexError):
                         pass
-        prn = f"G{int(values['id']):02d}" if 0 < values.get("id", -1) < 100 else "PRN ?"
-        if set(values) != set(_YUMA_KEYS.values()):
+        valid_id = 0 < values.get("id", -1) < 100
+        prn = f"G{int(values['id']):02d}" if valid_id else "PRN ?"
+        if not valid_id or set(values) != set(_YUMA_KEYS.values()):
             dropped["corrupt"].append(prn)
             continue
         if not _physical_orbit(values["sqrt_a"], values["e"], values["i0"]):

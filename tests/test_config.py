@@ -21,6 +21,12 @@ def test_defaults_follow_seed_table_1(tmp_path):
     assert cfg.roads.node_spacing_m == pytest.approx(40 / 3.6, abs=0.02)
 
 
+def test_lte_defaults_are_the_stage_constants(tmp_path):
+    from stages.lte.diffraction import WALL_EDGE_RADIUS_M
+
+    assert load_config(_write(tmp_path, "")).lte.wall_edge_radius_m == WALL_EDGE_RADIUS_M
+
+
 @pytest.mark.parametrize(("text", "message"), [
     ("[roads]\nnode_spacin_m = 5\n", r"s.toml: roads.node_spacin_m: unknown key"),
     ("[road]\nnode_spacing_m = 5\n", r"unknown section \[road\]"),

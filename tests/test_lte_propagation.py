@@ -340,3 +340,47 @@ def test_two_equal_screens_lie_in_the_epstein_peterson_deygout_bracket():
     d, z = np.array([0.0, 400, 600, 1000]), np.array([10.0, 20, 20, 10])
     ep, dey = _ep_and_deygout(d, z)
     assert ep < bullington_loss_db(d, z, LAMBDA) < dey
+
+
+def test_near_walls_and_wedges_equals_brute_force():
+    """The wall–wedge relation against every pair by its definition (plan gap between the
+    bounding circles of the wall base and the edge below the radius); both CSRs one relation."""
+    from stages.lte.diffraction import near_walls_and_wedges
+
+    boxes = [shapely.box(x, y, x + 12, y + 8) for x in range(0, 120, 30) for y in (0, 40)]
+    geometry = SceneGeometry(scene_from_footprints(boxes, [10.0 + 2 * k for k in range(8)]))
+    planes, wedges = geometry.planes, geometry.wedges
+    n_walls = len(wedges.quad_offsets) - 1
+    wall_mid = 0.5 * (planes.p[:n_walls] + planes.q[:n_walls])
+    wall_half = 0.5 * np.linalg.norm(planes.q[:n_walls] - planes.p[:n_walls], axis=1)
+    edge_mid = 0.5 * (wedges.a_m + wedges.b_m)[:, :2]
+    edge_half = 0.5 * np.linalg.norm((wedges.b_m - wedges.a_m)[:, :2], axis=1)
+    for radius in (5.0, 35.0):
+        expect = {(i, w) for i in range(n_walls) for w in range(len(wedges))
+                  if np.linalg.norm(wall_mid[i] - edge_mid[w]) - wall_half[i] - edge_half[w]
+                  < radius}
+        w_off, w_ids, e_off, e_ids = near_walls_and_wedges(planes, wedges, radius)
+        by_wall = {(i, int(w)) for i in range(n_walls) for w in w_ids[w_off[i]:w_off[i + 1]]}
+        by_wedge = {(int(i), w) for w in range(len(wedges)) for i in e_ids[e_off[w]:e_off[w + 1]]}
+        assert by_wall == expect == by_wedge and 0 < len(expect) < n_walls * len(wedges)
+    assert len(near_walls_and_wedges(planes, wedges, 0.0)[1]) == 0
+
+
+def test_near_rule_adds_to_the_seen_and_lit_paths():
+    """WD/DW with the near rule keep every path of the seen-and-lit rule alone (radius 0)."""
+    boxes = [shapely.box(-25, -300, -10, 300), shapely.box(10, -300, 25, -20),
+             shapely.box(10, 0, 25, 300), shapely.box(-60, -60, -40, -40)]
+    scene = scene_from_footprints(boxes, [20.0, 24.0, 30.0, 28.0])
+    tx = np.array([40.0, -10.0, 3.0])  # in the side street: it lights the gap's walls
+    rx = np.array([[0.0, y, 1.5] for y in (-120.0, -10.0, 60.0)])
+    counts = []
+    for radius in (0.0, 120.0):
+        paths = propagation_paths(scene, tx, rx, F_HZ, threshold_db=-200,
+                                  geometry=SceneGeometry(scene, radius))
+        wdw = [sorted(np.round(p.delay_s[np.isin(p.label, ["WD", "DW"])] * 1e9, 4)) for p in paths]
+        counts.append(sum(map(len, wdw)))
+        if radius == 0.0:
+            alone = wdw
+    for few, more in zip(alone, wdw, strict=True):
+        assert set(few) <= set(more)
+    assert counts[1] > counts[0] > 0

@@ -184,3 +184,125 @@ def test_batch_of_mixed_measurement_counts_equals_epoch_by_epoch():
         assert batch.n_modes[k] == one.n_modes and batch.fault[k] == one.fault
         assert batch.hpl_m[k] == pytest.approx(one.hpl_m, rel=1e-12) or \
             (np.isinf(batch.hpl_m[k]) and np.isinf(one.hpl_m))
+
+
+def test_add_pl_equation_closed_forms():
+    """The ADD allocation equation 2Q((PL−b0)/σ0) + Σ p_k Q((PL−T_k−b_k)/σ_k) = rhs (WG-C ADD
+    v3.0 §2.3), solved where one term is negligible: PL = b0 + σ0 Q⁻¹(rhs/2), or
+    PL = T + b + σ Q⁻¹(rhs/p); the second also far above the all-in-view scale."""
+    from scipy.stats import norm
+
+    from stages.mhss import _solve_pl
+
+    one = np.ones(1)
+    assert _solve_pl(2.0, 0.5, 3 * one, 4 * one, one, 0 * one, 1e-7) == pytest.approx(
+        0.5 + 2.0 * norm.isf(5e-8), rel=1e-9)
+    assert _solve_pl(0.1, 0.0, 0.1 * one, 0 * one, 0 * one, 0 * one, 0.1) == pytest.approx(
+        0.1 * norm.isf(0.05), rel=1e-9)  # below 1 m
+    assert _solve_pl(0.1, 0.0, 2 * one, 5 * one, one, 1e-3 * one, 1e-7) == pytest.approx(
+        6.0 + 2.0 * norm.isf(1e-4), rel=1e-9)
+    assert _solve_pl(1.0, 0.0, 30 * one, 0 * one, 0 * one, 1e-2 * one, 1e-9) == pytest.approx(
+        30.0 * norm.isf(1e-7), rel=1e-9)
+
+
+def test_fault_count_distribution_by_hand():
+    from stages.mhss import _count_distribution
+
+    # p = 0.1, 0.2, 0.3: P(0) = .9·.8·.7, P(3) = .1·.2·.3, P(1) and P(2) the mixed products
+    np.testing.assert_allclose(_count_distribution(np.array([0.1, 0.2, 0.3])),
+                               [0.504, 0.398, 0.092, 0.006], rtol=1e-12)
+
+
+def _five_satellites():
+    G, s = _good_geometry(5)
+    return G[:, :3], np.full(5, 1.5**2)
+
+
+def test_add_single_exclusions_of_five_satellites():
+    """Five satellites, one clock: each single-satellite mode keeps four rows for four
+    unknowns (exactly determined, still monitorable); r = 1 since P(≥ 2 faults) ≤ P_THRES,
+    and P_nm is that tail (Poisson-binomial by hand)."""
+    g, var = _five_satellites()
+    p = 1e-5
+    errors = AddErrorModel(var, var, np.full(5, 0.5), np.full(5, p))
+    r = araim_baseline_pl(g, np.zeros(5), errors, AddAllocation(p_hmi_vert=0.0))
+    assert r["available"] and r["n_modes"] == 5 and not r["fault"]
+    assert r["p_nm"] == pytest.approx(1 - (1 - p)**5 - 5 * p * (1 - p)**4, rel=1e-6)
+    assert r["modes"][0]["prior"] == pytest.approx(p * (1 - p)**4, rel=1e-12)
+    assert np.isnan(r["vpl"]) and np.isfinite(r["hpl"])  # no vertical budget: no VPL
+    from scipy.stats import norm
+    np.testing.assert_allclose(r["k_fa"][:2], norm.isf(9e-8 / (4 * 5)), rtol=1e-12)
+    # a 50 m bias on one satellite separates its mode's solution beyond the threshold
+    big = np.zeros(5)
+    big[2] = 50.0
+    assert araim_baseline_pl(g, np.zeros(5), errors, AddAllocation(p_hmi_vert=0.0),
+                             big)["fault"] is True
+    # one fault event only: one mode
+    one = araim_baseline_pl(g, np.zeros(5), AddErrorModel(var, var, np.full(5, 0.5),
+                                                          np.array([p, 0, 0, 0, 0])))
+    assert one["available"] and one["n_modes"] == 1 and np.isfinite(one["hpl"])
+
+
+def test_add_unavailable_epochs_say_why():
+    g, var = _five_satellites()
+    errors = AddErrorModel(var, var, np.full(5, 0.5), np.full(5, 1e-5))
+    # P_nm ≥ P_HMI: unavailable, with its modes counted
+    r = araim_baseline_pl(g, np.zeros(5), errors, AddAllocation(p_hmi_vert=0.0,
+                                                                p_hmi_hor=1e-12))
+    assert not r["available"] and r["n_modes"] == 5 and r["p_nm"] > 1e-12
+    # three satellites cannot fix position and clock
+    r = araim_baseline_pl(g[:3], np.zeros(3), AddErrorModel(var[:3], var[:3], np.zeros(3),
+                                                            np.full(3, 1e-5)))
+    assert r["hpl"] == np.inf and r["vpl"] == np.inf and np.all(r["pl"] == np.inf)
+    assert len(r["pl"]) == 3 and r["n_modes"] == 0 and r["modes"] == []
+    assert np.isnan(r["k_fa"]).all() and len(r["k_fa"]) == 3
+    assert r["fault"] is False and r["available"] is False and "p_nm" in r
+
+
+def test_add_constellation_without_a_prior_is_no_fault_event():
+    """Appendix D with only Galileo's constellation prior: GPS as a whole is no event, so one
+    mode fewer than with both (10 satellites + 1 constellation)."""
+    errors = AddErrorModel(ADD_C_INT, ADD_C_ACC, np.full(10, 0.5), np.full(10, 1e-5),
+                           {"GAL": 1e-4})
+    r = araim_baseline_pl(ADD_G, ADD_CONST, errors)
+    assert r["n_modes"] == 11
+    assert not any(m["excluded"] == [0, 1, 2, 3, 4] for m in r["modes"])
+
+
+def test_add_appendix_d_mode_prior_and_horizontal_k():
+    from scipy.stats import norm
+
+    r = _add_example()
+    gps_out = next(m for m in r["modes"] if m["excluded"] == [0, 1, 2, 3, 4])
+    assert gps_out["prior"] == pytest.approx(1e-4 * (1 - 1e-5)**10 * (1 - 1e-4), rel=1e-12)
+    np.testing.assert_allclose(r["k_fa"][:2], norm.isf(9e-8 / (4 * 12)), rtol=1e-12)
+
+
+def test_araim_method_batch_fields():
+    """solve(method="araim-add") over a [2, 2] batch: each epoch is the single-epoch ADD on
+    its valid rows (σ² as C_int, non-unit σ), (E, N) PLs in order, < 5 rows unavailable."""
+    G, _ = _good_geometry(8)
+    sigma = np.linspace(0.8, 2.4, 8)
+    valid = np.ones((2, 2, 8), bool)
+    valid[0, 1, 5:] = False  # exactly 5
+    valid[1, 0, 4:] = False  # 4: unavailable
+    valid[1, 1, 2] = False  # a row absent though its σ is finite
+    params = IntegrityParams(method="araim-add")
+    r = solve(np.broadcast_to(G, (2, 2, 8, 4)), np.broadcast_to(sigma, (2, 2, 8)),
+              np.zeros((2, 2, 8)), valid, params=params)
+    assert r.hpl_m.shape == (2, 2) and r.pl_m.shape == (2, 2, 2)
+    assert r.fault.dtype == bool and r.available.dtype == bool
+    np.testing.assert_array_equal(r.n_valid, [[8, 5], [4, 7]])
+    assert r.hpl_m[1, 0] == np.inf and not r.available[1, 0] and r.n_modes.dtype.kind == "i"
+    assert not r.kmd_clamped.any() and r.kmd_clamped.shape == (2, 2)
+    for idx in [(0, 0), (0, 1), (1, 1)]:
+        rows = np.flatnonzero(valid[idx])
+        var = sigma[rows] ** 2
+        direct = araim_baseline_pl(
+            G[rows, :3], np.zeros(len(rows)),
+            AddErrorModel(var, var, np.full(len(rows), params.b_int_m),
+                          np.full(len(rows), params.p_f)),
+            AddAllocation(p_hmi_vert=0.0, p_hmi_hor=params.p_hmi, p_fa_hor=params.p_fa_hor))
+        assert r.available[idx] and r.n_modes[idx] == direct["n_modes"]
+        np.testing.assert_allclose(r.pl_m[idx], direct["pl"][:2], rtol=1e-12)
+        assert r.hpl_m[idx] == pytest.approx(direct["hpl"], rel=1e-12)

@@ -236,3 +236,147 @@ def test_feasible_candidate_beyond_the_detour_bound_is_an_incumbent():
                                                               np.full(2, 90.0), np.zeros(2))},
                      max_distance_m=bound, incumbent=candidate)
     assert only.nodes == ["a", "c", "t"]  # nothing better: the incumbent is the optimum
+
+
+def _two_way_case():
+    """0→1 short (20.5 m, clean, one node over the HAL and one exactly at it) or 0→2→1 long
+    (clean HPL, half its nodes faulty): each path breaks one constraint."""
+    g = nx.MultiDiGraph()
+    g.add_edge(0, 1, 0, length=24.68)
+    g.add_edge(0, 2, 0, length=30.0)
+    g.add_edge(2, 1, 0, length=30.0)
+    samples = {(0, 1, 0): (np.array([12.34, 12.34]), np.array([50.0, 40.0]), np.zeros(2)),
+               (0, 2, 0): (np.array([15.0, 15.0]), np.array([10.0, 10.0]), np.array([1.0, 0])),
+               (2, 1, 0): (np.array([15.0, 15.0]), np.array([10.0, 10.0]), np.array([1.0, 0]))}
+    return g, samples
+
+
+def test_infeasible_answer_by_hand():
+    g, samples = _two_way_case()
+    r = best_path(g, 0, 1, samples)
+    assert not r.feasible and r.nodes == [] and r.edges == [] and r.labels > 0
+    assert all(np.isnan(x) for x in (r.cost, r.distance_m, r.mean_hpl_m, r.max_hpl_m,
+                                     r.fault_ratio))
+    assert r.proven_optimal is True
+    d = r.diagnosis
+    # each constraint alone is met (by the other path): they bind jointly
+    assert d["binding"] == ["hal", "fault_ratio"] and d["jointly"] is True
+    hal_only, fault_only = d["hal_only"], d["fault_only"]
+    assert hal_only["nodes"] == [0, 2, 1] and hal_only["fault_ratio"] == 0.5
+    assert hal_only["feasible"] is False and hal_only["max_hpl_m"] == 10.0
+    assert fault_only["nodes"] == [0, 1] and fault_only["max_hpl_m"] == 50.0
+    assert fault_only["feasible"] is False and hal_only["labels"] > 0 < fault_only["labels"]
+    # the shortest path (0→1) is over the HAL at its first node only (40 m is within it)
+    assert d["shortest_path_nodes_over_hal"] == 1
+    assert d["shortest_path_over_hal_at_m"] == [12.3]
+    s = r.summary()
+    assert s["diagnosis"] is d and s["unavailable_nodes"] == 0
+    assert np.isnan(s["mean_hpl_available_m"]) and np.isnan(s["max_hpl_available_m"])
+
+
+def test_over_hal_locations_are_capped_at_fifty():
+    g = nx.MultiDiGraph()
+    g.add_edge(0, 1, 0, length=600.0)
+    samples = {(0, 1, 0): (np.full(60, 10.0), np.full(60, 45.0), np.zeros(60))}
+    d = best_path(g, 0, 1, samples).diagnosis
+    assert d["shortest_path_nodes_over_hal"] == 60
+    assert d["shortest_path_over_hal_at_m"] == [10.0 * (k + 1) for k in range(50)]
+
+
+def test_hpl_equal_to_the_hal_is_within_it():
+    g, samples = _two_way_case()
+    r = evaluate_path(g, [(0, 1, 0)], {(0, 1, 0): (np.array([10.0]), np.array([40.0]),
+                                                    np.zeros(1))})
+    assert r.feasible and r.max_hpl_m == 40.0
+    assert not evaluate_path(g, [(0, 1, 0)], samples).feasible
+
+
+def test_evaluate_empty_and_one_node_paths():
+    g, _ = _two_way_case()
+    empty = evaluate_path(g, [], {})
+    assert empty.nodes == [] and empty.distance_m == 0.0 and empty.cost == 0.0
+    assert empty.mean_hpl_m == 0.0 and empty.max_hpl_m == 0.0 and empty.fault_ratio == 0.0
+    assert empty.feasible and len(empty.dist_m) == len(empty.hpl_m) == len(empty.fault) == 0
+    one = evaluate_path(g, [(0, 1, 0)], {(0, 1, 0): (np.array([5.0]), np.array([9.0]),
+                                                      np.ones(1))})
+    assert one.fault_ratio == 1.0 and one.nodes == [0, 1]
+
+
+def test_evaluation_time_accumulates_over_edges():
+    g = nx.MultiDiGraph()
+    for u in range(3):
+        g.add_edge(u, u + 1, 0, length=100.0)
+    seen = []
+
+    def at(u, v, k, t_s):
+        seen.append(t_s)
+        return np.array([100.0]), np.array([10.0]), np.array([0.0])
+
+    evaluate_path(g, [(0, 1, 0), (1, 2, 0), (2, 3, 0)], at, speed_mps=10.0)
+    assert seen == [0.0, 10.0, 20.0]
+
+
+def test_summary_is_json_with_numpy_node_ids():
+    import json
+
+    g = nx.MultiDiGraph()
+    g.add_edge(np.int64(7), np.int64(8), 0, length=10.0)
+    r = evaluate_path(g, [(np.int64(7), np.int64(8), 0)],
+                      {(7, 8, 0): (np.array([10.0]), np.array([12.0]), np.zeros(1))})
+    s = json.loads(json.dumps(r.summary()))
+    assert s["nodes"] == [7, 8] and s["feasible"] is True and "diagnosis" not in s
+    assert r.summary()["unavailable_nodes"] == 0
+    bare = evaluate_path(g, [], {})
+    bare.hpl_m = None
+    assert bare.summary()["unavailable_nodes"] == 0
+    assert np.isnan(bare.summary()["mean_hpl_available_m"])
+
+
+def test_defaults_are_the_seed_constraints():
+    """Seed Table 1: fault ratio ≤ 0.15 and HPL ≤ HAL = 40 m."""
+    import inspect
+
+    from stages.route import constraint_frontier
+
+    for f in (evaluate_path, best_path, constraint_frontier):
+        p = inspect.signature(f).parameters
+        assert p["fault_max"].default == 0.15 and p["hal_m"].default == 40.0
+
+
+def test_frontier_counts_its_searches_and_reports_unproven(monkeypatch):
+    import stages.route as route
+
+    g, samples = _two_way_case()
+    calls = []
+    search = route.best_path
+    monkeypatch.setattr(route, "best_path", lambda *a, **k: calls.append(1) or search(*a, **k))
+    f = route.constraint_frontier(g, 0, 1, samples)
+    assert f["rounds"] == len(calls) and f["proven"] and set(f["proven_each"]) == {
+        "min_fault_max", "min_hal_m", "min_fault_ratio_any", "min_max_hpl_any"}
+    # the HAL alone is met by the long path at fault ratio 0.5; the fault ratio alone by the
+    # short one at max HPL 50 m; with neither constraint, 0 faults and 10 m
+    assert f["min_fault_max"] == 0.5 and f["min_hal_m"] == 50.0
+    assert f["min_fault_ratio_any"] == 0.0 and f["min_max_hpl_any"] == 10.0
+    one_round = route.constraint_frontier(g, 0, 1, samples, max_rounds=1)
+    assert not one_round["proven"] and one_round["min_hal_m"] == 50.0
+    assert not route.constraint_frontier(g, 0, 1, samples, max_labels=1)["proven"]
+
+
+def test_pareto_front_by_hand():
+    """Three paths 0→3: A (cost 200, fault 0, max HPL 10), B (cost 240, fault 0, HPL 12:
+    dominated by A, equal in fault ratio), C (cost 100, fault 1/2, HPL 10). Front: C, A."""
+    from stages.route import pareto_paths
+
+    g = nx.MultiDiGraph()
+    s = {}
+    for mid, h, f in ((1, 10.0, 0.0), (2, 12.0, 0.0)):
+        g.add_edge(0, mid, 0, length=10.0)
+        g.add_edge(mid, 3, 0, length=10.0)
+        s[(0, mid, 0)] = (np.array([10.0]), np.array([h]), np.array([f]))
+        s[(mid, 3, 0)] = (np.array([10.0]), np.array([h]), np.array([f]))
+    g.add_edge(0, 3, 0, length=10.0)
+    s[(0, 3, 0)] = (np.array([5.0, 5.0]), np.array([10.0, 10.0]), np.array([1.0, 0.0]))
+    front, proven = pareto_paths(g, 0, 3, s)
+    assert proven and [p.nodes for p in front] == [[0, 3], [0, 1, 3]]
+    assert [p.cost for p in front] == [100.0, 200.0]
+    assert not pareto_paths(g, 0, 3, s, max_rounds=1)[1]

@@ -60,7 +60,8 @@ def _chunk(i0: int, i1: int, zarr_path: str, scene_dir: str, nodes_dir: str,
     import zarr
 
     scene = worker_cached(("scene", scene_dir), lambda: warm_scene(Path(scene_dir)))
-    geometry = worker_cached(("geometry", scene_dir), lambda: lte_mod.SceneGeometry(scene))
+    geometry = worker_cached(("geometry", scene_dir, lte["wall_edge_radius_m"]),
+                             lambda: lte_mod.SceneGeometry(scene, lte["wall_edge_radius_m"]))
     rx = worker_cached(("nodes", nodes_dir), lambda: node_positions(Path(nodes_dir)))[i0:i1]
     table = trace_rows(scene, geometry, rx, tx_enu, tx_power_dbm, frequency_hz, lte,
                        lambda j: worker_cached(

@@ -18,7 +18,14 @@ import numpy as np
 
 from stages.frames import C_M_S
 from stages.lte import rooftop
-from stages.lte.diffraction import VALIDATION_OFFSET_M, Wedges, diffract_field, diffraction_paths
+from stages.lte.diffraction import (
+    VALIDATION_OFFSET_M,
+    WALL_EDGE_RADIUS_M,
+    Wedges,
+    diffract_field,
+    diffraction_paths,
+    near_walls_and_wedges,
+)
 from stages.lte.discriminator import discriminator_bias_m
 from stages.lte.ground import Ground
 from stages.lte.paths import PathGroup, Paths
@@ -31,15 +38,17 @@ from stages.scene import Scene
 
 class SceneGeometry:
     """What the channel needs of a scene, derived once: wall quads, reflecting planes, wedges,
-    the ground's facets and the roof (and terrain) profile index."""
+    the ground's facets, the roof (and terrain) profile index, and the walls and wedges within
+    ``wall_edge_radius_m`` of each other (WD/DW candidates, :func:`near_walls_and_wedges`)."""
 
-    def __init__(self, scene: Scene):
+    def __init__(self, scene: Scene, wall_edge_radius_m: float = WALL_EDGE_RADIUS_M):
         self.scene = scene
         self.ground = Ground(scene)
         self.quads = WallQuads.from_scene(scene)
         self.planes = Planes.from_quads(self.quads)
         self.wedges = Wedges.from_scene(scene, self.quads.of_triangle, self.ground.height_m)
         self.roofs = rooftop.RoofIndex(self.quads, None if self.ground.is_flat else self.ground)
+        self.near = near_walls_and_wedges(self.planes, self.wedges, wall_edge_radius_m)
 
 
 def path_gain(group: PathGroup, frequency_hz: float, wedges: Wedges | None,
@@ -161,7 +170,7 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
                             planes_rx)
     if diffraction:
         groups += diffraction_paths(tx, rx, geometry.wedges, seen, max_reflections >= 1,
-                                    planes_rx, geometry.planes, lit)
+                                    planes_rx, geometry.planes, lit, geometry.near)
     node, length, gain, label, points = [], [], [], [], []
     n_max = 2
     for group in groups:

@@ -32,6 +32,11 @@ from stages.lte.specular import Planes, _on_plane_patch, _side
 from stages.scene import FLOOR, GROUND, Scene
 
 VALIDATION_OFFSET_M = 0.02  # diffraction points are tested this far off the edge, outward
+# WD/DW pairs beyond the seen ∩ lit rule are tried within this plan distance of wall and edge.
+# Measured (bench/lte_vs_sionna.py, 2026-12-13): Sionna RT's paths found on the Helsinki
+# patches 73/86/66 % with the rule alone, 86/88/79 % at 60 m, 86/89/82 % at 120 m and 240 m;
+# the demo's lte stage 1.22× at 60 m, 1.55× at 120 m: 60 m is the knee
+WALL_EDGE_RADIUS_M = 60.0
 
 
 @dataclass(frozen=True)
@@ -330,76 +335,201 @@ def _edge_kernel(src, rx, offsets, seen, q_off, q_wedges, a, e, length, n0,
 
 
 @numba.njit(cache=True, nogil=True)
-def _wall_edge_kernel(tx, rx, offsets, seen, lit, wall_first, nrm, off, p, q, z0, z1, q_off,
-                      q_wedges, a, e, length, n0, nn):  # pragma: no cover (compiled)
-    """One wall bounce and one diffraction, both on walls receiver k sees and the transmitter
-    lights (``lit`` a mask over the walls): WD (``wall_first``: tx → wall → edge → rx, tx imaged
-    in the wall) or DW (tx → edge → wall → rx, rx imaged in the wall). Returns (node, wall,
-    wedge, Q [3] on the wall, D [3] on the edge)."""
-    stamp = np.full(len(length), -1, np.int64)
-    tag = -1
-    out_k = []
-    out_i = []
-    out_w = []
-    out_q = []
-    out_d = []
+def _may_cross_wall(img, d_m, i, w, nrm, off, p, q, z0, z1, a, b):  # pragma: no cover
+    """False when no line from ``img`` (an image d_m behind wall i) to a point of edge w can
+    cross the finite wall: the edge lies behind the wall, or, with both ends in front, the
+    crossings of the lines to its two ends (between which every other crossing lies) fall to
+    one side of the wall's base segment or above or below its height range."""
+    d_a, d_b = _side(nrm, off, i, a[w]), _side(nrm, off, i, b[w])
+    if max(d_a, d_b) <= 1e-6:
+        return False
+    if min(d_a, d_b) <= 1e-6:
+        return True  # one end behind the wall: no bound from the ends
+    ux, uy = q[i, 0] - p[i, 0], q[i, 1] - p[i, 1]
+    s_lo = z_lo = np.inf
+    s_hi = z_hi = -np.inf
+    for end, d_x in ((a[w], d_a), (b[w], d_b)):
+        t = d_m / (d_m + d_x)  # img → end meets the wall plane
+        cx, cy = img[0] + t * (end[0] - img[0]), img[1] + t * (end[1] - img[1])
+        cz = img[2] + t * (end[2] - img[2])
+        sp = ((cx - p[i, 0]) * ux + (cy - p[i, 1]) * uy) / (ux * ux + uy * uy)
+        s_lo, s_hi, z_lo, z_hi = min(s_lo, sp), max(s_hi, sp), min(z_lo, cz), max(z_hi, cz)
+    return s_hi >= 0.0 and s_lo <= 1.0 and z_hi >= z0[i] and z_lo <= z1[i]
+
+
+@numba.njit(cache=True, nogil=True)
+def _wall_edge_solve(i, w, wall_first, src_k, rx_k, img, d_m, nrm, off, p, q, z0, z1, a, b, e,
+                     length, n0, nn):  # pragma: no cover (compiled)
+    """The WD (``wall_first``: ``img`` the transmitter's image in wall i) or DW (``img`` the
+    receiver's) path through wedge w: (kept, Q [3] on the wall, D [3] on the edge)."""
+    none = (0.0, 0.0, 0.0)
+    if not _may_cross_wall(img, d_m, i, w, nrm, off, p, q, z0, z1, a, b):
+        return False, none, none
+    kept, dx, dy, dz = _edge_point(img if wall_first else src_k, rx_k if wall_first else img,
+                                   w, a, e, length, n0, nn)
+    if not kept:
+        return False, none, none
+    d_d = nrm[i, 0] * dx + nrm[i, 1] * dy + nrm[i, 2] * dz - off[i]
+    if d_d <= 1e-6:
+        return False, none, none
+    t = d_d / (d_d + d_m)  # D → the image crosses wall i
+    qx, qy, qz = dx + t * (img[0] - dx), dy + t * (img[1] - dy), dz + t * (img[2] - dz)
+    return _on_plane_patch(qx, qy, qz, i, -1, p, q, z0, z1), (qx, qy, qz), (dx, dy, dz)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _push(x, stamp, tag, cand, m):  # pragma: no cover (compiled)
+    """Append ``x`` to ``cand[:m]`` unless already stamped with ``tag``; the new length."""
+    if stamp[x] == tag:
+        return m
+    stamp[x] = tag
+    cand[m] = x
+    return m + 1
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _emit(out, wall_first, k, i, w, qp, dp):  # pragma: no cover (compiled)
+    """One WD/DW path onto the kernel's output lists."""
+    out[0].append(wall_first)
+    out[1].append(k)
+    out[2].append(i)
+    out[3].append(w)
+    out[4].append(qp)
+    out[5].append(dp)
+
+
+@numba.njit(cache=True, nogil=True)
+def _wall_edge_kernel(tx, rx, offsets, seen, lit, lit_wedge, near_off, near_wedges,
+                      near_walls_off, near_walls, nrm, off, p, q, z0, z1, q_off, q_wedges, a, b,
+                      e, length, n0, nn):  # pragma: no cover (compiled)
+    """One wall bounce and one diffraction: WD (tx → wall → edge → rx, tx imaged in the wall)
+    and DW (tx → edge → wall → rx, rx imaged in the wall). Candidate (wall, edge) pairs of
+    receiver k: the wall and the edge's wall both seen by the receiver and lit by the
+    transmitter; or, for pairs in the near relation (``near_*`` CSRs, wall → wedges and
+    wedge → walls), the physical need of each order: DW's edge on a lit wall and its wall
+    seen, WD's wall lit and its edge on a wall the receiver sees. Returns (wall first, node,
+    wall, wedge, Q [3] on the wall, D [3] on the edge)."""
+    n_walls = len(q_off) - 1
+    wedge_stamp = np.full(len(length), -1, np.int64)
+    wall_stamp = np.full(n_walls, -1, np.int64)
+    tx_side = np.empty(n_walls)
+    tx_img = np.empty((n_walls, 3))
+    for i in range(n_walls):
+        tx_side[i] = _side(nrm, off, i, tx)
+        for c in range(3):
+            tx_img[i, c] = tx[c] - 2.0 * tx_side[i] * nrm[i, c]
+    cand = np.empty(len(length) + n_walls, np.int64)  # one wall's or one edge's partners
+    out = ([True], [0], [0], [0], [(0.0, 0.0, 0.0)], [(0.0, 0.0, 0.0)])  # typed, then emptied
+    out[0].pop()
+    out[1].pop()
+    out[2].pop()
+    out[3].pop()
+    out[4].pop()
+    out[5].pop()
     img = np.empty(3)
+    tag = -1
     for k in range(rx.shape[0]):
-        for idx in range(offsets[k], offsets[k + 1]):
+        lo, hi = offsets[k], offsets[k + 1]
+        for idx in range(lo, hi):  # DW: wall i seen; edges lit near it, or seen-and-lit
             i = seen[idx]
-            if not lit[i]:
-                continue
-            mirrored = tx if wall_first else rx[k]
-            d_m = _side(nrm, off, i, mirrored)
+            d_m = _side(nrm, off, i, rx[k])
             if d_m <= 0.0:
                 continue
             for c in range(3):
-                img[c] = mirrored[c] - 2.0 * d_m * nrm[i, c]
-            src = img if wall_first else tx
-            dst = rx[k] if wall_first else img
+                img[c] = rx[k, c] - 2.0 * d_m * nrm[i, c]
             tag += 1
-            for jdx in range(offsets[k], offsets[k + 1]):
+            m = 0
+            for ndx in range(near_off[i], near_off[i + 1]):
+                if lit_wedge[near_wedges[ndx]]:
+                    m = _push(near_wedges[ndx], wedge_stamp, tag, cand, m)
+            for jdx in range(lo, hi if lit[i] else lo):
                 quad = seen[jdx]
-                if not lit[quad]:
+                for ldx in range(q_off[quad], q_off[quad + 1] if lit[quad] else q_off[quad]):
+                    m = _push(q_wedges[ldx], wedge_stamp, tag, cand, m)
+            for w in cand[:m]:
+                kept, qp, dp = _wall_edge_solve(i, w, False, tx, rx[k], img, d_m, nrm, off, p,
+                                                q, z0, z1, a, b, e, length, n0, nn)
+                if kept:
+                    _emit(out, False, k, i, w, qp, dp)
+        tag += 1
+        edge_tag = tag
+        for idx in range(lo, 2 * hi - lo):  # WD: edge w on a seen wall; lit walls near it,
+            quad = seen[lo + (idx - lo) % (hi - lo)]  # or seen and lit (lit walls' edges first)
+            if lit[quad] != (idx < hi):
+                continue
+            for ldx in range(q_off[quad], q_off[quad + 1]):
+                w = q_wedges[ldx]
+                if wedge_stamp[w] == edge_tag:
                     continue
-                for ldx in range(q_off[quad], q_off[quad + 1]):
-                    w = q_wedges[ldx]
-                    if stamp[w] == tag:
+                wedge_stamp[w] = edge_tag
+                tag += 1
+                m = 0
+                for ndx in range(near_walls_off[w], near_walls_off[w + 1]):
+                    m = _push(near_walls[ndx], wall_stamp, tag, cand, m)
+                for jdx in range(lo, hi if lit[quad] else lo):
+                    m = _push(seen[jdx], wall_stamp, tag, cand, m)
+                for i in cand[:m]:
+                    if not lit[i] or tx_side[i] <= 0.0:
                         continue
-                    stamp[w] = tag
-                    kept, dx, dy, dz = _edge_point(src, dst, w, a, e, length, n0, nn)
-                    if not kept:
-                        continue
-                    d_d = nrm[i, 0] * dx + nrm[i, 1] * dy + nrm[i, 2] * dz - off[i]
-                    if d_d <= 1e-6:
-                        continue
-                    t = d_d / (d_d + d_m)  # D → the image crosses wall i
-                    qx, qy = dx + t * (img[0] - dx), dy + t * (img[1] - dy)
-                    qz = dz + t * (img[2] - dz)
-                    if not _on_plane_patch(qx, qy, qz, i, -1, p, q, z0, z1):
-                        continue
-                    out_k.append(k)
-                    out_i.append(i)
-                    out_w.append(w)
-                    out_q.append((qx, qy, qz))
-                    out_d.append((dx, dy, dz))
-    return out_k, out_i, out_w, out_q, out_d
+                    kept, qp, dp = _wall_edge_solve(i, w, True, tx, rx[k], tx_img[i],
+                                                    tx_side[i], nrm, off, p, q, z0, z1, a, b,
+                                                    e, length, n0, nn)
+                    if kept:
+                        _emit(out, True, k, i, w, qp, dp)
+    return out
+
+
+def _csr_subset(offsets: np.ndarray, ids: np.ndarray, keep: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """The CSR rows (``offsets`` [R+1], ``ids``) with only the ids where ``keep[id]``."""
+    kept = keep[ids]
+    row = np.repeat(np.arange(len(offsets) - 1), np.diff(offsets))
+    counts = np.bincount(row[kept], minlength=len(offsets) - 1)
+    return np.concatenate([[0], np.cumsum(counts)]).astype(np.int64), ids[kept]
+
+
+def near_walls_and_wedges(planes: Planes, wedges: Wedges, radius_m: float
+                          ) -> tuple[np.ndarray, ...]:
+    """Walls and wedges less than ``radius_m`` apart in plan (the gap between the bounding
+    circles of the wall's base segment and of the edge), both ways as CSR: (wall offsets
+    [Q+1], wedges, wedge offsets [W+1], walls). ``radius_m`` ≤ 0: none."""
+    from scipy.spatial import cKDTree
+
+    n_walls = len(wedges.quad_offsets) - 1
+    wall_mid = 0.5 * (planes.p[:n_walls] + planes.q[:n_walls])
+    wall_half = 0.5 * np.linalg.norm(planes.q[:n_walls] - planes.p[:n_walls], axis=1)
+    edge_mid = 0.5 * (wedges.a_m + wedges.b_m)[:, :2]
+    edge_half = 0.5 * np.linalg.norm((wedges.b_m - wedges.a_m)[:, :2], axis=1)
+    if n_walls == 0 or len(wedges) == 0 or radius_m <= 0:
+        empty = np.zeros(0, np.int64)
+        return np.zeros(n_walls + 1, np.int64), empty, np.zeros(len(wedges) + 1, np.int64), empty
+    pairs = cKDTree(wall_mid).sparse_distance_matrix(
+        cKDTree(edge_mid), radius_m + wall_half.max() + edge_half.max(), output_type="ndarray")
+    wall_of, wedge_of = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
+    close = pairs["v"] - wall_half[wall_of] - edge_half[wedge_of] < radius_m
+    wall_of, wedge_of = wall_of[close], wedge_of[close]
+    by_wall = np.lexsort((wedge_of, wall_of))
+    by_wedge = np.lexsort((wall_of, wedge_of))
+    return (np.searchsorted(wall_of[by_wall], np.arange(n_walls + 1)), wedge_of[by_wall],
+            np.searchsorted(wedge_of[by_wedge], np.arange(len(wedges) + 1)), wall_of[by_wedge])
 
 
 def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
                       with_ground: bool, ground: tuple[np.ndarray, np.ndarray] | None = None,
-                      planes: Planes | None = None, lit: np.ndarray | None = None
-                      ) -> list[PathGroup]:
+                      planes: Planes | None = None, lit: np.ndarray | None = None,
+                      near: tuple | None = None) -> list[PathGroup]:
     """Candidate first-order diffracted paths (not yet checked for occlusion).
 
     D and, with ``with_ground``, GD (ground bounce before the edge) and DG (after it); ground
     bounces are solved by imaging the transmitter or the receiver in the receiver's ground
     plane (z = 0 on flat ground), so the diffraction point (Fermat's principle on the edge) is
     exact for the unfolded path. With ``planes`` and ``lit`` as well, WD and DW: a wall bounce
-    before or after the edge, the wall and the edge's wall both among those the receiver sees
-    and the transmitter lights (a pruning rule symmetric in the two ends, so that the
-    candidates stay reciprocal), solved the same way with the transmitter or the receiver
-    imaged in the wall; the bounce must land on the finite wall.
+    before or after the edge, solved the same way with the transmitter or the receiver imaged
+    in the wall; the bounce must land on the finite wall. Candidates (:func:`_wall_edge_pairs`):
+    the wall and the edge's wall both seen by the receiver and lit by the transmitter, and,
+    for pairs less than the ``near`` radius apart, the transmitter lighting the first
+    interaction and the receiver seeing the last (both rules symmetric in the two ends, so
+    that the candidates stay reciprocal).
 
     Parameters
     ----------
@@ -423,6 +553,8 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
     lit : ndarray of int, optional
         Walls the transmitter lights (:func:`walls_lit_from`): their wedges join every
         receiver's candidates, and WD and DW need them.
+    near : tuple, optional
+        :func:`near_walls_and_wedges` of the scene (default: at ``WALL_EDGE_RADIUS_M``).
 
     Returns
     -------
@@ -467,14 +599,21 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
         walls = (planes.normal, planes.offset, planes.p, planes.q, planes.z0, planes.z1)
         lit_mask = np.zeros(len(planes.offset), bool)
         lit_mask[lit] = True
-        for label in ("WD", "DW"):
-            k, i, w, qp, d = _wall_edge_kernel(tx, rx, offsets, seen_ids, lit_mask,
-                                               label == "WD", *walls, *arrays)
-            k, i, w = (np.array(x, np.int64) for x in (k, i, w))
-            qp, d = (np.array(x, float).reshape(-1, 3) for x in (qp, d))
-            pts = [qp, d] if label == "WD" else [d, qp]
-            normals = [planes.normal[i] if letter == "W" else None for letter in label]
-            groups.append(_diffracted_group(tx, rx, k, w, label, pts, normals))
+        lit_wedge = np.zeros(len(wedges), bool)
+        lit_wedge[lit_wedges] = True
+        near = near_walls_and_wedges(planes, wedges, WALL_EDGE_RADIUS_M) if near is None else near
+        # of the near pairs only DW's lit edges and WD's lit walls are ever tried
+        near = (*_csr_subset(*near[:2], lit_wedge), *_csr_subset(*near[2:], lit_mask))
+        f, k, i, w, qp, d = _wall_edge_kernel(tx, rx, offsets, seen_ids, lit_mask, lit_wedge,
+                                              *near, *walls, wedges.quad_offsets,
+                                              wedges.quad_wedges, wedges.a_m, wedges.b_m,
+                                              wedges.e, wedges.length_m, wedges.n0, wedges.nn)
+        f, k, i, w = (np.array(x, np.int64) for x in (f, k, i, w))
+        qp, d = (np.array(x, float).reshape(-1, 3) for x in (qp, d))
+        for label, sel in (("WD", f == 1), ("DW", f == 0)):
+            pts = [qp[sel], d[sel]] if label == "WD" else [d[sel], qp[sel]]
+            normals = [planes.normal[i[sel]] if letter == "W" else None for letter in label]
+            groups.append(_diffracted_group(tx, rx, k[sel], w[sel], label, pts, normals))
     return groups
 
 
