@@ -157,3 +157,127 @@ def test_kepler_equation_solved_for_a_high_eccentricity():
     xyz = kepler_position_ecef(el, np.zeros(1))
     assert np.linalg.norm(xyz) == pytest.approx(sqrt_a**2 * (1 - e * np.cos(ecc_anomaly)),
                                                 abs=1e-3)
+
+
+def test_rinex_blank_lines_blank_fields_two_digit_prns_and_bad_epochs(tmp_path):
+    blank_fit = _record(2, "G12", RECORD)
+    blank_fit[7] = blank_fit[7][:3 + 19] + " " * 19  # fit interval left blank: 0 → 4 h
+    bad_epoch = _record(2, "G14", RECORD)
+    bad_epoch[0] = bad_epoch[0][:2] + " 21 13 28" + bad_epoch[0][11:]  # month 13
+    lines = _header(2) + [""] + blank_fit + ["   "] + bad_epoch
+    eph = load_ephemeris(_write(tmp_path, "gaps.21n", lines))
+    assert eph.ids == ["G12"] and eph.fit_s[0] == DEFAULT_FIT_INTERVAL_H * 3600.0
+    assert eph.dropped["corrupt"] == ["G14"]
+    rnx3 = load_ephemeris(_write(tmp_path, "g21.rnx", _header(3) + _record(3, "G21", RECORD)))
+    assert rnx3.ids == ["G21"]
+
+
+def test_undecodable_bytes_and_unreadable_paths(tmp_path):
+    p = tmp_path / "latin1.21n"
+    p.write_bytes("\n".join(_header(2)[:1] + ["Zürich caf\xe9".ljust(60) + "COMMENT"]
+                            + _header(2)[1:] + _record(2, "G05", RECORD)).encode("latin-1"))
+    assert load_ephemeris(p).ids == ["G05"]
+    with pytest.raises(EphemerisError, match=f"{tmp_path.name}: cannot read ephemeris file"):
+        load_ephemeris(tmp_path)
+
+
+def _tle_checksum(line: str) -> str:
+    """Line with its modulo-10 checksum (digits, '-' counts 1) in column 69."""
+    body = line[:68]
+    return body + str(sum(int(c) if c.isdigit() else c == "-" for c in body) % 10)
+
+
+def _tle_sets():
+    from tests.conftest import ROOT
+
+    lines = (ROOT / "data/ephemeris/gps_tle_20201201.txt").read_text().splitlines()
+    return [lines[k:k + 3] for k in range(0, 12, 3)]  # G01..G04: name, line 1, line 2
+
+
+def test_tle_sets_names_duplicates_and_dropped(tmp_path):
+    g1, g2, g3, g4 = _tle_sets()
+    older = [g1[0], _tle_checksum(g1[1][:18] + "20333.60854663" + g1[1][32:]), g1[2]]
+    three_line = ["0 GPS BIIF-1  (PRN 25)", g2[1], g2[2]]
+    no_prn = ["NAVSTAR SOMETHING", g2[1], g2[2]]
+    bad_sum = [g3[0], g3[1][:68] + str((int(g3[1][68]) + 1) % 10), g3[2]]
+    leo = [g4[0], g4[1], _tle_checksum(g4[2][:52] + "15.00000000" + g4[2][63:])]
+    text = [*older, *g1, *three_line, *no_prn, *bad_sum, *leo]
+    eph = load_ephemeris(_write(tmp_path, "gps.tle", text))
+    assert eph.ids == ["G01", "G25"]
+    assert eph.dropped == {"bad_checksum": ["G03"], "no_prn": ["line 11"],
+                           "non_physical": ["G04"], "older_duplicates": ["G01"]}
+    assert eph.skipped == {"bad_checksum": 1, "no_prn": 1, "non_physical": 1,
+                           "older_duplicates": 1}
+    # the newer G01 set is kept: its epoch is day 335 of 2020 minus 0.39 d, 2020-11-29T14:36
+    assert str(eph.epochs_utc[0])[:16] == "2020-11-29T14:36"
+    assert eph.source == str(tmp_path / "gps.tle") and len(eph.satrecs) == 2
+    assert eph.drop_summary() == ("1 bad_checksum (G03), 1 no_prn (line 11), "
+                                  "1 non_physical (G04), 1 older_duplicates (G01)")
+
+
+def test_drop_summary_truncates_and_leaves_other_systems_out():
+    from stages.sky import Ephemeris
+
+    e = Ephemeris("x", [], dropped={"corrupt": [f"G{k:02d}" for k in range(1, 8)],
+                                    "truncated": [], "other_systems": ["line 9"]})
+    assert e.drop_summary() == "7 corrupt (G01, G02, G03, G04, G05, G06, …)"
+    six = Ephemeris("x", [], dropped={"corrupt": [f"G{k:02d}" for k in range(1, 7)]})
+    assert six.drop_summary() == "6 corrupt (G01, G02, G03, G04, G05, G06)"
+
+
+def test_fit_interval_edges_and_uncovered_epochs(tmp_path):
+    eph = load_ephemeris(_write(tmp_path, "one.21n", _header(2) + _record(2, "G05", RECORD)))
+    toe = eph.toe_gps_s[0]
+    half = eph.fit_s[0] / 2
+    rec = eph.select_records(np.array([toe - half, toe + half, toe + half + 1.0]))
+    np.testing.assert_array_equal(rec[:, 0], [0, 0, -1])  # the fit interval's ends included
+    lo, hi = eph.span_utc()
+    with pytest.raises(EphemerisError, match=r"one\.21n: requested 2021-05-01T00:00:00\.\.2021-05-"
+                                             r"01T00:00:00 UTC is outside the ephemeris, which "
+                                             rf"covers {str(lo)[:19]}\.\.{str(hi)[:19]} UTC"):
+        eph.check_covers(np.array(["2021-05-01T00:00:00"], dtype="datetime64[ns]"))
+    eph.check_covers(np.array([lo, hi]))  # the span's ends are inside
+
+
+def test_sky_window_names_the_epochs_and_satellites_without_an_orbit(tmp_path):
+    from stages.frames import EnuFrame, ecef_to_geodetic
+    from stages.sky import gps_seconds, sky_window, utc_from_gps_seconds
+
+    # six satellites on one orbit; G01, G02 valid around toe, G03..G06 10 h later
+    lines = _header(2)
+    for k in range(1, 7):
+        lines += _record(2, f"G{k:02d}", dict(RECORD, toe=RECORD["toe"] + (k > 2) * 36000.0))
+    eph = load_ephemeris(_write(tmp_path, "six.21n", lines))
+    toe = eph.toe_gps_s.min()
+    _, xyz = eph.positions_ecef(utc_from_gps_seconds(np.array([toe])))
+    lat, lon, _ = ecef_to_geodetic(xyz[0, 0])
+    frame = EnuFrame(float(lat), float(lon))  # under the satellites: all at the zenith
+    start = utc_from_gps_seconds(np.array([toe]))[0]
+    with pytest.raises(EphemerisError, match=rf"six\.21n: at {str(start)[:19]} UTC only 2 "
+                                             r"satellites are usable, and 4 of the file have no "
+                                             r"valid orbit then \(G03, G04, G05, G06\); the "
+                                             r"records "
+                                             r"cover 20.*\.\.20.* UTC as a whole"):
+        sky_window(eph, frame, start, 60.0, 30.0, 5.0)
+    gap = utc_from_gps_seconds(np.array([toe + 5 * 3600.0]))[0]  # between the fit intervals
+    end = gap + np.timedelta64(60, "s")
+    with pytest.raises(EphemerisError, match=rf"no satellite position for {gap}\.\.{end} UTC"):
+        sky_window(eph, frame, gap, 60.0, 30.0, 5.0)
+    later = utc_from_gps_seconds(np.array([toe + 36000.0]))
+    lat, lon, _ = ecef_to_geodetic(eph.positions_ecef(later)[1][0, 2])
+    ok = sky_window(eph, EnuFrame(float(lat), float(lon)), later[0], 60, 30, 5)
+    assert len(ok.times_utc) == 3 and ok.usable[:, 2:].all() and not ok.usable[:, :2].any()
+    assert gps_seconds(ok.times_utc[-1:])[0] == pytest.approx(toe + 36060.0)
+    assert (ok.el_deg[:, 2:] > 89.0).all()
+
+
+def test_utc_instants_take_a_z_and_need_a_time():
+    import warnings
+
+    from stages.sky import utc_instant
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy deprecates parsing a zone suffix itself
+        assert utc_instant("2020-12-01T16:23:00Z") == np.datetime64("2020-12-01T16:23", "ns")
+    with pytest.raises(ValueError, match="'2020-12-01' is not an ISO-8601 UTC date-time"):
+        utc_instant("2020-12-01")

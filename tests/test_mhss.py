@@ -291,7 +291,8 @@ def test_araim_method_batch_fields():
     r = solve(np.broadcast_to(G, (2, 2, 8, 4)), np.broadcast_to(sigma, (2, 2, 8)),
               np.zeros((2, 2, 8)), valid, params=params)
     assert r.hpl_m.shape == (2, 2) and r.pl_m.shape == (2, 2, 2)
-    assert r.fault.dtype == bool and r.available.dtype == bool
+    assert r.fault.dtype == r.available.dtype == r.kmd_clamped.dtype == bool
+    assert r.fault.shape == r.available.shape == r.n_modes.shape == (2, 2)
     np.testing.assert_array_equal(r.n_valid, [[8, 5], [4, 7]])
     assert r.hpl_m[1, 0] == np.inf and not r.available[1, 0] and r.n_modes.dtype.kind == "i"
     assert not r.kmd_clamped.any() and r.kmd_clamped.shape == (2, 2)
@@ -306,3 +307,18 @@ def test_araim_method_batch_fields():
         assert r.available[idx] and r.n_modes[idx] == direct["n_modes"]
         np.testing.assert_allclose(r.pl_m[idx], direct["pl"][:2], rtol=1e-12)
         assert r.hpl_m[idx] == pytest.approx(direct["hpl"], rel=1e-12)
+    # a 60 m bias on one row: the mode without it separates beyond its threshold
+    bias = np.zeros((2, 2, 8))
+    bias[0, 0, 3] = 60.0
+    faulted = solve(np.broadcast_to(G, (2, 2, 8, 4)), np.broadcast_to(sigma, (2, 2, 8)), bias,
+                    valid, params=params)
+    np.testing.assert_array_equal(faulted.fault, [[True, False], [False, False]])
+
+
+def test_a_non_finite_geometry_row_drops_only_its_measurement():
+    G, s = _good_geometry(8)
+    batch = np.broadcast_to(G, (2, 8, 4)).copy()
+    batch[1, 2] = np.nan
+    r = solve(batch, np.broadcast_to(s, (2, 8)), np.zeros((2, 8)))
+    np.testing.assert_array_equal(r.n_valid, [8, 7])
+    assert r.hpl_m[0] == pytest.approx(solve(G, s, np.zeros(8)).hpl_m, rel=1e-12)

@@ -333,14 +333,51 @@ def test_summary_is_json_with_numpy_node_ids():
 
 
 def test_defaults_are_the_seed_constraints():
-    """Seed Table 1: fault ratio ≤ 0.15 and HPL ≤ HAL = 40 m."""
-    import inspect
-
+    """Seed Table 1 by behaviour: HPL ≤ HAL = 40 m (40.5 m fails) and fault ratio ≤ 0.15
+    (3 of 20 passes, 4 of 20 fails), in evaluate_path, best_path and constraint_frontier."""
     from stages.route import constraint_frontier
 
-    for f in (evaluate_path, best_path, constraint_frontier):
-        p = inspect.signature(f).parameters
-        assert p["fault_max"].default == 0.15 and p["hal_m"].default == 40.0
+    g = nx.MultiDiGraph()
+    g.add_edge(0, 1, 0, length=200.0)
+
+    def case(h, faults):
+        return {(0, 1, 0): (np.full(20, 10.0), np.full(20, h),
+                            (np.arange(20) < faults).astype(float))}
+
+    assert evaluate_path(g, [(0, 1, 0)], case(40.0, 3)).feasible
+    assert not evaluate_path(g, [(0, 1, 0)], case(40.5, 0)).feasible
+    assert not evaluate_path(g, [(0, 1, 0)], case(10.0, 4)).feasible
+    assert best_path(g, 0, 1, case(40.0, 3)).feasible
+    assert not best_path(g, 0, 1, case(40.5, 0), diagnose=False).feasible
+    assert constraint_frontier(g, 0, 1, case(40.5, 0))["min_fault_max"] is None
+    assert constraint_frontier(g, 0, 1, case(10.0, 4))["min_hal_m"] is None
+
+
+def test_infeasible_without_diagnosis_and_unknown_target():
+    g, samples = _two_way_case()
+    r = best_path(g, 0, 1, samples, diagnose=False)
+    assert r.nodes == [] and r.edges == [] and r.feasible is False and r.diagnosis == {}
+    assert all(np.isnan(x) for x in (r.cost, r.distance_m, r.mean_hpl_m, r.max_hpl_m,
+                                     r.fault_ratio))
+    assert r.labels > 0 and r.proven_optimal is True
+    with pytest.raises(RouteError, match="target 9 is not a node"):
+        best_path(g, 0, 9, samples)
+
+
+def test_pareto_drops_a_found_path_tied_in_cost_and_worse_in_faults():
+    """Two 0→3 paths of equal cost (200 m²) and HPL (10 m): B direct, half its nodes faulty,
+    A via node 1, clean. The unconstrained search may return B; A dominates it."""
+    from stages.route import pareto_paths
+
+    g = nx.MultiDiGraph()
+    g.add_edge(0, 3, 0, length=20.0)
+    g.add_edge(0, 1, 0, length=10.0)
+    g.add_edge(1, 3, 0, length=10.0)
+    s = {(0, 3, 0): (np.array([10.0, 10.0]), np.array([10.0, 10.0]), np.array([1.0, 0.0])),
+         (0, 1, 0): (np.array([10.0]), np.array([10.0]), np.zeros(1)),
+         (1, 3, 0): (np.array([10.0]), np.array([10.0]), np.zeros(1))}
+    front, proven = pareto_paths(g, 0, 3, s)
+    assert proven and [p.nodes for p in front] == [[0, 1, 3]]
 
 
 def test_frontier_counts_its_searches_and_reports_unproven(monkeypatch):

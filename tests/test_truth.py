@@ -47,6 +47,7 @@ def test_measurement_model_on_a_hand_built_atlas():
                                                   -np.cos(el) * np.cos(az), -np.sin(el), 1])
         np.testing.assert_allclose(m.G[0, 0, 4], [-1.0, 0.0, 0.0, 1.0], atol=1e-12)
         assert (m.n_gps_los[0, 0], m.n_gps_nlos[0, 0], m.n_lte[0, 0]) == (1, 1, 1)
+        assert m.n_gps.shape == m.n_lte.shape == (1, 1) and m.n_gps[0, 0] == 2
     assert m.sigma_m[0, 0, 0] < m.sigma_m[0, 0, 1]  # cn0: the reflection is noisier
     assert build_measurements(atlas, np.array([0]), np.array([[0.0, 0.0, 1.5]]), sky, lte, 1.0,
                               GpsReceiver(reception="geometric")).sigma_m[0, 0, 1] == \
