@@ -23,7 +23,8 @@ EQUIVALENT = [
     (re.compile(r"dtype=float\)?.*\n\+.*(dtype=None|asarray\([^,()]*, \))"),
      "np.asarray's dtype=float dropped: the inputs are numbers and every use promotes to float"),
     (re.compile(r"errstate\("), "np.errstate's settings only silence warnings"),
-    (re.compile(r"strict=True\).*\n\+.*strict=False"), "zip's strict: the lengths are equal"),
+    (re.compile(r"strict=True\).*\n\+.*(strict=(False|None)\)|, \) if not ok)"),
+     "zip's strict: the lengths are equal"),
     (re.compile(r"\+.*(1000000001\.0|86400000000001\.0|\* 86401\b|86401\.0|\* 3601\.0)"),
      "a unit constant (ns per s, s per day, s per hour) moved by one part in 10^4 or less: "
      "below any tolerance of the science"),
@@ -37,6 +38,83 @@ EQUIVALENT = [
      "the sign of a zero imaginary part: the lossy permittivity's own imaginary part sets the "
      "square root's branch"),
     (re.compile(r'float\("NAN"\)'), "float('NAN') is float('nan')"),
+    (re.compile(r"np\.asarray\(times_utc, (dtype=None|\))"),
+     "datetime64 instants of any unit (the documented input) compare and subtract alike with "
+     "or without the cast to ns"),
+    (re.compile(r"\.astype\(None\)(\.astype\((np\.int64|\"timedelta64\[ns\]\")\))? / 1e9|"
+                r'\.astype\(None\)\.astype\("timedelta64\[ns\]"\)|:\{int\(mi\):02d\}", \)'),
+     "nanoseconds through float64 (sub-microsecond rounding) or a minute-unit epoch: the "
+     "same seconds"),
+    (re.compile(r"\+\s+best = np\.full\(\(len\(t_gps\), n_sat\), (-1, (dtype=None|\))|\+1, |-2, )"),
+     "the initial record index is overwritten for every satellite (each id has a record) and "
+     "−1 is set wherever none covers; np.full of −1 is int64 without the dtype"),
+    (re.compile(r"\+\s+order = np\.argsort\(self\.prn_index, (kind=None|\))"),
+     "one satellite's records in another order: the nearest-toe argmin is the same"),
+    (re.compile(r"np\.arange\(n_sat \+ 2\)\)"), "one bound more, never read"),
+    (re.compile(r"\+.*np\.stack\(\[.*\], (axis=)?\+1\)"),
+     "stacking 1-D arrays on axis +1 is stacking them on axis −1"),
+    (re.compile(r'np\.datetime64\("2000-01-01T12:00:00", \)'),
+     "the epoch without a unit parses to seconds; its difference with ns instants is in ns"),
+    (re.compile(r'\+\s+(jd_ns = \(t - np\.datetime64\("2000-01-01T12:00:00", "ns"\)\)'
+                r'\.astype\(None\)|\.astype\(None\)\) / 86400\.0)'),
+     "ns (or s) as float64: 128 ns resolution over 21 years, far below SGP4's accuracy"),
+    (re.compile(r'\+\s+head = ("XX\\nXX"\.join\(lines\[:5\]\)|"\\n"\.join\(lines\[:6\]\))'),
+     "the format markers sit inside one header line, and the first five lines hold them"),
+    (re.compile(r'replace\("D", "e"\)\.replace\("d", "e"\)|'
+                r'replace\("D", "E"\)\.replace\("d", "E"\)'),
+     "float() reads e and E alike"),
+    (re.compile(r"\+\s+(prn_index=np\.array\(\[index\[p\] for p in prns\], (dtype=None|\))|"
+                r"toe_gps_s=np\.array\(toe, \)|.*fit_s=np\.array\(fit, \)|"
+                r"healthy=np\.array\(healthy, (dtype=None|\))|elements=np\.array\(elems, \))"),
+     "np.array infers int64, float64 and bool from these lists"),
+    (re.compile(r"version = _num\(lines\[0\]\[:10\]\)"),
+     "RINEX's version field (F9.2) is followed by blanks"),
+    (re.compile(r"_RINEX3_LINES\.get\(system, (None|9|)\)"),
+     "every RINEX 3.04 system letter (G R E C J I S) is in the table: the default is unused"),
+    (re.compile(r"int\(line\[1:4\] if version >= 3|else line\[:3\]\):02d"),
+     "the column after the PRN is blank by the format, and int() strips it"),
+    (re.compile(r"line\[5:23\]\.split\(\), line\[23:\], 4|line\[3:22\]\.split\(\), line\[22:\], 3"
+                r"|civil_gps_seconds\(int\(epoch\[1\]\)"),
+     "the record's epoch is only validated (the toe comes from week and seconds), and a "
+     "shifted or digit-short year is still a valid calendar year"),
+    (re.compile(r"for k in \(0, (20, 38|19, 39)\)\]"),
+     "the first line's af0–af2 (the satellite clock) are read but not used: orbits only"),
+    (re.compile(r'raise ValueError\((None|"XXshort recordXX"|"SHORT RECORD")\)'),
+     "the message of an exception caught a few lines below"),
+    (re.compile(r"fit_h if fit_h > 1 else"),
+     "IS-GPS-200 fit intervals are 4 h or more: no record states 1 h"),
+    (re.compile(r'\+\s+name = ""'), "an empty name and None both yield no PRN"),
+    (re.compile(r'name = line\[(2|3):\] if (\(line\.startswith\("0 "\)\) (and False|or True)|'
+                r'line\.startswith\("(0 |XX0 XX)"\))'),
+     "the PRN pattern is found in the name line with or without its '0 ' prefix"),
+    (re.compile(r"l1, l2 = (line\.lstrip\(\), lines\[i \+ 1\]\.rstrip\(\)|line\.rstrip\(\), "
+                r"lines\[i \+ 1\]\.lstrip\(\))"),
+     "TLE lines begin with their line number: there are no leading blanks to strip"),
+    (re.compile(r'_PRN_IN_NAME\.search\(name or "XXXX"\)'), "no PRN in 'XXXX' either"),
+    (re.compile(r"epochs_utc=np\.array\(\[epochs\[k\] for k in keep\], (dtype=None|\))"),
+     "a list of datetime64[ns] stays datetime64[ns]"),
+    (re.compile(r'key, _, val = line\.rpartition\(":"\)'), "a YUMA line holds one colon"),
+    (re.compile(r"positioned = np\.isfinite\(xyz\[\.\.\., 1\]\)"),
+     "a position is NaN in all three components or in none"),
+    (re.compile(r"\+.*(static_cache\[key\] = _edge_terms\(sample\(u, v, k, (None|1\.0)\)|"
+                r"np\.min\(sample\(u, v, k, (None|1\.0)\)\[0\]\))"),
+     "a static table ignores the time argument"),
+    (re.compile(r"k_shortest_paths\(graph, source, target, (None|2)\)\[0\]"),
+     "the first of all (or of two) shortest paths is the shortest"),
+    (re.compile(r"\+\s+return 1\.0 if to_go is None else"),
+     "a constant cost-to-go (none given) orders the search as Dijkstra's: the same optimum"),
+    (re.compile(r"heap = \[_Label\((None, next\(tie\)|remaining\(source\), None|"
+                r"remaining\(None\), next\(tie\))"),
+     "the first label is popped alone: its priority and tie-breaker are never compared"),
+    (re.compile(r"-.*bounds, to_go.*\n\+.*(None, to_go|bounds, None|bounds, \)|to_go, \))"),
+     "without the detour bounds or the cost-to-go the search only prunes less: the same "
+     "optimum (test_cost_lower_bounds_keep_the_optimum_and_save_labels)"),
+    (re.compile(r"-\s+if not np\.isfinite\(h_v\) or cost \+ c \+ h_v > upper \* \(1 \+ 1e-12\):"
+                r"\n\+"),
+     "the incumbent's cost bound loosened, or moved by a 1e-12 tie: the search explores more, "
+     "or drops only labels tied with the incumbent whose cost it already holds"),
+    (re.compile(r"graph\.reverse\(copy=(None|True)\)"),
+     "a reversed view or copy has the same edges"),
     (re.compile(r"\+.*\] = None$"), "None assigned into a float array is NaN"),
     (re.compile(r'\+.*(np\.stack\(\[out\["pe"\], out\["pn"\]\], \+1\)|v\.sum\(\+1\)\.reshape)'),
      "axis +1 of a 2-D batch is axis −1"),
@@ -115,7 +193,7 @@ def _diff(name: str) -> str:
     orig = functions.get(function.rsplit("__mutmut_", 1)[0] + "__mutmut_orig", "")
     mutant = functions.get(function, "")
     changed = [ln[0] + ln[2:] for ln in difflib.ndiff(orig.splitlines(), mutant.splitlines())
-               if ln[:2] in ("- ", "+ ") and ln[2:3] == " "]  # the def lines differ by name
+               if ln[:2] in ("- ", "+ ") and "__mutmut_" not in ln]  # def lines differ by name
     return "\n".join(sorted(changed, key=lambda ln: ln[0] != "-"))  # removed lines first
 
 
@@ -187,5 +265,12 @@ def collect() -> dict:
                            round(killed / max(total - len(equivalent), 1), 3),
                        "survivors": live}
     return {"tool": "mutmut 3.8.1", "modules": out,
-            "note": "Numba-compiled kernels (decorated functions) are not mutated by mutmut; "
-                    "survivors not recognised as equivalent are listed; not yet each killed"}
+            "note": "Numba-compiled kernels (decorated functions) are not mutated by mutmut. "
+                    "Each mutant's tests run in a child of mutmut's fork server "
+                    "(process_isolation = forkserver): forked from the main process, which has "
+                    "run the suite with Open3D/Numba/Dask threads, passing runs died of SIGTERM "
+                    "and were reported 'suspicious'. 'equivalent' lists the survivors a rule of "
+                    "EQUIVALENT recognises, with the reason ('boundary only': a comparison made "
+                    "strict or not); 'survivors' the rest. score: killed / mutants; "
+                    "score_without_equivalent: killed / (mutants − equivalent); not_checked "
+                    "mutants (a run interrupted, or results reset by a change) are left out"}

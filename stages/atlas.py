@@ -203,16 +203,6 @@ class QuantisedView:
         return self._decode(picked)
 
 
-def _rays(origins: np.ndarray, directions: np.ndarray):
-    """Open3D ray tensor [R, 6] (float32 origin, direction), sharing one fresh buffer."""
-    import open3d as o3d
-
-    rays = np.empty((len(origins), 6), dtype=np.float32)
-    rays[:, :3] = origins
-    rays[:, 3:] = directions
-    return o3d.core.Tensor.from_numpy(rays)
-
-
 _BUFFERS = threading.local()
 
 

@@ -388,8 +388,7 @@ _RINEX3_LINES = {"G": 8, "E": 8, "C": 8, "J": 8, "I": 8, "R": 4, "S": 4}
 
 def _parse_rinex_nav(path: Path, lines: list[str]) -> KeplerEphemeris:
     version = _num(lines[0][:9])
-    kind = lines[0][20:21]
-    if kind not in ("N", "G") and "NAV" not in lines[0][20:40].upper():
+    if "NAV" not in lines[0][20:40].upper():  # "N: GPS NAV DATA", "N: GNSS NAV DATA", …
         raise EphemerisError(f"{path}: RINEX file of type {lines[0][20:40].strip()!r}, "
                              "not navigation")
     body = next((i for i, ln in enumerate(lines) if "END OF HEADER" in ln), None)

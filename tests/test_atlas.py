@@ -259,3 +259,68 @@ def test_atlas_does_not_depend_on_where_the_coordinates_sit(helsinki_city, helsi
     raw = _shifted_atlas(helsinki_city, helsinki_nodes, shift)
     assert not (np.array_equal(near.los, raw.los)
                 and np.array_equal(present, np.isfinite(raw.nlos_excess_m)))
+
+
+def test_sky_cells_at_the_grid_edges():
+    g = SkyGrid()  # 1° × 1° above 5°: 85 × 360 cells
+    az = np.array([0.0, 359.99, 360.0, -0.5, 10.0, 10.0, np.nan, 30.0, 123.4])
+    el = np.array([5.0, 89.99, 90.0, 45.2, 4.99, 90.01, 30.0, np.nan, 6.7])
+    i_el, i_az, inside = g.cell_of(az, el)
+    np.testing.assert_array_equal(inside, [1, 1, 1, 1, 0, 0, 0, 0, 1])
+    np.testing.assert_array_equal(i_el[inside], [0, 84, 84, 40, 1])
+    np.testing.assert_array_equal(i_az[inside], [0, 359, 0, 359, 123])
+    coarse = SkyGrid(2.0, 0.5, 10.0)
+    i_el, i_az, inside = coarse.cell_of(np.array([3.9, 359.0]), np.array([10.7, 89.9]))
+    assert inside.all() and i_az.tolist() == [1, 179] and i_el.tolist() == [1, 159]
+
+
+def test_compute_of_no_nodes_and_of_chunks():
+    scene = scene_from_footprints([shapely.box(20, -300, 21, 300)], [31.5])
+    empty = compute(scene, np.zeros((0, 3)))
+    assert empty.los.shape == empty.nlos_excess_m.shape == (0, 85, 360)
+    assert empty.los.dtype == bool and empty.nlos_excess_m.dtype == np.float32
+    for arr in (empty.reflection_loss_db, empty.co_loss_db, empty.cross_loss_db):
+        assert arr.shape == (0, 85, 360) and arr.dtype == np.float32
+    nodes = np.array([[0.0, 0.0, RX_M], [5.0, 40.0, RX_M], [-30.0, -10.0, RX_M]])
+    whole, split = compute(scene, nodes), compute(scene, nodes, chunk_nodes=1)
+    for name in ("los", "nlos_excess_m", "reflection_loss_db", "co_loss_db", "cross_loss_db"):
+        np.testing.assert_array_equal(getattr(split, name), getattr(whole, name))
+    masked = compute(scene, nodes[:1], el_mask_deg=10.0)
+    assert masked.grid.el_mask_deg == 10.0 and masked.los.shape == (1, 80, 360)
+
+
+def test_blocking_share_of_a_long_wall_by_its_cells():
+    """A 30 m wall 10 m east of the node, 2 km long: a cell is blocked by a building iff its
+    centre direction meets x = 10 m below the top within the wall's length (exact geometry;
+    cells whose centre grazes the top or the ends may differ)."""
+    from stages.atlas import blocking_shares
+
+    scene = scene_from_footprints([shapely.box(10, -1000, 11, 1000)], [30.0])
+    g = SkyGrid()
+    el, az = np.meshgrid(np.radians(g.el_deg), np.radians(g.az_deg), indexing="ij")
+    east = np.cos(el) * np.sin(az)
+    t = np.where(east > 0, 10.0 / np.where(east > 0, east, 1.0), np.inf)
+    z = RX_M + t * np.sin(el)
+    y = t * np.cos(el) * np.cos(az)
+    blocked = (east > 0) & (z < 30.0) & (np.abs(y) < 1000.0)
+    nodes = np.array([[0.0, 0.0, RX_M], [0.0, 0.0, RX_M]])
+    for chunk in (1, 64):
+        share = blocking_shares(scene, nodes, g, chunk_nodes=chunk)
+        np.testing.assert_allclose(share["blocked_by_buildings_fraction"], blocked.mean(),
+                                   atol=20 / blocked.size)
+        assert (share["blocked_by_terrain_fraction"] == 0).all()
+        assert (share["blocked_by_structure_fraction"] == 0).all()
+        assert set(share) == {"blocked_by_terrain_fraction", "blocked_by_structure_fraction",
+                              "blocked_by_buildings_fraction"}
+
+
+def test_quantised_view_as_an_array():
+    from stages.atlas import EXCESS_NONE, EXCESS_STEP_M, QuantisedView
+
+    q = quantise(np.array([[1.0, np.nan], [2.5, 0.0]], np.float32), EXCESS_STEP_M, EXCESS_NONE,
+                 np.uint16)
+    view = QuantisedView(q, EXCESS_STEP_M, EXCESS_NONE)
+    a, b = np.asarray(view), np.asarray(view, dtype=np.float64)
+    assert a.dtype == np.float32 and b.dtype == np.float64 and view[:].dtype == np.float32
+    np.testing.assert_allclose(b, [[1.0, np.nan], [2.5, 0.0]], atol=EXCESS_STEP_M)
+    np.testing.assert_array_equal(np.isnan(a), [[False, True], [False, False]])

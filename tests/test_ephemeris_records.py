@@ -103,7 +103,7 @@ def test_dropped_records_are_named_by_reason(tmp_path):
 
 
 def test_rinex_that_is_not_navigation_is_refused(tmp_path):
-    obs = ["     2.11           O: OBSERVATION DATA    M".ljust(60) + "RINEX VERSION / TYPE",
+    obs = [f"{'2.11':>9}{'':11}{'O: OBSERVATION DATA':20}{'M':20}RINEX VERSION / TYPE",
            "".ljust(60) + "END OF HEADER"]
     with pytest.raises(EphemerisError, match=r"obs\.21o: RINEX file of type "
                                              r"'O: OBSERVATION DATA', not navigation"):
@@ -127,16 +127,21 @@ def _yuma_block(prn: int, week: int, sqrt_a: float = 5153.6, drop: str = "") -> 
 
 def test_yuma_fields_weeks_and_dropped_blocks(tmp_path):
     text = (_yuma_block(5, 131) + _yuma_block(9, 2179) + _yuma_block(0, 131)
-            + _yuma_block(12, 131, drop="Health") + _yuma_block(14, 131, sqrt_a=4000.0))
-    eph = load_ephemeris(_write(tmp_path, "almanac.alm", [text]))
-    assert eph.ids == ["G05", "G09"]
-    # week 131 is modulo 1024 in the 2019 era: 2048 + 131; a full week number stays
+            + _yuma_block(12, 131, drop="Health") + _yuma_block(14, 131, sqrt_a=4000.0)
+            + _yuma_block(1, 1024) + _yuma_block(16, 131, drop="ID"))
+    path = _write(tmp_path, "almanac.alm", [text])
+    eph = load_ephemeris(path)
+    assert eph.ids == ["G01", "G05", "G09"] and eph.source == str(path)
+    # records in file order (G05, G09, G01); week 131 is modulo 1024 in the 2019 era:
+    # 2048 + 131; a full week number (≥ 1024) stays
     np.testing.assert_array_equal(eph.toe_gps_s, [(2048 + 131) * WEEK_S + 405504.0,
-                                                  2179 * WEEK_S + 405504.0])
+                                                  2179 * WEEK_S + 405504.0,
+                                                  1024 * WEEK_S + 405504.0])
     np.testing.assert_array_equal(eph.fit_s, 14 * 86400.0)
     np.testing.assert_allclose(eph.elements[0], [5153.6, 0.0125, 0.96875, -2.75, 0.625, 1.25,
                                                  0, -8.25e-9, 0, 0, 0, 0, 0, 0, 0, 405504.0])
-    assert eph.dropped["corrupt"] == ["PRN ?", "G12"] and eph.dropped["non_physical"] == ["G14"]
+    assert eph.dropped["corrupt"] == ["PRN ?", "G12", "PRN ?"]
+    assert eph.dropped["non_physical"] == ["G14"]
 
 
 def test_civil_gps_seconds_and_leap_seconds():
@@ -201,17 +206,17 @@ def test_tle_sets_names_duplicates_and_dropped(tmp_path):
     no_prn = ["NAVSTAR SOMETHING", g2[1], g2[2]]
     bad_sum = [g3[0], g3[1][:68] + str((int(g3[1][68]) + 1) % 10), g3[2]]
     leo = [g4[0], g4[1], _tle_checksum(g4[2][:52] + "15.00000000" + g4[2][63:])]
-    text = [*older, *g1, *three_line, *no_prn, *bad_sum, *leo]
+    text = [*three_line, *older, *leo, *g1, *no_prn, *bad_sum]  # file order ≠ PRN order
     eph = load_ephemeris(_write(tmp_path, "gps.tle", text))
     assert eph.ids == ["G01", "G25"]
-    assert eph.dropped == {"bad_checksum": ["G03"], "no_prn": ["line 11"],
+    assert eph.dropped == {"bad_checksum": ["G03"], "no_prn": ["line 14"],
                            "non_physical": ["G04"], "older_duplicates": ["G01"]}
     assert eph.skipped == {"bad_checksum": 1, "no_prn": 1, "non_physical": 1,
                            "older_duplicates": 1}
     # the newer G01 set is kept: its epoch is day 335 of 2020 minus 0.39 d, 2020-11-29T14:36
     assert str(eph.epochs_utc[0])[:16] == "2020-11-29T14:36"
     assert eph.source == str(tmp_path / "gps.tle") and len(eph.satrecs) == 2
-    assert eph.drop_summary() == ("1 bad_checksum (G03), 1 no_prn (line 11), "
+    assert eph.drop_summary() == ("1 bad_checksum (G03), 1 no_prn (line 14), "
                                   "1 non_physical (G04), 1 older_duplicates (G01)")
 
 
@@ -253,11 +258,11 @@ def test_sky_window_names_the_epochs_and_satellites_without_an_orbit(tmp_path):
     lat, lon, _ = ecef_to_geodetic(xyz[0, 0])
     frame = EnuFrame(float(lat), float(lon))  # under the satellites: all at the zenith
     start = utc_from_gps_seconds(np.array([toe]))[0]
+    lo, hi = (str(x)[:19] for x in eph.span_utc())
     with pytest.raises(EphemerisError, match=rf"six\.21n: at {str(start)[:19]} UTC only 2 "
                                              r"satellites are usable, and 4 of the file have no "
                                              r"valid orbit then \(G03, G04, G05, G06\); the "
-                                             r"records "
-                                             r"cover 20.*\.\.20.* UTC as a whole"):
+                                             rf"records cover {lo}\.\.{hi} UTC as a whole$"):
         sky_window(eph, frame, start, 60.0, 30.0, 5.0)
     gap = utc_from_gps_seconds(np.array([toe + 5 * 3600.0]))[0]  # between the fit intervals
     end = gap + np.timedelta64(60, "s")
@@ -267,6 +272,8 @@ def test_sky_window_names_the_epochs_and_satellites_without_an_orbit(tmp_path):
     lat, lon, _ = ecef_to_geodetic(eph.positions_ecef(later)[1][0, 2])
     ok = sky_window(eph, EnuFrame(float(lat), float(lon)), later[0], 60, 30, 5)
     assert len(ok.times_utc) == 3 and ok.usable[:, 2:].all() and not ok.usable[:, :2].any()
+    assert len(sky_window(eph, EnuFrame(float(lat), float(lon)), later[0], 59.5, 30,
+                          5).times_utc) == 2  # epochs k·step ≤ the window only
     assert gps_seconds(ok.times_utc[-1:])[0] == pytest.approx(toe + 36060.0)
     assert (ok.el_deg[:, 2:] > 89.0).all()
 

@@ -167,6 +167,7 @@ def test_k_shortest_are_distinct_and_ordered():
     paths = k_shortest_paths(g, 0, 3, 3)
     lengths = [sum(g.edges[e]["length"] for e in p) for p in paths]
     assert lengths == sorted(lengths) and len({tuple(p) for p in paths}) == 3
+    assert len(k_shortest_paths(g, 0, 3, 2)) == 2  # of the 3 simple paths, the 2 asked for
     assert list(itertools.chain(*[[e[0] for e in p] for p in paths]))[:1] == [0]
 
 
@@ -360,6 +361,8 @@ def test_infeasible_without_diagnosis_and_unknown_target():
     assert all(np.isnan(x) for x in (r.cost, r.distance_m, r.mean_hpl_m, r.max_hpl_m,
                                      r.fault_ratio))
     assert r.labels > 0 and r.proven_optimal is True
+    cut = best_path(g, 0, 1, samples, max_labels=1)  # stopped at its bound: not proven
+    assert not cut.feasible and cut.proven_optimal is False
     with pytest.raises(RouteError, match="target 9 is not a node"):
         best_path(g, 0, 9, samples)
 

@@ -125,7 +125,9 @@ def test_corrupt_record_is_skipped_and_counted(tmp_path):
 def test_not_an_ephemeris(tmp_path):
     p = tmp_path / "notes.txt"
     p.write_text("hello\nworld\n")
-    with pytest.raises(EphemerisError, match="notes.txt: not a GPS ephemeris"):
+    with pytest.raises(EphemerisError, match=r"notes.txt: not a GPS ephemeris \(expected a "
+                                             r"RINEX 2/3 navigation file, a TLE set or a YUMA "
+                                             r"almanac\)"):
         load_ephemeris(p)
 
 

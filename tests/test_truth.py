@@ -122,3 +122,33 @@ def test_mhss_hand_worked_symmetric_case():
         bias = np.zeros(6)
         bias[2] = b
         assert bool(solve(G, np.ones(6), bias, params=params).fault) is faulty
+
+
+def test_mhss_k_values_of_the_symmetric_case_by_hand():
+    """The geometry above with the other two K terms made to count (seed eqs. for K_MD0,
+    K_MDi): no fault modes (max_faults 0): PL = K_MD0 σ0 + ½ with K_MD0 = Q⁻¹(P_HMI/4), and
+    0 when P_HMI/4 exceeds ½ (the clamp); one fault, P_HMI = 1e-4: K_MDi = Q⁻¹(1e-4/(4·2e-4·7))
+    = 2.10 is not clamped, PL1_N = 1 + K_fa + K_MDi σ1_N with σ1_N = √1.5; P_HMI = 3e-3 puts
+    its argument (0.536) just above ½: clamped, reported, PL1_N = 1 + K_fa."""
+    from scipy.stats import norm
+
+    from stages.mhss import IntegrityParams, solve
+
+    G = np.array([[0, -1, 0, 1], [-1, 0, 0, 1], [0, 1, 0, 1], [1, 0, 0, 1],
+                  [0, 0, -1, 1], [0, 0, -1, 1]], dtype=float)
+
+    def pl(**kw):
+        r = solve(G, np.ones(6), np.zeros(6), params=IntegrityParams(**kw))
+        assert r.pl_m[0] == pytest.approx(r.pl_m[1], rel=1e-12)  # symmetric E, N
+        return r
+
+    r = pl(max_faults=0)
+    assert r.n_modes == 0 and r.pl_m[1] == pytest.approx(
+        norm.isf(0.01 / 4) * np.sqrt(0.5) + 0.5, rel=1e-10)
+    assert pl(max_faults=0, p_hmi=2.4).pl_m[1] == pytest.approx(0.5, rel=1e-10)
+    k_fa = norm.isf(9e-8 / 24)
+    r = pl(max_faults=1, p_hmi=1e-4)
+    assert not r.kmd_clamped and r.pl_m[1] == pytest.approx(
+        1 + k_fa + norm.isf(1e-4 / (4 * 2e-4 * 7)) * np.sqrt(1.5), rel=1e-10)
+    r = pl(max_faults=1, p_hmi=3e-3)
+    assert r.kmd_clamped and r.pl_m[1] == pytest.approx(1 + k_fa, rel=1e-10)
