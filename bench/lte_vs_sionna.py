@@ -112,6 +112,16 @@ def _path_clear(tx, points_m, rx_m, prisms) -> bool:
                for a, b in zip(verts[:-1], verts[1:], strict=True))
 
 
+def _single(paths) -> np.ndarray:
+    """Paths with at most one diffraction (those Sionna's depth-2 search can also find)."""
+    return np.char.count(paths.label.astype(str), "D") <= 1
+
+
+def _has_length(lengths_m: np.ndarray, length_m: float) -> bool:
+    """A path of ``length_m`` among ``lengths_m``, within :data:`MATCH_M`."""
+    return bool((np.abs(lengths_m - length_m) <= MATCH_M).any())
+
+
 def _first_arrivals(ours, ours_weak, s_rx, s_len, s_lab, s_all_rx, s_all_len, tx, rx,
                     prisms) -> dict:
     """First arrivals over the paths both tools can find (the project's over-rooftop paths left
@@ -125,7 +135,7 @@ def _first_arrivals(ours, ours_weak, s_rx, s_len, s_lab, s_all_rx, s_all_len, tx
               "sionna_first_project_has_it_below_threshold": 0,
               "sionna_first_project_lacks_it_by_label": {}}
     for r, p in enumerate(ours):
-        single = np.char.count(p.label.astype(str), "D") <= 1
+        single = _single(p)
         mine = np.flatnonzero(s_rx == r)
         if not single.any() or len(mine) == 0:
             continue
@@ -135,13 +145,13 @@ def _first_arrivals(ours, ours_weak, s_rx, s_len, s_lab, s_all_rx, s_all_len, tx
             counts["equal"] += 1
         elif theirs < first:
             counts["sionna_first"] += 1
-            if (np.abs(ours_weak[r].delay_s * C_M_S - theirs) <= MATCH_M).any():
+            if _has_length(ours_weak[r].delay_s * C_M_S, theirs):
                 counts["sionna_first_project_has_it_below_threshold"] += 1
             else:
                 lab = str(s_lab[mine][np.argmin(s_len[mine])])
                 by = counts["sionna_first_project_lacks_it_by_label"]
                 by[lab] = by.get(lab, 0) + 1
-        elif (np.abs(s_all_len[s_all_rx == r] - first) <= MATCH_M).any():
+        elif _has_length(s_all_len[s_all_rx == r], first):
             counts["project_first_sionna_has_it_below_threshold"] += 1
         else:
             clear = _path_clear(tx, p.points_m[single][0], rx[r], prisms)
@@ -161,14 +171,14 @@ def _compare(ours, theirs, n_rx: int, tx, rx, polys, heights, ours_weak) -> dict
     prisms = _prisms(polys, heights)
     found_theirs = np.zeros(len(s_rx), bool)
     for r, p in enumerate(ours):
-        single = np.array([lab.count("D") <= 1 for lab in p.label], bool)
+        single = _single(p)
         for length, gain, lab, pts in zip(p.delay_s[single] * C_M_S, p.gain[single],
                                           p.label[single], p.points_m[single], strict=True):
             cand = np.flatnonzero((s_rx == r) & (np.abs(s_len - length) <= MATCH_M))
             kind = "diffracted" if "D" in lab else "specular"
             if len(cand) == 0:
                 rows[kind].append((False, np.nan))
-                if (np.abs(all_len[all_rx == r] - length) <= MATCH_M).any():
+                if _has_length(all_len[all_rx == r], length):
                     unmatched[kind]["sionna_has_it_below_threshold"] += 1
                 elif _path_clear(tx, pts, rx[r], prisms):
                     unmatched[kind]["sionna_lacks_it_clear_by_2_5d_check"] += 1
@@ -193,11 +203,11 @@ def _compare(ours, theirs, n_rx: int, tx, rx, polys, heights, ours_weak) -> dict
                  "sionna_lacks_them_blocked_by_2_5d_check": 0}
     for r in np.flatnonzero(ours_rx & ~theirs_rx):  # why Sionna receives nothing there
         p = ours[r]
-        single = np.char.count(p.label.astype(str), "D") <= 1
+        single = _single(p)
         if not single.any():  # no Sionna counterpart at depth 2
             only_ours["over_rooftop_paths_only"] += 1
             continue
-        weak = [(np.abs(all_len[all_rx == r] - length) <= MATCH_M).any()
+        weak = [_has_length(all_len[all_rx == r], length)
                 for length in p.delay_s[single] * C_M_S]
         if all(weak):
             only_ours["sionna_has_its_paths_below_threshold"] += 1
@@ -220,7 +230,7 @@ def _compare(ours, theirs, n_rx: int, tx, rx, polys, heights, ours_weak) -> dict
            "sionna_missed_by_label": {lab: int(((s_lab == lab) & ~found_theirs).sum())
                                       for lab in np.unique(s_lab)},
            "sionna_missed_found_by_project_below_threshold": int(sum(
-               (np.abs(ours_weak[r].delay_s * C_M_S - length) <= MATCH_M).any()
+               _has_length(ours_weak[r].delay_s * C_M_S, length)
                for r, length in zip(s_rx[~found_theirs], s_len[~found_theirs], strict=True))),
            "over_rooftop_paths_project": int(sum((np.char.count(p.label.astype(str), "D") > 1
                                                   ).sum() for p in ours))}

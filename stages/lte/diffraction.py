@@ -453,29 +453,32 @@ def _wall_edge_kernel(tx, rx, offsets, seen, lit, lit_wedge, near_off, near_wedg
                     _emit(out, False, k, i, w, qp, dp)
         tag += 1
         edge_tag = tag
-        for idx in range(lo, 2 * hi - lo):  # WD: edge w on a seen wall; lit walls near it,
-            quad = seen[lo + (idx - lo) % (hi - lo)]  # or seen and lit (lit walls' edges first)
-            if lit[quad] != (idx < hi):
-                continue
-            for ldx in range(q_off[quad], q_off[quad + 1]):
-                w = q_wedges[ldx]
-                if wedge_stamp[w] == edge_tag:
+        # WD: edge w on a seen wall; lit walls near it, or seen and lit. The edges of lit seen
+        # walls go first, so that an edge shared with an unlit wall keeps the seen-and-lit pairs
+        for lit_pass in (True, False):
+            for idx in range(lo, hi):
+                quad = seen[idx]
+                if lit[quad] != lit_pass:
                     continue
-                wedge_stamp[w] = edge_tag
-                tag += 1
-                m = 0
-                for ndx in range(near_walls_off[w], near_walls_off[w + 1]):
-                    m = _push(near_walls[ndx], wall_stamp, tag, cand, m)
-                for jdx in range(lo, hi if lit[quad] else lo):
-                    m = _push(seen[jdx], wall_stamp, tag, cand, m)
-                for i in cand[:m]:
-                    if not lit[i] or tx_side[i] <= 0.0:
+                for ldx in range(q_off[quad], q_off[quad + 1]):
+                    w = q_wedges[ldx]
+                    if wedge_stamp[w] == edge_tag:
                         continue
-                    kept, qp, dp = _wall_edge_solve(i, w, True, tx, rx[k], tx_img[i],
-                                                    tx_side[i], nrm, off, p, q, z0, z1, a, b,
-                                                    e, length, n0, nn)
-                    if kept:
-                        _emit(out, True, k, i, w, qp, dp)
+                    wedge_stamp[w] = edge_tag
+                    tag += 1
+                    m = 0
+                    for ndx in range(near_walls_off[w], near_walls_off[w + 1]):
+                        m = _push(near_walls[ndx], wall_stamp, tag, cand, m)
+                    for jdx in range(lo, hi if lit_pass else lo):
+                        m = _push(seen[jdx], wall_stamp, tag, cand, m)
+                    for i in cand[:m]:
+                        if not lit[i] or tx_side[i] <= 0.0:
+                            continue
+                        kept, qp, dp = _wall_edge_solve(i, w, True, tx, rx[k], tx_img[i],
+                                                        tx_side[i], nrm, off, p, q, z0, z1, a,
+                                                        b, e, length, n0, nn)
+                        if kept:
+                            _emit(out, True, k, i, w, qp, dp)
     return out
 
 
@@ -525,7 +528,7 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
     plane (z = 0 on flat ground), so the diffraction point (Fermat's principle on the edge) is
     exact for the unfolded path. With ``planes`` and ``lit`` as well, WD and DW: a wall bounce
     before or after the edge, solved the same way with the transmitter or the receiver imaged
-    in the wall; the bounce must land on the finite wall. Candidates (:func:`_wall_edge_pairs`):
+    in the wall; the bounce must land on the finite wall. Candidates (:func:`_wall_edge_kernel`):
     the wall and the edge's wall both seen by the receiver and lit by the transmitter, and,
     for pairs less than the ``near`` radius apart, the transmitter lighting the first
     interaction and the receiver seeing the last (both rules symmetric in the two ends, so
