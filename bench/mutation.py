@@ -175,6 +175,56 @@ EQUIVALENT = [
 ]
 
 
+# Mutations equivalent in one function only (the same change elsewhere can matter): function
+# label (as in the results, "Class.method" for methods) → [(pattern, why)]
+PADDING = ("the kernels read only each epoch's first n_valid slots (and skip modes past them): "
+           "what the padding holds is never read, only the work changes")
+EQUIVALENT_IN = {
+    "_compact": [(re.compile(r"n_max = max|np\.where\(v, s, 2\.0\)|, 0\.0\)\[:, :n_max\]\n\+"),
+                  PADDING)],
+    "solve": [(re.compile(r"width = (None|max\(int\(n\), 2\))"), PADDING),
+              (re.compile(r"np\.asarray\(valid, (None|)\)"),
+               "valid is a boolean mask (documented); without the cast it is the same mask")],
+    "_solve_group": [
+        (re.compile(r"\(params\.max_faults\) or True"),
+         "fault_modes(n, 0) is the empty (0, 3) array the else branch builds"),
+        (re.compile(r"\(0, 4\), np\.int64"), "no mode either way: the width of an empty mode "
+                                               "table is never read"),
+        (re.compile(r"\(1, 3\), np\.int64"),
+         "the one mode it adds lists measurement 0 three times: I − H_EE has equal rows, so the "
+         "kernels find it unsolvable and skip it"),
+        (re.compile(r"np\.zeros\(len\(g\), (None|)\)"),
+         "the group's values are copied into solve's int/bool arrays, which cast them back"),
+        (re.compile(r"nsub = np\.maximum\(count, 2\)"),
+         "N_maxsub is never 1: with the all-in-view solvable (n ≥ 5) at least two single "
+         "exclusions keep rank 4 (any row outside a basis, and a basis row it has a component "
+         "on); at 0 modes K_fa is not used"),
+        (re.compile(r"np\.minimum\(params\.p_fa_hor / \(4\.0 \* nsub\), 1\.5\)"),
+         "P_FA ≤ 1 makes the argument ≤ ¼: neither clamp ever binds"),
+    ],
+    "build_measurements": [(re.compile(r"received\.sum\(\+1\)"),
+                            "received is [K, B]: axis +1 is axis −1")],
+    "araim_baseline_pl": [
+        (re.compile(r"len\(rows\) < 3 - len\(present\)"),
+         "fewer rows than unknowns make the normal matrix singular: the condition test that "
+         "follows returns None as this guard does"),
+        (re.compile(r'float\("INF"\)'), "float('INF') is float('inf')"),
+        (re.compile(r"if j not in out\], (dtype=None|)\)"),
+         "a non-empty list of ints is int64 without the dtype (a mode leaves rows)"),
+    ],
+    "ecef_to_geodetic": [
+        (re.compile(r"lat = np\.arctan2\(z, p [*/] \([12]\.0 [-+] WGS84_E2\)\)|range\(6\)"),
+         "Bowring's start or one more iteration: five iterations converge from these starts "
+         "to < 10 µm at latitudes 0.1–89.9° and heights 0–20,000 km (checked), under the "
+         "documented 1 mm"),
+    ],
+    "EnuFrame.map_en": [(re.compile(r"lat_deg, lon_deg, \)"),
+                         "h = 0.0 is geodetic_to_enu's default")],
+    "EnuFrame.map_lonlat": [(re.compile(r"range\(4\)"),
+                             "a fourth iteration of a converged fixed point (the round trip "
+                             "is exact to 1e-14° after three)")],
+}
+
 @functools.cache
 def _functions(path: Path) -> dict[str, str]:
     """Source of every function (methods included) of a mutated module, by name."""
@@ -197,6 +247,13 @@ def _diff(name: str) -> str:
     return "\n".join(sorted(changed, key=lambda ln: ln[0] != "-"))  # removed lines first
 
 
+def _label(name: str) -> str:
+    """"function#number" of a mutant's full name: "Class.method#number" for methods, with the
+    submodule in front inside a package ("stations.strongest_stations#9" in stages.lte)."""
+    m = re.match(r"stages\.\w+\.((?:\w+\.)*)(?:x_|xǁ)(.+?)__mutmut_(\d+)$", name)
+    return f"{m.group(1)}{m.group(2).replace('ǁ', '.').strip('.')}#{m.group(3)}"
+
+
 def _strictness_only(changed: str) -> bool:
     """The mutant turns one comparison strict or non-strict and changes nothing else."""
     removed = [ln[2:] for ln in changed.splitlines() if ln.startswith("- ")]
@@ -212,7 +269,9 @@ def _equivalent(name: str) -> str | None:
     """Why the surviving mutant ``name`` is equivalent (or differs only at an exact tie),
     when its diff shows it; else None."""
     changed = _diff(name)
-    why = next((why for pattern, why in EQUIVALENT if pattern.search(changed)), None)
+    function = _label(name).rsplit("#", 1)[0]
+    rules = EQUIVALENT + EQUIVALENT_IN.get(function, [])
+    why = next((why for pattern, why in rules if pattern.search(changed)), None)
     if why is None and _strictness_only(changed):
         why = ("boundary only: strict or not, it differs from the original only where two "
                "real quantities are exactly equal")
@@ -234,20 +293,20 @@ def collect() -> dict:
     status = collections.defaultdict(collections.Counter)
     survivors = collections.defaultdict(list)
     for line in listing.splitlines():
-        m = re.match(r"(stages\.(\w+)\.(?:x_)?(.+?)__mutmut_(\d+)): (.+)", line.strip())
+        m = re.match(r"(stages\.(\w+)\.\S+__mutmut_\d+): (.+)", line.strip())
         if m:
-            name, module, function, number, state = m.groups()
+            name, module, state = m.groups()
             status[module][state] += 1
             if state == "survived":
-                survivors[module].append((name, function, number))
+                survivors[module].append(name)
     out = {}
     for module, counts in sorted(status.items()):
         unchecked = counts.pop("not checked", 0)
         total = sum(counts.values())
         killed = counts["killed"] + counts["timeout"] + counts["segfault"]
         live, equivalent = [], {}
-        for name, function, number in survivors[module]:
-            label = f"{function.replace('ǁ', '.').strip('.x')}#{number}"
+        for name in survivors[module]:
+            label = _label(name)
             why = _equivalent(name)
             if why:
                 equivalent[label] = why

@@ -322,3 +322,101 @@ def test_a_non_finite_geometry_row_drops_only_its_measurement():
     r = solve(batch, np.broadcast_to(s, (2, 8)), np.zeros((2, 8)))
     np.testing.assert_array_equal(r.n_valid, [8, 7])
     assert r.hpl_m[0] == pytest.approx(solve(G, s, np.zeros(8)).hpl_m, rel=1e-12)
+
+
+def test_kmd_clamp_flag_follows_the_seed_k_mdi_argument():
+    """kmd_clamped reports P_HMI / (4 P_f (N_maxsub + 1)) > ½ (the seed's K_MDi argument): with
+    the defaults (P_HMI 0.01, P_f 2e-4) that is 12.5 / (N + 1), so one fault mode order over 23
+    measurements clamps (12.5/24) and over 25 does not (12.5/26)."""
+    p = IntegrityParams(max_faults=1)
+    for n in (23, 25):
+        G, s = _good_geometry(n, seed=3)
+        r = solve(G, s, np.zeros(n), params=p)
+        assert r.n_modes == n
+        assert bool(r.kmd_clamped) is (p.p_hmi / (4 * p.p_f * (n + 1)) > 0.5)
+
+
+def test_no_fault_modes_on_a_large_epoch():
+    """max_faults 0 on ten measurements: no mode at all, PL = K_MD0 σ0 + Σ|S0| b_int per axis
+    with K_MD0 = Q⁻¹(P_HMI / 4) and σ0, S0 from the weighted normal equations by hand."""
+    from scipy.stats import norm
+
+    G, s = _good_geometry(10)
+    p = IntegrityParams(max_faults=0)
+    r = solve(G, s, np.zeros(10), params=p)
+    w = 1 / s**2
+    P0 = np.linalg.inv(G.T @ (w[:, None] * G))
+    S0 = P0 @ G.T * w
+    want = norm.isf(p.p_hmi / 4) * np.sqrt(np.diag(P0)[:2]) + np.abs(S0[:2]).sum(1) * p.b_int_m
+    assert r.n_modes == 0
+    np.testing.assert_allclose(r.pl_m, want, rtol=1e-10)
+
+
+def test_all_in_view_bound_binds_with_k_md0_of_the_mode_count():
+    """The symmetric six-satellite case of test_truth with K_MD0 made to bind while modes exist:
+    P_f 1e-5 clamps K_MDi to 0, P_FA 0.9 makes K_fa = Q⁻¹(0.9/24) small, so PL_N is the
+    all-in-view K_MD0 √0.5 + ½ with K_MD0 = Q⁻¹(P_HMI / (4 (6 + 1))) (seed, K_MD0 with
+    N_maxsub = 6)."""
+    from scipy.stats import norm
+
+    G = np.array([[0, -1, 0, 1], [-1, 0, 0, 1], [0, 1, 0, 1], [1, 0, 0, 1],
+                  [0, 0, -1, 1], [0, 0, -1, 1]], dtype=float)
+    p = IntegrityParams(max_faults=1, p_hmi=1e-3, p_f=1e-5, p_fa_hor=0.9)
+    k_md0, k_fa = norm.isf(1e-3 / 28), norm.isf(0.9 / 24)
+    assert k_md0 * np.sqrt(0.5) + 0.5 > 1 + k_fa  # the all-in-view bound dominates
+    r = solve(G, np.ones(6), np.zeros(6), params=p)
+    assert r.n_modes == 6 and r.kmd_clamped
+    np.testing.assert_allclose(r.pl_m, k_md0 * np.sqrt(0.5) + 0.5, rtol=1e-10)
+
+
+def test_batch_fields_keep_the_leading_shape_and_their_types():
+    rng = np.random.default_rng(11)
+    cases = [_random_epoch(rng, 9) for _ in range(6)]
+    G, s, b, v = (np.stack([c[i] for c in cases]).reshape(2, 3, *cases[0][i].shape)
+                  for i in range(4))
+    r = solve(G, s, b, v)
+    for name in ("hpl_m", "fault", "n_modes", "available", "kmd_clamped", "n_valid"):
+        assert getattr(r, name).shape == (2, 3), name
+    assert r.pl_m.shape == (2, 3, 2)
+    assert r.fault.dtype == bool and r.available.dtype == bool and r.kmd_clamped.dtype == bool
+    assert r.n_modes.dtype.kind == "i" and r.n_valid.dtype.kind == "i"
+    one = solve(G[1, 2], s[1, 2], b[1, 2], v[1, 2])
+    assert r.hpl_m[1, 2] == one.hpl_m and r.n_modes[1, 2] == one.n_modes
+
+
+def test_add_mode_that_is_not_monitorable_leaves_the_others():
+    """Six satellites, only the first with a vertical component: leaving it out loses the up
+    axis (not monitorable, its prior joins P_nm); the five other single modes stay."""
+    g = np.array([[0.3, 0.3, -0.9], [1, 0, 0], [0, 1, 0], [-1, 0, 0], [0, -1, 0],
+                  [0.7, 0.7, 0]], dtype=float)
+    p = 1e-5
+    errors = AddErrorModel(np.ones(6), np.ones(6), np.full(6, 0.5), np.full(6, p))
+    r = araim_baseline_pl(g, np.zeros(6), errors)
+    assert r["n_modes"] == 5 and all(md["excluded"] != [0] for md in r["modes"])
+    tail = 1 - (1 - p)**6 - 6 * p * (1 - p)**5
+    assert r["p_nm"] == pytest.approx(tail + p * (1 - p)**5, rel=1e-6)
+
+
+def test_add_ill_conditioned_geometry_is_unavailable_past_the_tolerance():
+    """The all-in-view normal matrix's condition number decides solvability (1/SOLVABLE_TOL):
+    past it the epoch is unavailable before any mode is tried (P_nm is the order tail alone);
+    below it the all-in-view solves and the (worse conditioned) single modes add their priors."""
+    from stages.mhss import SOLVABLE_TOL
+
+    g0, var = _five_satellites()
+    p = 1e-5
+    tail = 1 - (1 - p)**5 - 5 * p * (1 - p)**4
+    seen = set()
+    for scale in np.geomspace(1e-3, 1e-6, 60):
+        g = g0 * np.array([1.0, 1.0, scale])  # squeeze the vertical axis
+        m = np.column_stack([g, np.ones(5)])
+        cond = np.linalg.cond(m.T @ (m / var[:, None])) * SOLVABLE_TOL
+        r = araim_baseline_pl(g, np.zeros(5), AddErrorModel(var, var, np.zeros(5),
+                                                            np.full(5, p)))
+        if 1.0 < cond < 1.8:
+            assert r["p_nm"] == pytest.approx(tail, rel=1e-9), cond
+            seen.add("past")
+        if 0.3 < cond < 0.9:
+            assert r["p_nm"] > tail * 1.5, cond
+            seen.add("inside")
+    assert seen == {"past", "inside"}

@@ -420,3 +420,23 @@ def test_pareto_front_by_hand():
     assert proven and [p.nodes for p in front] == [[0, 3], [0, 1, 3]]
     assert [p.cost for p in front] == [100.0, 200.0]
     assert not pareto_paths(g, 0, 3, s, max_rounds=1)[1]
+
+
+def test_stage_defaults_are_the_seed_table_1_values():
+    """Called without the pipeline, the route functions use the seed's Table 1 (HAL 40 m, fault
+    ratio 0.15): a direct road with an HPL of 40.5 m fails the HAL and a detour with half its
+    length faulty fails the ratio, so nothing qualifies; the frontier's fault ratio under the
+    default HAL is the detour's 0.5."""
+    g = nx.MultiDiGraph()
+    for u, v in [(0, 1), (0, 2), (2, 1)]:
+        g.add_edge(u, v, 0, length=100.0)
+    samples = {(0, 1, 0): (np.array([100.0]), np.array([40.5]), np.array([0.0])),
+               (0, 2, 0): (np.array([100.0]), np.array([20.0]), np.array([1.0])),
+               (2, 1, 0): (np.array([100.0]), np.array([20.0]), np.array([0.0]))}
+    direct = evaluate_path(g, [(0, 1, 0)], samples)
+    assert not direct.feasible and direct.max_hpl_m == 40.5
+    assert not best_path(g, 0, 1, samples).feasible
+    from stages.route import constraint_frontier
+
+    f = constraint_frontier(g, 0, 1, samples)
+    assert f["min_fault_max"] == pytest.approx(0.5) and f["min_hal_m"] == 40.5

@@ -49,6 +49,15 @@ def test_measurement_model_on_a_hand_built_atlas():
         assert (m.n_gps_los[0, 0], m.n_gps_nlos[0, 0], m.n_lte[0, 0]) == (1, 1, 1)
         assert m.n_gps.shape == m.n_lte.shape == (1, 1) and m.n_gps[0, 0] == 2
     assert m.sigma_m[0, 0, 0] < m.sigma_m[0, 0, 1]  # cn0: the reflection is noisier
+    # without σ_URA the config's default (1 m) applies; 2 m would change the GPS σ
+    from pipeline.config import GpsSection
+
+    args = (atlas, np.array([0]), np.array([[0.0, 0.0, 1.5]]), sky, lte)
+    np.testing.assert_array_equal(
+        build_measurements(*args, receiver=GpsReceiver()).sigma_m,
+        build_measurements(*args, GpsSection().sigma_ura_m, GpsReceiver()).sigma_m)
+    assert not np.array_equal(build_measurements(*args, 2.0).sigma_m[0, 0, :2],
+                              m.sigma_m[0, 0, :2])
     assert build_measurements(atlas, np.array([0]), np.array([[0.0, 0.0, 1.5]]), sky, lte, 1.0,
                               GpsReceiver(reception="geometric")).sigma_m[0, 0, 1] == \
         pytest.approx(sigma_gps_m(40.5))
