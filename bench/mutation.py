@@ -170,8 +170,14 @@ EQUIVALENT = [
                 r"  #.*\n\+\s+\)  #"),
      "the vertical false-alarm budget of the horizontal-only araim-add path: it sets only "
      "the vertical threshold, which neither the HPL nor the horizontal fault test reads"),
-    (re.compile(r"\+.*(reshape\(-2, |argsort\(self\.prn_index, kind=\"STABLE\"\))"),
+    (re.compile(r"\+.*(reshape\([^)]*-2\)|reshape\(-2, |kind=\"STABLE\")"),
      "numpy reads -2 as the unknown dimension and the sort kind case-insensitively"),
+    (re.compile(r"\+.*np\.full\(.*, None, dtype=np\.float32\)"),
+     "None cast to float32 is NaN, the value it replaces"),
+    (re.compile(r"-.*strict=True\)\)\n\+(.*, |\s*)\)\)$"), "zip's strict: the lengths are equal"),
+    (re.compile(r"np\.asarray\(([\w.]+), float\).*\n\+.*np\.asarray\(\1, (None)?\)"),
+     "np.asarray's dtype float dropped: the inputs are numbers and every use promotes to "
+     "float"),
 ]
 
 
@@ -179,6 +185,14 @@ EQUIVALENT = [
 # label (as in the results, "Class.method" for methods) → [(pattern, why)]
 PADDING = ("the kernels read only each epoch's first n_valid slots (and skip modes past them): "
            "what the padding holds is never read, only the work changes")
+ZARR_VINDEX = ("zarr 3's [] with a tuple of integer arrays is a coordinate selection (vindex): "
+               "the same values as get_coordinate_selection "
+               "(test_zarr_backed_atlas_reads_like_the_arrays)")
+REBUILT = "the per-thread buffer is rebuilt on every call instead of reused: only slower"
+PLANES = ("the wall planes are recomputed from the same scene instead of passed in: only "
+          "slower")
+CHUNKS = ("another chunking (or chunks that overlap and are recomputed) gives the same values "
+          "(test_compute_of_no_nodes_and_of_chunks)")
 EQUIVALENT_IN = {
     "_compact": [(re.compile(r"n_max = max|np\.where\(v, s, 2\.0\)|, 0\.0\)\[:, :n_max\]\n\+"),
                   PADDING)],
@@ -218,6 +232,36 @@ EQUIVALENT_IN = {
          "to < 10 µm at latitudes 0.1–89.9° and heights 0–20,000 km (checked), under the "
          "documented 1 mm"),
     ],
+    "SkyGrid.cell_of": [(re.compile(r"np\.where\(inside, az, 1\.0\)|np\.clip\(i_el, None, "),
+                         "outside cells are masked by inside, and inside cells have i_el ≥ 0"),
+                        ],
+    "Atlas._select": [(re.compile(r"isinstance\(arr, np\.ndarray\)\) or True"), ZARR_VINDEX)],
+    "QuantisedView.get_coordinate_selection": [
+        (re.compile(r'hasattr\(|get_coordinate_selection\(None\)|None, "get_coordinate_selection"|'
+                    r'"XXget_coordinate_selectionXX"|"GET_COORDINATE_SELECTION"'), ZARR_VINDEX)],
+    "QuantisedView._decode": [(re.compile(r"q == self\.none, None,"),
+                               "None cast to float32 is NaN, the value it replaces")],
+    "QuantisedView.__array__": [(re.compile(r"dtype is None\) or True|\.astype\(None\)"),
+                                 "numpy casts what __array__ returns to the dtype asked for "
+                                 "(test_quantised_view_as_an_array)")],
+    "primary_rays": [(re.compile(r"getattr\("), REBUILT),
+                     (re.compile(r"np\.asarray\(nodes_enu_m, (dtype=None|)\)"),
+                      "the origins are written into the float32 ray buffer, which casts them")],
+    "_best_buffers": [(re.compile(r"getattr\("), REBUILT)],
+    "wall_planes": [(re.compile(r"scene\.triangles\[:, 1\]"),
+                     "every vertex of a triangle lies on its plane: p·n is the same")],
+    "specular_candidates": [(re.compile(r"planes"), PLANES)],
+    "compute_chunk": [(re.compile(r"planes"), PLANES),
+                      (re.compile(r"EXCESS_NONE, (dtype=None|)\)|LOSS_NONE, (dtype=None|)\)"),
+                       "np.full takes the fill value's type: EXCESS_NONE is a np.uint16 and "
+                       "LOSS_NONE a np.uint8"),
+                      (re.compile(r"test_occlusions\(to_sky\)\.numpy\(\)\.astype\(None\)"),
+                       "0/1 as float: the kernel reads the same truth values")],
+    "compute": [(re.compile(r"planes"), PLANES), (re.compile(r"chunk_nodes: int = 65"), CHUNKS)],
+    "blocking_shares": [
+        (re.compile(r"chunk_nodes: int = 65|range\(0, len\(nodes\), \)"), CHUNKS),
+        (re.compile(r"primitive_ids\"\]\.numpy\(\), 1\)"),
+         "the kind looked up for an unblocked ray is masked by blocked")],
     "EnuFrame.map_en": [(re.compile(r"lat_deg, lon_deg, \)"),
                          "h = 0.0 is geodetic_to_enu's default")],
     "EnuFrame.map_lonlat": [(re.compile(r"range\(4\)"),

@@ -29,19 +29,30 @@ def _boundary_el(los_column: np.ndarray, el_deg: np.ndarray) -> float:
     return el_deg[blocked.max() + 1] if len(blocked) else el_deg[0]
 
 
-def test_single_wall_los_and_excess():
+def _off(az_deg, centre_deg):
+    """Signed azimuth difference in (−180, 180]."""
+    return (np.asarray(az_deg) - centre_deg + 180.0) % 360.0 - 180.0
+
+
+@pytest.mark.parametrize("turn_deg", [0.0, 90.0, 225.0])
+def test_single_wall_los_and_excess(turn_deg):
+    """A wall d east of the node, its scene turned counter-clockwise by turn_deg about the node
+    (so every azimuth turns by −turn_deg): the LOS boundary and the image-method excess."""
     d, h, half_len = 20.0, 30.0, 300.0  # wall face at x = d, rising h above the antenna
-    scene = scene_from_footprints([shapely.box(d, -half_len, d + 1, half_len)], [h + RX_M])
+    foot = shapely.affinity.rotate(shapely.box(d, -half_len, d + 1, half_len), turn_deg,
+                                   origin=(0, 0))
+    scene = scene_from_footprints([foot], [h + RX_M])
     atlas = compute(scene, np.array([[0.0, 0.0, RX_M]]))
     el, az = _grid_mesh(atlas)
     step = atlas.grid.el_step_deg
-    for i_az in np.flatnonzero(np.abs(atlas.az_deg - 90) < 40):
-        daz = np.radians(atlas.az_deg[i_az] - 90)
+    facing = 90.0 - turn_deg  # azimuth of the wall seen from the node
+    for i_az in np.flatnonzero(np.abs(_off(atlas.az_deg, facing)) < 40):
+        daz = np.radians(_off(atlas.az_deg[i_az], facing))
         expect = np.degrees(np.arctan(h * np.cos(daz) / d))  # distance to the wall d / cos Δaz
         got = _boundary_el(atlas.los[0, :, i_az], atlas.el_deg)
         assert abs(got - expect) <= step, (atlas.az_deg[i_az], got, expect)
-    # excess 2 d cos el cos Δaz, Δaz from the wall's outward normal (west, 270°)
-    daz = np.radians(az - 270.0)
+    # excess 2 d cos el cos Δaz, Δaz from the wall's outward normal (facing + 180°)
+    daz = np.radians(_off(az, facing + 180.0))
     expect = 2 * d * np.cos(np.radians(el)) * np.cos(daz)
     # the specular point: height above the antenna d tan el / cos Δaz, along-wall d tan Δaz
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -324,3 +335,106 @@ def test_quantised_view_as_an_array():
     assert a.dtype == np.float32 and b.dtype == np.float64 and view[:].dtype == np.float32
     np.testing.assert_allclose(b, [[1.0, np.nan], [2.5, 0.0]], atol=EXCESS_STEP_M)
     np.testing.assert_array_equal(np.isnan(a), [[False, True], [False, False]])
+
+
+def test_wall_planes_of_a_box_and_a_slanted_wall():
+    """Outward normals and azimuths of a box's four walls; a wall that is not vertical is an
+    error (the mirror construction needs n_z = 0)."""
+    from stages.atlas import wall_planes
+    from stages.scene import WALL, Scene
+
+    scene = scene_from_footprints([shapely.box(10, 20, 14, 26)], [9.0])
+    planes = wall_planes(scene)
+    walls = scene.kind == WALL
+    az = np.round(planes["az_deg"][walls]).astype(int) % 360
+    np.testing.assert_array_equal(np.sort(np.unique(az)), [0, 90, 180, 270])
+    np.testing.assert_allclose(planes["n_x"][walls], np.sin(np.radians(az)), atol=1e-12)
+    np.testing.assert_allclose(planes["n_y"][walls], np.cos(np.radians(az)), atol=1e-12)
+    # p·n: the east face x = 14, the north face y = 26, the west face −x = −10, south −20
+    offset = {90: 14.0, 0: 26.0, 270: -10.0, 180: -20.0}
+    np.testing.assert_allclose(planes["offset_m"][walls] + (scene.origin_m[:2] * np.stack(
+        [planes["n_x"], planes["n_y"]], 1)[walls]).sum(1), [offset[a] for a in az], atol=1e-9)
+    tilted = scene.normal.copy()
+    tilted[np.flatnonzero(walls)[0]] = [0.6, 0.0, 0.8]
+    slanted = Scene(scene.vertices_m, scene.triangles, scene.building_id, scene.kind, tilted)
+    with pytest.raises(ValueError, match=r"^atlas reflections assume vertical walls \(n_z = 0\)$"):
+        wall_planes(slanted)
+
+
+def _ramp_and_deck():
+    """Terrain rising 200 m over x = 100…500 m east of the node, and a raised deck (10–12 m)
+    west of it."""
+    xs, ys = np.array([-500.0, 100.0, 500.0]), np.array([-500.0, 500.0])
+    vx, vy = np.meshgrid(xs, ys, indexing="ij")
+    verts = np.column_stack([vx.ravel(), vy.ravel(), np.where(vx.ravel() > 200, 200.0, 0.0)])
+    tri = np.array([[0, 2, 3], [0, 3, 1], [2, 4, 5], [2, 5, 3]])  # CCW from above
+    return scene_from_footprints([shapely.box(-60, -30, -30, 30)], [12.0], base_m=[10.0],
+                                 terrain=(verts, tri), structure=[True])
+
+
+def test_ray_counts_and_first_hits_by_kind():
+    """compute_chunk's ray counts: one primary ray per node and cell, one validation and one
+    sky leg per reflection candidate; blocked cells by what they first meet equal
+    blocking_shares' (its own casting) times the cells."""
+    from stages.atlas import blocking_shares, compute_chunk
+
+    scene = _ramp_and_deck()
+    nodes = np.array([[0.0, 0.0, RX_M], [-45.0, 0.0, RX_M]])
+    g = SkyGrid()
+    c = int(np.prod(g.shape))
+    los, excess, losses, rays = compute_chunk(scene, nodes, g)
+    assert los.dtype == bool and excess.dtype == np.float32 and losses.dtype == np.float32
+    _, q_excess, q_losses, _ = compute_chunk(scene, nodes, g, quantised=True)
+    assert q_excess.dtype == np.uint16 and q_losses.dtype == np.uint8  # 6 bytes per cell
+    assert rays["primary"] == 2 * c
+    assert rays["validation"] == rays["sky_leg"] and rays["excess_beyond_range"] == 0
+    share = blocking_shares(scene, nodes, g)
+    assert share["blocked_by_terrain_fraction"][0] > 0.05  # the ramp, east of node 0
+    assert share["blocked_by_structure_fraction"][1] > 0.5  # node 1 stands under the deck
+    assert rays["terrain_cells"] == round(share["blocked_by_terrain_fraction"].sum() * c)
+    assert rays["structure_cells"] == round(share["blocked_by_structure_fraction"].sum() * c)
+    assert share["blocked_by_buildings_fraction"].max() == 0  # no building at all
+    assert (~los).sum() == rays["terrain_cells"] + rays["structure_cells"]
+    plain = compute_chunk(scene_from_footprints([shapely.box(20, -300, 21, 300)], [31.5]),
+                          nodes[:1], g)[3]
+    assert "terrain_cells" not in plain and "structure_cells" not in plain
+    assert plain["validation"] > 0
+
+
+def test_zarr_backed_atlas_reads_like_the_arrays():
+    """The pipeline's stored atlas (zarr, quantised reflections) looked up at scattered nodes and
+    directions gives the in-memory atlas's values (to the storage step)."""
+    import zarr
+
+    from stages.atlas import (
+        EXCESS_NONE,
+        EXCESS_STEP_M,
+        LOSS_NONE,
+        POLAR_LOSS_STEP_DB,
+        Atlas,
+        QuantisedView,
+    )
+
+    scene = scene_from_footprints([shapely.box(20, -300, 21, 300)], [31.5])
+    nodes = np.array([[0.0, 0.0, RX_M], [0.0, 50.0, RX_M], [5.0, -20.0, RX_M]])
+    mem = compute(scene, nodes)
+    root = zarr.open_group(zarr.storage.MemoryStore(), mode="w")
+    for name, arr in (("los", mem.los),
+                      ("excess", quantise(mem.nlos_excess_m, EXCESS_STEP_M, EXCESS_NONE,
+                                          np.uint16)),
+                      ("co", quantise(mem.co_loss_db, POLAR_LOSS_STEP_DB, LOSS_NONE, np.uint8))):
+        root.create_array(name, data=arr, chunks=(1, *arr.shape[1:]))
+    stored = Atlas(mem.grid, root["los"], QuantisedView(root["excess"], EXCESS_STEP_M,
+                                                        EXCESS_NONE),
+                   mem.reflection_loss_db, QuantisedView(root["co"], POLAR_LOSS_STEP_DB,
+                                                         LOSS_NONE), mem.cross_loss_db)
+    rng = np.random.default_rng(5)
+    idx = rng.integers(0, 3, 400)
+    az, el = rng.uniform(220, 320, 400), rng.uniform(5, 60, 400)  # reflections: from the west
+    (los_a, exc_a), (los_b, exc_b) = mem.lookup(idx, az, el), stored.lookup(idx, az, el)
+    np.testing.assert_array_equal(los_a, los_b)
+    assert np.isfinite(exc_a).sum() > 50
+    np.testing.assert_allclose(exc_b, exc_a, atol=EXCESS_STEP_M / 2 + 1e-4)
+    co_a, co_b = mem.polar_losses(idx, az, el)[0], stored.polar_losses(idx, az, el)[0]
+    sel = co_a < 50
+    np.testing.assert_allclose(co_b[sel], co_a[sel], atol=POLAR_LOSS_STEP_DB / 2 + 1e-4)
