@@ -262,6 +262,39 @@ EQUIVALENT_IN = {
         (re.compile(r"chunk_nodes: int = 65|range\(0, len\(nodes\), \)"), CHUNKS),
         (re.compile(r"primitive_ids\"\]\.numpy\(\), 1\)"),
          "the kind looked up for an unblocked ray is masked by blocked")],
+    "_search": [
+        (re.compile(r"s <= slack - 1e-12|\(vis \| ~visited\) == 0|\(vis & visited\) == 0|"
+                    r"not timed and tt == t_s|> 1\.000000001:"),
+         "the label is dropped in fewer cases (at exact slack ties, never, or only at equal "
+         "arrival times; the node's own bit is in every mask): the search explores more and "
+         "returns the same optimum"),
+    ],
+    "best_path": [
+        (re.compile(r'bounds = ""'), '"" is falsy like None, which is all _search asks'),
+        (re.compile(r"\(best_known is not None\) and False"),
+         "without the incumbent's cost bound the search only prunes less (its length bound is "
+         "lifted either way): the same optimum"),
+    ],
+    "_distance_bounds": [(re.compile(r"default=None\)|keys=True\)\), \)"),
+                          "the default of min() over the edges is read only for a graph "
+                          "without edges, where has_path holds only for source = target"),
+                         ],
+    "constraint_frontier": [
+        (re.compile(r"proven = r\.proven_optimal"),
+         "a search cut at its label bound returns no path, which ends the loop: every earlier "
+         "search of the loop found a path and was proven, so = and &= agree"),
+        (re.compile(r"1\.0 if \(of_fault\) and False else np\.inf"),
+         "a fault-ratio limit of +inf admits every path as 1 does (a ratio is ≤ 1)"),
+        (re.compile(r"2e-9 if \(of_fault\) or True else"),
+         "any positive step below the achieved max HPL ends the tightening the same way (HPLs "
+         "are compared exactly)"),
+    ],
+    "_infeasible": [(re.compile(r"evaluate_path\(graph, _shortest_edges\(graph, source, target\), "
+                                r"edge_samples,\n|^\+\s+hal_m, speed_mps\)$|^\+\s+fault_max, "
+                                r"speed_mps\)$", re.M),
+                     "of the shortest path only the HPL profile is read, which does not depend "
+                     "on the constraints"),
+                    ],
     "EnuFrame.map_en": [(re.compile(r"lat_deg, lon_deg, \)"),
                          "h = 0.0 is geodetic_to_enu's default")],
     "EnuFrame.map_lonlat": [(re.compile(r"range\(4\)"),

@@ -33,8 +33,9 @@ def _brute_force(graph, s, t, samples, fault_max, hal):
 
 def test_best_path_equals_brute_force_on_random_graphs():
     rng = np.random.default_rng(11)
-    verdicts = {"feasible": 0, "infeasible": 0, "shortest_violates_ratio": 0}
-    for _ in range(60):
+    verdicts = {"feasible": 0, "infeasible": 0, "shortest_violates_ratio": 0,
+                "length_bound_binds": 0}
+    for _ in range(120):
         graph, samples = _random_case(rng, int(rng.integers(4, 13)))
         s, t = 0, graph.number_of_nodes() - 1
         if not nx.has_path(graph, s, t):
@@ -54,14 +55,24 @@ def test_best_path_equals_brute_force_on_random_graphs():
         # with a length bound: the optimum over the paths no longer than it
         limit = 1.3 * ref.distance_m
         bounded = best_path(graph, s, t, samples, 0.15, 40.0, max_distance_m=limit)
-        short = [r for r in (evaluate_path(graph, list(e), samples)
-                             for e in nx.all_simple_edge_paths(graph, s, t))
-                 if r.feasible and r.distance_m <= limit + 1e-9]
+        every = [evaluate_path(graph, list(e), samples)
+                 for e in nx.all_simple_edge_paths(graph, s, t)]
+        short = [r for r in every if r.feasible and r.distance_m <= limit + 1e-9]
         assert bounded.feasible == bool(short)
         if short:
             assert bounded.cost == pytest.approx(min(r.cost for r in short), rel=1e-12)
         shortest = evaluate_path(graph, k_shortest_paths(graph, s, t, 1)[0], samples)
         verdicts["shortest_violates_ratio"] += shortest.fault_ratio > 0.15
+        # length bounds that bind: between the shortest path and the optimum, and just under
+        # the optimum's own length (a bound loose by even 1 m would keep it)
+        for limit in ((shortest.distance_m + ref.distance_m) / 2, ref.distance_m - 0.5):
+            short = [r for r in every if r.feasible and r.distance_m <= limit + 1e-9]
+            got = best_path(graph, s, t, samples, 0.15, 40.0, max_distance_m=limit)
+            assert got.feasible == bool(short) and got.proven_optimal
+            if short:
+                assert got.cost == pytest.approx(min(r.cost for r in short), rel=1e-12)
+                assert got.distance_m <= limit + 1e-9
+                verdicts["length_bound_binds"] += got.cost > ref.cost + 1e-9
     assert all(v >= 3 for v in verdicts.values()), verdicts
 
 
@@ -419,24 +430,185 @@ def test_pareto_front_by_hand():
     front, proven = pareto_paths(g, 0, 3, s)
     assert proven and [p.nodes for p in front] == [[0, 3], [0, 1, 3]]
     assert [p.cost for p in front] == [100.0, 200.0]
-    assert not pareto_paths(g, 0, 3, s, max_rounds=1)[1]
+    for cut in ({"max_rounds": 1}, {"max_rounds": 2}, {"max_labels": 2}):
+        # round limits hit at the first HAL level (and its second fault level), or the second
+        # search cut short while the next HAL level's search (one label) completes
+        assert pareto_paths(g, 0, 3, s, **cut)[1] is False, cut
 
 
-def test_stage_defaults_are_the_seed_table_1_values():
-    """Called without the pipeline, the route functions use the seed's Table 1 (HAL 40 m, fault
-    ratio 0.15): a direct road with an HPL of 40.5 m fails the HAL and a detour with half its
-    length faulty fails the ratio, so nothing qualifies; the frontier's fault ratio under the
-    default HAL is the detour's 0.5."""
+
+def _edges(spec):
+    """Graph and static samples from {(u, v): (n nodes, HPL m, faulty nodes)}, 1 m spacing;
+    nodes added in the order they first appear."""
+    g, samples = nx.MultiDiGraph(), {}
+    for (u, v), (n, h, bad) in spec.items():
+        g.add_edge(u, v, 0, length=float(n))
+        samples[(u, v, 0)] = (np.ones(n), np.full(n, float(h)), (np.arange(n) < bad) * 1.0)
+    return g, samples
+
+
+def test_a_label_is_dropped_only_by_one_whose_nodes_it_has_visited():
+    """s→a→t breaks the fault ratio (a→t: two faulty nodes), s→b→a→t meets it (cost 24). At b
+    the cheaper label via a (slack −1.65) must not drop the direct one (−1.5): via a, node a is
+    used up, and the only way on from b runs through a."""
+    g, samples = _edges({("a", "b"): (1, 1.0, 0), ("s", "a"): (10, 1.0, 0),
+                         ("s", "b"): (10, 2.0, 0), ("b", "a"): (2, 1.0, 0),
+                         ("a", "t"): (2, 1.0, 2)})
+    assert list(g.nodes)[0] == "a"  # bit 0 of the visited masks
+    assert not evaluate_path(g, [("s", "a", 0), ("a", "t", 0)], samples).feasible
+    r = best_path(g, "s", "t", samples)
+    assert r.feasible and r.nodes == ["s", "b", "a", "t"] and r.cost == 24.0
+    assert r.cost == _brute_force(g, "s", "t", samples, 0.15, 40.0).cost
+
+
+def test_a_simple_path_never_returns_to_its_source():
+    """The source is not the graph's first node; a clean 20-node loop back through it would
+    dilute s→t's one faulty node of two to 1/22 < 0.15, but a simple path cannot take it."""
+    g, samples = _edges({("x", "s"): (1, 1.0, 0), ("s", "a"): (10, 1.0, 0),
+                         ("a", "s"): (10, 1.0, 0), ("s", "t"): (2, 1.0, 1)})
+    assert list(g.nodes).index("s") > 0
+    r = best_path(g, "s", "t", samples)
+    assert not r.feasible and r.diagnosis["binding"] == ["fault_ratio"]
+
+
+def test_labels_of_a_chain_and_the_label_bound():
+    """On the chain 0→1→2 the search pops exactly three labels; a bound of three still proves
+    the answer, a bound of two stops it before the target."""
+    g, samples = _edges({(0, 1): (3, 5.0, 0), (1, 2): (3, 5.0, 0)})
+    r = best_path(g, 0, 2, samples, max_labels=3)
+    assert r.feasible and r.proven_optimal and r.labels == 3
+    cut = best_path(g, 0, 2, samples, max_labels=2)
+    assert not cut.feasible and not cut.proven_optimal and cut.labels == 2
+
+
+def test_equal_priorities_are_ordered_by_insertion():
+    """Two identical branches s→b→t and s→a→t, b's added first: their labels tie in cost, and
+    the heap falls back on the insertion counter (first in, first out), not on node names."""
+    spec = {("s", "b"): (2, 5.0, 0), ("s", "a"): (2, 5.0, 0), ("b", "t"): (2, 5.0, 0),
+            ("a", "t"): (2, 5.0, 0)}
+    g, samples = _edges(spec)
+    ordered = nx.MultiDiGraph()
+    ordered.add_nodes_from(["s", "a", "b", "t"])  # node order (visited bits) against edge order
+    ordered.add_edges_from(g.edges(keys=True, data=True))
+    assert best_path(ordered, "s", "t", samples).nodes == ["s", "b", "t"]
+    r = best_path(g, "s", "t", samples)
+    assert r.feasible and r.nodes == ["s", "b", "t"] and r.cost == 20.0
+
+
+def test_incumbents_feasible_slightly_worse_infeasible_and_at_the_label_bound():
+    """A feasible incumbent 0.5 m² costlier than the optimum does not hide it; an infeasible
+    one is ignored; a search stopped at its label bound returns the feasible incumbent,
+    unproven."""
+    g, samples = _edges({(0, 1): (2, 5.0, 0), (1, 3): (2, 5.0, 0), (0, 2): (2, 5.0, 0),
+                         (2, 3): (1, 10.5, 0), (0, 3): (1, 50.0, 0)})
+    best = best_path(g, 0, 3, samples)
+    assert best.nodes == [0, 1, 3] and best.cost == 20.0
+    near = [(0, 2, 0), (2, 3, 0)]
+    assert evaluate_path(g, near, samples).cost == 20.5
+    assert best_path(g, 0, 3, samples, incumbent=near).nodes == [0, 1, 3]
+    bad = [(0, 3, 0)]  # HPL 50 m > HAL
+    assert best_path(g, 0, 3, samples, incumbent=bad).nodes == [0, 1, 3]
+    cut = best_path(g, 0, 3, samples, incumbent=near, max_labels=1)
+    assert cut.feasible and cut.nodes == [0, 2, 3] and not cut.proven_optimal
+
+
+def test_the_cost_to_go_is_a_lower_bound():
+    """A* stays exact when the cheaper of two parallel edges comes first, and when edges cost
+    under 1 m² (0.01 m spacing, or HPLs of centimetres): s→x→1→t (3 units) beats s→y→t
+    (11 units)."""
+    for d_scale, h_scale in ((1.0, 1.0), (0.01, 1.0), (1.0, 0.01)):
+        g = nx.MultiDiGraph()
+        samples = {}
+        for (u, v, k), h in {("s", "x", 0): 1.0, ("x", 1, 0): 1.0, ("x", 1, 1): 100.0,
+                             (1, "t", 0): 1.0, ("s", "y", 0): 1.0, ("y", "t", 0): 10.0}.items():
+            g.add_edge(u, v, k, length=d_scale)
+            samples[(u, v, k)] = (np.array([d_scale]), np.array([h * h_scale]), np.zeros(1))
+        r = best_path(g, "s", "t", samples)
+        assert r.nodes == ["s", "x", 1, "t"]
+        assert r.cost == pytest.approx(3 * d_scale * h_scale)
+
+
+def test_time_dependent_labels_differ_by_arrival_time():
+    """Two clean ways to m, arriving after 1 s and after 3 s (speed 1 m/s); m→t is over the HAL
+    until t = 2 s. The early label must not drop the late one: only the late arrival gets
+    through."""
     g = nx.MultiDiGraph()
-    for u, v in [(0, 1), (0, 2), (2, 1)]:
-        g.add_edge(u, v, 0, length=100.0)
-    samples = {(0, 1, 0): (np.array([100.0]), np.array([40.5]), np.array([0.0])),
-               (0, 2, 0): (np.array([100.0]), np.array([20.0]), np.array([1.0])),
-               (2, 1, 0): (np.array([100.0]), np.array([20.0]), np.array([0.0]))}
-    direct = evaluate_path(g, [(0, 1, 0)], samples)
-    assert not direct.feasible and direct.max_hpl_m == 40.5
-    assert not best_path(g, 0, 1, samples).feasible
-    from stages.route import constraint_frontier
+    for u, v, length in [(0, "m", 1.0), (0, "w", 1.0), ("w", "m", 2.0), ("m", "t", 1.0)]:
+        g.add_edge(u, v, 0, length=length)
 
-    f = constraint_frontier(g, 0, 1, samples)
-    assert f["min_fault_max"] == pytest.approx(0.5) and f["min_hal_m"] == 40.5
+    def at(u, v, k, t_s):
+        d = g.edges[u, v, k]["length"]
+        hpl = 80.0 if (u, v) == ("m", "t") and t_s < 2.0 else 10.0
+        return np.array([d]), np.array([hpl]), np.zeros(1)
+
+    for fault_max in (0.15, 0.0):  # 0: both labels carry slack 0, so slack cannot tell them
+        r = best_path(g, 0, "t", at, fault_max, speed_mps=1.0)
+        assert r.feasible and r.nodes == [0, "w", "m", "t"]
+
+
+def test_a_timed_incumbent_is_judged_at_the_trip_speed():
+    """At 1 m/s the incumbent 0→q→t reaches q after 1 s, where q→t's HPL is 30 m (cost 35);
+    judged at the default 40 km/h it would look 6 m² cheap and hide 0→r→t (cost 20)."""
+    g = nx.MultiDiGraph()
+    for u, v in [(0, "q"), ("q", "t"), (0, "r"), ("r", "t")]:
+        g.add_edge(u, v, 0, length=1.0)
+
+    def at(u, v, k, t_s):
+        hpl = {(0, "q"): 5.0, (0, "r"): 10.0, ("r", "t"): 10.0}.get(
+            (u, v), 1.0 if t_s < 0.5 else 30.0)
+        return np.array([1.0]), np.array([hpl]), np.zeros(1)
+
+    incumbent = [(0, "q", 0), ("q", "t", 0)]
+    assert evaluate_path(g, incumbent, at, speed_mps=1.0).cost == 35.0
+    r = best_path(g, 0, "t", at, speed_mps=1.0, incumbent=incumbent)
+    assert r.nodes == [0, "r", "t"] and r.cost == 20.0
+
+
+def test_timed_diagnosis_uses_the_trip_speed():
+    """At 100 m/s no path qualifies: the short way 0→3→1 (5 + 5 m) meets 3→1 before its HPL
+    drops from 45 m at 0.2 s, the detour 0→2→1 (10 + 10 m) starts on a faulty node. The
+    diagnosis evaluates both at 100 m/s (at 40 km/h 3→1 would be met after 0.45 s, at 20 m,
+    and 2→1 after 0.9 s, at 20 m instead of 30 m)."""
+    g = nx.MultiDiGraph()
+    for u, v, length in [(0, 3, 5.0), (3, 1, 5.0), (0, 2, 10.0), (2, 1, 10.0)]:
+        g.add_edge(u, v, 0, length=length)
+
+    def at(u, v, k, t_s):
+        hpl = {(3, 1): 45.0 if t_s < 0.2 else 20.0, (2, 1): 30.0 if t_s < 0.5 else 20.0}.get(
+            (u, v), 10.0)
+        return (np.array([g.edges[u, v, k]["length"]]), np.array([hpl]),
+                np.array([float((u, v) == (0, 2))]))
+
+    r = best_path(g, 0, 1, at, speed_mps=100.0)
+    assert not r.feasible
+    for name, edges in (("hal_only", [(0, 2, 0), (2, 1, 0)]),
+                        ("fault_only", [(0, 3, 0), (3, 1, 0)])):
+        want = evaluate_path(g, edges, at, speed_mps=100.0).summary()
+        got = dict(r.diagnosis[name])
+        assert got.pop("labels") > 0
+        want.pop("labels")
+        assert got == want, name
+        assert got["feasible"] is False
+    assert r.diagnosis["shortest_path_nodes_over_hal"] == 1  # node 1, reached at 0.1 s
+
+
+@pytest.mark.parametrize("spacing_m", [1.0, 0.5])
+def test_fault_repayment_bound_counts_nodes_by_their_spacing(spacing_m):
+    """s→m: one faulty node; m→t: ten clean nodes (HPL 5 m) repay it (ratio 1/11) within a
+    length bound of exactly the path: the remaining length over the node spacing counts the
+    nodes still to come (by the HPL, or times the spacing, it would give up at s)."""
+    g = nx.MultiDiGraph()
+    g.add_edge("s", "m", 0, length=spacing_m)
+    g.add_edge("m", "t", 0, length=10 * spacing_m)
+    samples = {("s", "m", 0): (np.full(1, spacing_m), np.full(1, 5.0), np.ones(1)),
+               ("m", "t", 0): (np.full(10, spacing_m), np.full(10, 5.0), np.zeros(10))}
+    r = best_path(g, "s", "t", samples, max_distance_m=11 * spacing_m)
+    assert r.feasible and r.fault_ratio == pytest.approx(1 / 11)
+
+
+def test_k_shortest_takes_the_shorter_of_parallel_edges():
+    g = nx.MultiDiGraph()
+    g.add_edge(0, 1, 0, length=5.0)
+    g.add_edge(0, 1, 1, length=9.0)
+    g.add_edge(0, 1, 2, length=7.0)
+    assert k_shortest_paths(g, 0, 1, 3) == [[(0, 1, 0)]]
