@@ -8,6 +8,7 @@ UTC ``datetime64[ns]`` at the edges and GPS seconds since 1980-01-06 inside.
 
 from __future__ import annotations
 
+import itertools
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -335,14 +336,16 @@ def load_ephemeris(path: str | Path) -> Ephemeris:
         eph = _parse_rinex_nav(path, lines)
     elif re.search(r"\*{4,} Week \d+ almanac", head):
         eph = _parse_yuma(path, text)
-    elif any(ln.startswith("1 ") for ln in lines[:3]) and any(ln.startswith("2 ")
-                                                               for ln in lines[:4]):
+    elif any(ln.startswith("1 ") and nxt.startswith("2 ")  # a set in the first three lines
+             for ln, nxt in itertools.pairwise(lines[:4])):
         eph = _parse_tle(path, lines)
     else:
         raise EphemerisError(f"{path}: not a GPS ephemeris (expected a RINEX 2/3 navigation "
                              "file, a TLE set or a YUMA almanac)")
     if not eph.ids:
-        raise EphemerisError(f"{path}: no usable GPS record (skipped: {eph.skipped})")
+        dropped = eph.drop_summary()
+        raise EphemerisError(f"{path}: no usable GPS record ("
+                             f"{f'skipped: {dropped}' if dropped else 'it holds none'})")
     return eph
 
 
@@ -466,7 +469,8 @@ def _parse_tle(path: Path, lines: list[str]) -> TleEphemeris:
                 name = line[2:] if line.startswith("0 ") else line
             continue
         l1, l2 = line.rstrip(), lines[i + 1].rstrip()
-        m = _PRN_IN_NAME.search(name or "")
+        set_name, name = name, None  # a name line belongs to the one set that follows it
+        m = _PRN_IN_NAME.search(set_name or "")
         if not m:
             dropped["no_prn"].append(f"line {i + 1}")
             continue
@@ -489,7 +493,6 @@ def _parse_tle(path: Path, lines: list[str]) -> TleEphemeris:
         sats.append(sat)
         epochs.append(np.datetime64("2000-01-01T12:00:00", "ns") + np.timedelta64(
             int(round(((sat.jdsatepoch - 2451545.0) + sat.jdsatepochF) * 86400e9)), "ns"))
-        name = None
     if len(set(ids)) != len(ids):  # keep the newest set per PRN
         newest = {}
         for k, p in enumerate(ids):

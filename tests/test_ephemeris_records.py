@@ -288,3 +288,56 @@ def test_utc_instants_take_a_z_and_need_a_time():
         assert utc_instant("2020-12-01T16:23:00Z") == np.datetime64("2020-12-01T16:23", "ns")
     with pytest.raises(ValueError, match="'2020-12-01' is not an ISO-8601 UTC date-time"):
         utc_instant("2020-12-01")
+
+
+def test_tle_set_order_truncation_and_names_that_belong_to_one_set(tmp_path):
+    """Sets come out in PRN order whatever the file order; a trailing line 1 without its line 2
+    is no set; a blank line between a name and its set is skipped; a dropped set's name does
+    not pass to a following set that has none; parsing goes on after each dropped set."""
+    g1, g2, g3, g4 = _tle_sets()
+    bad_sum = [g3[0], g3[1][:68] + str((int(g3[1][68]) + 1) % 10), g3[2]]
+    leo = [g4[0], g4[1], _tle_checksum(g4[2][:52] + "15.00000000" + g4[2][63:])]
+    text = [*bad_sum, g2[1], g2[2], *leo, g2[0], "", g2[1], g2[2], *g1, g1[1]]
+    eph = load_ephemeris(_write(tmp_path, "mixed.tle", text))
+    assert eph.ids == ["G01", "G02"]  # file order G02, G01
+    assert eph.dropped == {"bad_checksum": ["G03"], "no_prn": ["line 4"],
+                           "non_physical": ["G04"]}
+    two_line = load_ephemeris(_write(tmp_path, "two.tle", [*g2, *g1]))
+    assert two_line.ids == ["G01", "G02"]
+
+
+@pytest.mark.parametrize("lines", [
+    ["# comment", "# comment", "# comment", "1 00000", "2 00000"],  # a set after line 3
+    ["NAVSTAR 1", "1 00000", "NAVSTAR 2"],  # a line 1 with no line 2
+    ["2 00000", "1 00000"],
+])
+def test_text_that_only_resembles_a_tle_set_is_no_ephemeris(tmp_path, lines):
+    path = _write(tmp_path, "odd.txt", lines)
+    with pytest.raises(EphemerisError, match=r"^\S*odd\.txt: not a GPS ephemeris \(expected a "
+                                             r"RINEX 2/3 navigation file, a TLE set or a YUMA "
+                                             r"almanac\)$"):
+        load_ephemeris(path)
+
+
+def test_a_file_of_dropped_records_says_so(tmp_path):
+    g1 = _tle_sets()[0]
+    path = _write(tmp_path, "bad.tle", [g1[0], g1[1][:68] + str((int(g1[1][68]) + 1) % 10),
+                                        g1[2]])
+    with pytest.raises(EphemerisError, match=r"^\S*bad\.tle: no usable GPS record \(skipped: "
+                                             r"1 bad_checksum \(G01\)\)$"):
+        load_ephemeris(path)
+    nameless = _write(tmp_path, "nameless.tle", g1[1:])
+    with pytest.raises(EphemerisError, match=r"nameless\.tle: no usable GPS record \(skipped: "
+                                             r"1 no_prn \(line 1\)\)$"):
+        load_ephemeris(nameless)
+    with pytest.raises(EphemerisError, match=r"none\.21n: no usable GPS record \(it holds "
+                                             r"none\)$"):
+        load_ephemeris(_write(tmp_path, "none.21n", _header(2)))
+
+
+def test_yuma_ids_at_the_edges_and_a_non_physical_block_before_good_ones(tmp_path):
+    text = (_yuma_block(14, 131, sqrt_a=4000.0) + _yuma_block(99, 131) + _yuma_block(100, 131)
+            + _yuma_block(2, 131))
+    eph = load_ephemeris(_write(tmp_path, "edge.alm", [text]))
+    assert eph.ids == ["G02", "G99"]
+    assert eph.dropped == {"corrupt": ["PRN ?"], "non_physical": ["G14"]}
