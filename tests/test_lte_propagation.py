@@ -384,3 +384,62 @@ def test_near_rule_adds_to_the_seen_and_lit_paths():
     for few, more in zip(alone, wdw, strict=True):
         assert set(few) <= set(more)
     assert counts[1] > counts[0] > 0
+
+
+def _wedge_set(w):
+    """The wedges as a set of rounded (start, end) point pairs, direction ignored."""
+    return {tuple(sorted((tuple(np.round(a, 6)), tuple(np.round(b, 6)))))
+            for a, b in zip(w.a_m, w.b_m, strict=True)}
+
+
+def _box_edges(x0, y0, x1, y1, z0, z1, base=False):
+    corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+    out = {tuple(sorted(((x, y, z0), (x, y, z1)))) for x, y in corners}
+    for (xa, ya), (xb, yb) in zip(corners, corners[1:] + corners[:1], strict=True):
+        out.add(tuple(sorted(((xa, ya, z1), (xb, yb, z1)))))
+        if base:
+            out.add(tuple(sorted(((xa, ya, z0), (xb, yb, z0)))))
+    return {tuple(tuple(float(c) for c in p) for p in e) for e in out}
+
+
+def test_wedges_of_a_box_an_l_and_a_raised_block():
+    """The convex edges shared by two faces of different planes: a box's 4 corners and 4 roof
+    edges (exterior angle 270°, n = 1.5); an L's reflex corner is no wedge; a block raised 5 m
+    adds its 4 base edges, unless the ground under it is at 5 m (its floor then rests on it).
+    Each wedge's frame is right-handed (ê = t0 × n0) and ê runs from a to b; each wall quad lists
+    the wedges on its outline."""
+    from stages.lte import WallQuads, Wedges
+
+    box = scene_from_footprints([shapely.box(0, 0, 10, 20)], [15.0])
+    quads = WallQuads.from_scene(box)
+    w = Wedges.from_scene(box, quads.of_triangle)
+    assert _wedge_set(w) == _box_edges(0, 0, 10, 20, 0.0, 15.0)
+    np.testing.assert_allclose(w.n, 1.5, atol=1e-12)
+    np.testing.assert_allclose(np.cross(w.t0, w.n0), w.e, atol=1e-12)
+    np.testing.assert_allclose(np.einsum("ij,ij->i", w.b_m - w.a_m, w.e), w.length_m,
+                               rtol=1e-12)
+    np.testing.assert_allclose(np.einsum("ij,ij->i", w.nn, w.n0), 0.0, atol=1e-12)
+    assert len(w.quad_offsets) == len(quads.p) + 1 and w.quad_offsets[0] == 0
+    for q in range(len(quads.p)):
+        on = w.quad_wedges[w.quad_offsets[q]:w.quad_offsets[q + 1]]
+        seg = shapely.LineString([quads.p[q], quads.q[q]])
+        touching = [k for k in range(len(w))
+                    if seg.distance(shapely.Point(w.a_m[k][:2])) < 1e-9
+                    and seg.distance(shapely.Point(w.b_m[k][:2])) < 1e-9]
+        assert sorted(on.tolist()) == touching, q  # 2 corners and the roof edge
+    ell = shapely.Polygon([(0, 0), (20, 0), (20, 10), (10, 10), (10, 20), (0, 20)])
+    scene = scene_from_footprints([ell], [12.0])
+    w = Wedges.from_scene(scene, WallQuads.from_scene(scene).of_triangle)
+    vertical = {tuple(np.round(a[:2], 6)) for a, b in zip(w.a_m, w.b_m, strict=True)
+                if abs(a[2] - b[2]) > 1}
+    assert vertical == {(0.0, 0.0), (20.0, 0.0), (20.0, 10.0), (10.0, 20.0), (0.0, 20.0)}
+    assert len(w) == 5 + 6
+    raised = scene_from_footprints([shapely.box(0, 0, 10, 20)], [15.0], base_m=[5.0])
+    rq = WallQuads.from_scene(raised)
+    assert _wedge_set(Wedges.from_scene(raised, rq.of_triangle)) == _box_edges(
+        0, 0, 10, 20, 5.0, 15.0, base=True)
+    rests = Wedges.from_scene(raised, rq.of_triangle, lambda xy: np.full(len(xy), 5.0))
+    assert _wedge_set(rests) == _box_edges(0, 0, 10, 20, 5.0, 15.0)
+    flat = scene_from_footprints([], [])
+    empty = Wedges.from_scene(flat, WallQuads.from_scene(flat).of_triangle)
+    assert len(empty) == 0 and empty.quad_offsets.tolist() == [0]

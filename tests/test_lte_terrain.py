@@ -142,3 +142,87 @@ def test_base_station_height_is_above_the_ground_at_its_site():
                        np.array([30.0]), np.array([46.0]), np.array([F_HZ]), {})
     with pytest.raises(Exception, match="cells.csv: base stations far lie off the terrain"):
         place_in_frame(far, frame, 3000.0, "cells.csv", ground.height_m)
+
+
+def test_roof_crossings_against_shapely():
+    """Where each ground track crosses each wall: the fraction along the track of the segments'
+    intersection, by shapely, for random walls (many bounding boxes overlap a track the wall
+    itself misses); parallel overlaps carry no crossing."""
+    from stages.lte.rooftop import RoofIndex
+    from stages.lte.walls import WallQuads
+
+    rng = np.random.default_rng(4)
+    p = rng.uniform(-100, 100, (60, 2))
+    q = p + rng.uniform(-30, 30, (60, 2))
+    q[0] = p[0] + [0.03, 0.04]  # a 5 cm wall
+    p[5] = [0.0, 0.0]  # wall 5 starts at the transmitter; track 41 runs along it
+    quads = WallQuads(p, q, np.zeros(60), rng.uniform(5, 40, 60), np.zeros((60, 2)),
+                      np.zeros(60), np.zeros(0, np.int64))
+    roofs = RoofIndex(quads)
+    tx = np.array([0.0, 0.0])
+    rx = np.vstack([rng.uniform(-150, 150, (40, 2)), p[0] + [0.035, -0.03], 2 * q[5]])
+    got = sorted(zip(*(a.tolist() for a in roofs.crossings(tx, rx)), strict=True))
+    want = []
+    for k, r in enumerate(rx):
+        track = shapely.LineString([tx, r])
+        for j in range(60):
+            hit = track.intersection(shapely.LineString([roofs.p[j], roofs.q[j]]))
+            if hit.geom_type == "Point" and 0 < hit.distance(shapely.Point(tx)) < track.length:
+                want.append((k, hit.distance(shapely.Point(tx)) / track.length, roofs.top_m[j]))
+    want.sort()
+    assert len(got) == len(want) > 50
+    np.testing.assert_allclose(np.array(got), np.array(want), atol=1e-9)
+    assert any(k == 40 for k, _, _ in got)  # the 5 cm wall is crossed
+    assert not any(k == 41 and top == roofs.top_m[5] for k, _, top in got)  # collinear: none
+
+
+def test_roof_index_keeps_walls_standing_on_the_terrain_and_samples_its_profile():
+    """On a 5 % ramp a house standing at its lowest ground is a roof obstacle, one raised 0.5 m
+    above the ground is not (a path may pass under it); the terrain profile samples every 30 m
+    strictly between the ends, at heights of the ramp."""
+    from stages.lte import Ground
+    from stages.lte.rooftop import TERRAIN_PROFILE_STEP_M, RoofIndex
+    from stages.lte.walls import WallQuads
+
+    xs = ys = np.linspace(-1000, 1000, 11)
+    v, tri = _grid_mesh(xs, ys, lambda x, y: 0.05 * x + 100.0)
+    houses = [shapely.box(200, -10, 220, 10), shapely.box(400, -10, 420, 10)]
+    scene = scene_from_footprints(houses, [140.0, 140.0], base_m=[110.0, 121.5],
+                                  terrain=(v, tri))
+    ground = Ground(scene)
+    roofs = RoofIndex(WallQuads.from_scene(scene), ground)
+    assert len(roofs.p) == 4 and (roofs.p[:, 0] <= 220).all()  # the raised house is left out
+    flat = RoofIndex(WallQuads.from_scene(scene))
+    assert len(flat.p) == 0  # on flat ground z = 0 both houses stand off it
+    tx, rx = np.array([0.0, 0.0]), np.array([[250.0, 0.0], [0.0, -95.0], [20.0, 0.0]])
+    k, t, z = roofs.terrain_profile(tx, rx)
+    n = np.ceil(np.array([250.0, 95.0, 20.0]) / TERRAIN_PROFILE_STEP_M).astype(int) - 1
+    assert k.tolist() == [0] * n[0] + [1] * n[1]  # 8 and 3 samples; none on the 20 m track
+    want_t = np.concatenate([np.arange(1, m + 1) / (m + 1) for m in n[:2]])
+    np.testing.assert_allclose(t, want_t, rtol=1e-12)
+    x = np.where(k == 0, 250.0 * t, 0.0)
+    np.testing.assert_allclose(z, 0.05 * x + 100.0, atol=1e-9)
+    none = flat.terrain_profile(tx, rx)
+    assert [len(a) for a in none] == [0, 0, 0] and none[0].dtype.kind == "i"
+
+
+def test_bullington_with_the_profile_clear_of_the_line_and_the_knife_edge_floor():
+    """Line of sight over a 5 km profile: the edge of largest ν (both below the line, ν > −0.78)
+    sets L_uc = J(ν); the P.526 correction adds (1 − e^{−L_uc/6}) (10 + 0.02 d_km). Below
+    ν = −0.78 J is 0, and the taut string drops points on a chord."""
+    from stages.lte import bullington_loss_db, fresnel_parameter, knife_edge_loss_db
+    from stages.lte.rooftop import taut_string
+
+    lam = C_M_S / 1.9e9
+    d = np.array([0.0, 1500.0, 3000.0, 5000.0])
+    z = np.array([40.0, 33.5, 26.5, 20.0])  # 0.5 m and 1.5 m under the line (34, 28 m)
+    line = 40.0 + (20.0 - 40.0) * d[1:3] / 5000.0
+    nu = fresnel_parameter(z[1:3] - line, d[1:3], 5000.0 - d[1:3], lam)
+    assert (-0.78 < nu).all() and (nu < 0).all() and nu[0] > nu[1]
+    j = float(knife_edge_loss_db(nu.max()))
+    want = j + (1 - np.exp(-j / 6)) * (10 + 0.02 * 5.0)
+    assert bullington_loss_db(d, z, lam) == pytest.approx(want, rel=1e-12)
+    low = knife_edge_loss_db(np.array([-0.79, -2.0]))
+    assert low.dtype == float and (low == 0.0).all()
+    assert taut_string(np.array([0.0, 1.0, 2.0, 3.0]), np.array([0.0, 1.0, 2.0, 0.0])).tolist() \
+        == [0, 2, 3]  # (1, 1) lies on the chord (0, 0) → (2, 2)

@@ -129,7 +129,7 @@ class Wedges:
                                 for f in (fa, fb)])
         pairs = pairs[pairs[:, 0] >= 0]
         pairs = np.unique(pairs, axis=0)
-        n_quads = int(wall_of_triangle.max()) + 1 if len(wall_of_triangle) else 0
+        n_quads = int(wall_of_triangle.max(initial=-1)) + 1
         offsets = np.searchsorted(pairs[:, 0], np.arange(n_quads + 1)).astype(np.int64)
         return cls(a, b, e, ta, na, nb, n, offsets, pairs[:, 1].astype(np.int64))
 
