@@ -258,3 +258,174 @@ def test_strongest_stations_per_node_against_brute_force():
     assert got.sum(1).max() == 8 and got.sum() < 200 * 30
     assert np.array_equal(strongest_stations(rx, tx[:5], power[:5], 3000.0, 8),
                           np.linalg.norm(rx[:, None, :2] - tx[None, :5, :2], axis=2) <= 3000.0)
+
+
+OPENCELLID = ("radio,mcc,net,area,cell,unit,lon,lat,range,samples,changeable,created,updated,"
+              "averageSignal")
+
+
+def _ocid(radio, cell, lon, lat):
+    return f"{radio},244,91,100,{cell},,{lon},{lat},1000,5,1,0,0,0"
+
+
+def test_opencellid_rows_by_hand(tmp_path):
+    """LTE rows only; cells at one position (to 1e-5°) are one site named by its first cell;
+    (0, 0) and out-of-range coordinates are bad rows (by line), ±90° and ±180° are not; the
+    format's missing height, power and frequency take the defaults (30 m, 46 dBm, 2.1 GHz)."""
+    rows = [_ocid("LTE", 1, 24.9400001, 60.1700001), _ocid("LTE", 2, 24.9400004, 60.1700004),
+            _ocid("GSM", 3, 24.95, 60.18), _ocid("LTE", 4, 0, 0), _ocid("LTE", 5, 180, 90),
+            _ocid("LTE", 6, -180, -90), _ocid("LTE", 7, 24.9400001, 60.1700201),
+            _ocid("LTE", 8, 24.9400201, 60.1700001), _ocid("LTE", 9, 181, 10),
+            _ocid("LTE", 10, 10, -90.5), _ocid("LTE", 11, 0, 5), _ocid("LTE", 12, 5, 0)]
+    p = tmp_path / "cells.csv"
+    p.write_text("\n".join([OPENCELLID, *rows]) + "\n")
+    bs = read_base_stations(p)
+    assert bs.ids == ["244-91-100-1", "244-91-100-5", "244-91-100-6", "244-91-100-7",
+                      "244-91-100-8", "244-91-100-11", "244-91-100-12"]
+    assert bs.counts == {"rows": 12, "bad_rows": [5, 10, 11], "lte_rows": 11, "sites": 7,
+                         "bad_rows_count": 3}
+    assert bs.lat_deg[0] == 60.1700001 and bs.lon_deg[0] == 24.9400001
+    assert (bs.height_m == 30.0).all() and (bs.tx_power_dbm == 46.0).all()
+    assert (bs.frequency_hz == 2.1e9).all()
+    assert bs.subset(np.arange(7) < 2).counts == bs.counts
+
+
+def test_base_station_file_errors_and_bad_row_listing(tmp_path):
+    p = tmp_path / "bs.csv"
+    body = "".join(f"x{k},95.0,24.94,30,46,2.1e9\n" for k in range(25))
+    p.write_text("id,lat,lon,height_m,tx_power_dbm,frequency_hz\n" + body
+                 + "a,60.17,24.94,30,46,2.1e9\n")
+    bs = read_base_stations(p)
+    assert bs.counts["bad_rows"] == list(range(2, 22)) and bs.counts["bad_rows_count"] == 25
+    p.write_text("# only a comment\n\n")
+    with pytest.raises(BaseStationError, match=r"^\S*bs\.csv: empty base-station file$"):
+        read_base_stations(p)
+    p.write_text("foo,bar\n1,2\n")
+    with pytest.raises(BaseStationError,
+                       match=r"^\S*bs\.csv: unknown header 'foo,bar'; expected 'id,lat,lon,"
+                             r"height_m,tx_power_dbm,frequency_hz' or the OpenCelliD header$"):
+        read_base_stations(p)
+    p.write_text("id,lat,lon,height_m,tx_power_dbm,frequency_hz\na,60.1,24.9,30,46,9e9\n")
+    with pytest.raises(BaseStationError, match=r"bs\.csv: line 2"):
+        read_base_stations(p)
+    with pytest.raises(BaseStationError, match=r"^\S*missing\.csv: cannot read base stations"):
+        read_base_stations(tmp_path / "missing.csv")
+
+
+def test_stations_placed_at_their_height_counted_out_of_range_and_off_the_terrain():
+    from stages.frames import EnuFrame
+    from stages.lte import BaseStations, in_range_rows, place_in_frame
+
+    frame = EnuFrame(60.17, 24.94)
+    lat = np.array([60.17, 60.1745, 60.26, 60.1709])  # 0, 500 m, 10 km, 100 m north
+    bs = BaseStations(["a", "b", "far", "c"], lat, np.full(4, 24.94), np.array([30.0, 25, 40,
+                                                                               12]),
+                      np.full(4, 46.0), np.full(4, 2.1e9), counts={"rows": 4})
+    kept, enu = place_in_frame(bs, frame, 2000.0, "s.csv")
+    assert kept.ids == ["a", "b", "c"] and kept.counts == {"rows": 4, "out_of_range": 1}
+    np.testing.assert_allclose(enu[:, 2], [30.0, 25.0, 12.0])
+    np.testing.assert_allclose(enu[:, 1], frame.map_en(np.full(3, 24.94), lat[[0, 1, 3]])[1],
+                               atol=1e-6)
+    with pytest.raises(BaseStationError, match=r"^s\.csv: base stations b, c lie off the terrain"):
+        place_in_frame(bs, frame, 2000.0, "s.csv",
+                       lambda xy: np.where(xy[:, 1] > 50, np.nan, 3.0))
+    rx = np.array([[100.0, 100.0, 1.5], [100.0, 240.0, 1.5], [-100.0, -100.0, 1.5]])
+    assert in_range_rows(rx, np.array([100.0, 100.0, 30.0]), 150.0).tolist() == [0, 1]
+
+
+def test_direct_path_gain_is_friis_with_its_phase():
+    """In an empty scene (ground only) the direct path of a vertical link is λ/(4π d) e^{−jkd}
+    (co-polar V–V, horizontal: the antennas' θ̂ vectors are parallel), delay d/c; the ground
+    bounce arrives later by the image method."""
+    from stages.frames import C_M_S
+
+    tx = np.array([0.0, 0.0, 30.0])
+    rx = np.array([[400.0, 300.0, 30.0], [30.0, 40.0, 30.0]])
+    paths = propagation_paths(scene_from_footprints([], []), tx, rx, F_HZ)
+    lam, k = C_M_S / F_HZ, 2 * np.pi * F_HZ / C_M_S
+    for r, d in enumerate((500.0, 50.0)):
+        p = paths[r]
+        assert p.label[0] == "L" and p.delay_s[0] == pytest.approx(d / C_M_S, rel=1e-12)
+        want = lam / (4 * np.pi * d) * np.exp(-1j * k * d)
+        assert abs(p.gain[0] - want) < 1e-6 * abs(want)
+        g = list(p.label).index("G")
+        assert p.delay_s[g] == pytest.approx(np.hypot(d, 60.0) / C_M_S, rel=1e-12)
+    crossed = propagation_paths(scene_from_footprints([], []), tx, rx[:1], F_HZ,
+                                tx_polarization="V", rx_polarization="H")[0]
+    assert "L" not in crossed.label  # V → H: the direct path couples nothing (below −130 dB)
+    none = propagation_paths(scene_from_footprints([], []), tx, np.zeros((0, 3)), F_HZ)
+    assert none == []
+
+
+def test_antenna_vectors_are_the_spherical_unit_vectors():
+    """θ̂ = (cos θ cos φ, cos θ sin φ, −sin θ) and φ̂ = (−sin φ, cos φ, 0) of a direction
+    (θ from the zenith): unit, orthogonal to it and to each other, θ̂ × φ̂ = r̂; at the zenith
+    and nadir the limit from the east."""
+    from stages.lte.polarization import antenna_vector
+
+    rng = np.random.default_rng(8)
+    theta, phi = rng.uniform(0.01, np.pi - 0.01, 50), rng.uniform(-np.pi, np.pi, 50)
+    r = np.column_stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi),
+                         np.cos(theta)])
+    v, h = antenna_vector(r, "V"), antenna_vector(r, "H")
+    np.testing.assert_allclose(v, np.column_stack([np.cos(theta) * np.cos(phi),
+                                                   np.cos(theta) * np.sin(phi), -np.sin(theta)]),
+                               atol=1e-12)
+    np.testing.assert_allclose(h, np.column_stack([-np.sin(phi), np.cos(phi), np.zeros(50)]),
+                               atol=1e-12)
+    np.testing.assert_allclose(np.cross(v, h), r, atol=1e-12)
+    poles = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
+    np.testing.assert_allclose(antenna_vector(poles, "V"), [[1, 0, 0], [-1, 0, 0]], atol=1e-15)
+    np.testing.assert_allclose(antenna_vector(poles, "H"), [[0, 1, 0], [0, 1, 0]], atol=1e-15)
+    with pytest.raises(ValueError, match="polarization 'h'"):
+        antenna_vector(r, "h")
+
+
+def test_channel_table_by_hand():
+    """Receiver 0 not computed, 1 with a single path 3 m late, 2 with three paths of which the
+    two strongest are kept in delay order; then a base station with nothing at all."""
+    from stages.frames import C_M_S
+    from stages.lte import Paths, channel_table
+
+    rx = np.array([[0.0, 0.0, 0.0], [100.0, 0.0, 0.0], [0.0, 200.0, 0.0]])
+    tx = np.array([[0.0, 0.0, 0.0]])
+    nan3 = np.full((1, 2, 3), np.nan)
+    one = Paths(np.array([103.0 / C_M_S]), np.array([1e-4 + 0j]), np.array(["W"]), nan3[:, :1])
+    three = Paths(np.array([200.0, 201.0, 205.0]) / C_M_S, np.array([1e-5, 1e-7, 3e-6]) + 0j,
+                  np.array(["L", "G", "W"]), np.repeat(nan3[:, :1], 3, 0))
+    t = channel_table([[None, one, three], [None, None, None]], rx,
+                      np.vstack([tx, tx + 1.0]), np.array([40.0, 43.0]), max_paths=2)
+    assert t["received"].tolist() == [[False, False], [True, False], [True, False]]
+    assert t["n_paths"].tolist() == [[0, 0], [1, 0], [2, 0]] and t["n_paths"].dtype.kind == "i"
+    np.testing.assert_allclose(t["path_delay_s"][2, 0], np.array([200.0, 205.0]) / C_M_S)
+    np.testing.assert_allclose(t["path_gain"][2, 0], [1e-5, 3e-6], rtol=1e-6)
+    assert np.isnan(t["path_delay_s"][1, 0, 1]) and t["path_gain"][1, 0, 1] == 0
+    assert t["first_excess_m"][1, 0] == pytest.approx(3.0, abs=1e-6)
+    assert t["bias_m"][1, 0] == pytest.approx(3.0, abs=1e-6)  # one path: no multipath term
+    want = 10 * np.log10(1e-10 + 9e-12) + 40.0
+    assert t["power_dbm"][2, 0] == pytest.approx(want, abs=1e-5)
+    for key in ("first_excess_m", "bias_m", "power_dbm"):
+        assert t[key].dtype == float and np.isnan(t[key][~t["received"]]).all(), key
+
+
+def test_horizontal_antennas_bounce_off_the_ground_as_te():
+    """H–H over flat ground (concrete, ITU-R P.2040): φ̂ is normal to the vertical plane of
+    incidence, so relative to the direct path (λ/(4π d) e^{−jkd}) the ground path is
+    λ/(4π L) e^{−jkL} Γ_TE(θ), L the image distance; V–V and H–H direct paths have the
+    free-space magnitude (a global sign is the φ̂ convention, the same on every path)."""
+    from stages.frames import C_M_S
+    from stages.materials import fresnel_coefficients, relative_permittivity
+
+    tx, rx = np.array([0.0, 0.0, 30.0]), np.array([[300.0, 400.0, 1.5]])
+    empty = scene_from_footprints([], [])
+    hh = propagation_paths(empty, tx, rx, F_HZ, tx_polarization="H", rx_polarization="H")[0]
+    vv = propagation_paths(empty, tx, rx, F_HZ)[0]
+    lam, k = C_M_S / F_HZ, 2 * np.pi * F_HZ / C_M_S
+    d, length = np.hypot(500.0, 28.5), np.hypot(500.0, 31.5)
+    te, _ = fresnel_coefficients(31.5 / length, relative_permittivity(F_HZ))
+    direct = lam / (4 * np.pi * d) * np.exp(-1j * k * d)
+    ground = lam / (4 * np.pi * length) * np.exp(-1j * k * length) * te
+    g = list(hh.label).index("G")
+    assert hh.gain[g] / hh.gain[0] == pytest.approx(ground / direct, rel=1e-6)
+    assert abs(hh.gain[0]) == pytest.approx(abs(direct), rel=1e-9)
+    assert vv.gain[0] == pytest.approx(direct, rel=1e-6)
