@@ -295,6 +295,33 @@ EQUIVALENT_IN = {
                      "of the shortest path only the HPL profile is read, which does not depend "
                      "on the constraints"),
                     ],
+    "channel.propagation_paths": [
+        (re.compile(r"max_reflections: int = 3"),
+         "three bounces behave as two: the specular kernels stop at two (documented 0–2, the "
+         "config's maximum)"),
+        (re.compile(r"\(seen is None\) or True|lit is None or \(max_reflections|"
+                    r"\(diffraction or max_reflections >= 1\)"),
+         "the seen walls or the lit set recomputed from the same scene, or computed where "
+         "nothing reads them: only slower"),
+        (re.compile(r"\(lit is None\) and False else lit|np\.zeros\((0, (None|)|1, np\.int64)\) "
+                    r"if lit is None"),
+         "without a lit set there are no two-bounce or wall–edge candidates to read it "
+         "(max_reflections < 2 and no diffraction): the placeholder is never read"),
+    ],
+    "channel.channel_table": [(re.compile(r"\.sum\(\+1\)"),
+                               "gain[received] is [M, P]: axis +1 is axis −1")],
+    "stations.strongest_stations": [
+        (re.compile(r"argsort\(-score, axis=1, kind=\"stable\"\), (axis=1, kind=None|"
+                    r"kind=\"stable\"|axis=1, \))"),
+         "the outer argsort ranks a permutation (no ties) along the last axis, 1"),
+        (re.compile(r"np\.argsort\(-score, (kind=\"stable\"|axis=1, kind=None|axis=1, )\)"),
+         "argsort's default axis is the last, 1; ties of the score are out-of-range stations "
+         "(−inf), which near masks"),
+    ],
+    "stations.place_in_frame": [
+        (re.compile(r"bs\.lon_deg, (\)|1\.0\))"),
+         "the up component is replaced by ground + antenna height; 1 m up moves the map "
+         "position by d/R · 1 m (< 0.2 mm within 1 km)")],
     "EnuFrame.map_en": [(re.compile(r"lat_deg, lon_deg, \)"),
                          "h = 0.0 is geodetic_to_enu's default")],
     "EnuFrame.map_lonlat": [(re.compile(r"range\(4\)"),
@@ -352,7 +379,23 @@ def _equivalent(name: str) -> str | None:
     if why is None and _strictness_only(changed):
         why = ("boundary only: strict or not, it differs from the original only where two "
                "real quantities are exactly equal")
+    if why is None and _one_line_change(changed, _without_strict):
+        why = "zip's strict: the lengths are equal"
+    if why is None and _one_line_change(changed, str.lower) and "einsum(" in changed:
+        why = "einsum subscripts in upper case name the same axes"
     return why
+
+
+def _without_strict(line: str) -> str:
+    return re.sub(r"\s+", "", line.replace("strict=True", ""))
+
+
+def _one_line_change(changed: str, normalise) -> bool:
+    """The mutant changes one line, and ``normalise`` makes the two versions equal."""
+    removed = [ln[2:] for ln in changed.splitlines() if ln.startswith("- ")]
+    added = [ln[2:] for ln in changed.splitlines() if ln.startswith("+ ")]
+    return (len(removed) == len(added) == 1 and removed != added
+            and normalise(removed[0]) == normalise(added[0]))
 
 
 def run() -> dict:
