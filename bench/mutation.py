@@ -90,7 +90,7 @@ EQUIVALENT = [
     (re.compile(r"l1, l2 = (line\.lstrip\(\), lines\[i \+ 1\]\.rstrip\(\)|line\.rstrip\(\), "
                 r"lines\[i \+ 1\]\.lstrip\(\))"),
      "TLE lines begin with their line number: there are no leading blanks to strip"),
-    (re.compile(r'_PRN_IN_NAME\.search\(name or "XXXX"\)'), "no PRN in 'XXXX' either"),
+    (re.compile(r'_PRN_IN_NAME\.search\((set_)?name or "XXXX"\)'), "no PRN in 'XXXX' either"),
     (re.compile(r"epochs_utc=np\.array\(\[epochs\[k\] for k in keep\], (dtype=None|\))"),
      "a list of datetime64[ns] stays datetime64[ns]"),
     (re.compile(r'key, _, val = line\.rpartition\(":"\)'), "a YUMA line holds one colon"),
@@ -180,6 +180,15 @@ EQUIVALENT = [
      "float"),
 ]
 
+
+# Where mutmut's own rerun of every survivor over its whole covering test set would take hours,
+# some kills were recorded from targeted runs: the new truth tests (pytest -x) with the mutant
+# active, in a copy of mutmut's mutants/ tree, the kill written to its .meta (a failing test
+# kills a mutant however it is chosen). A full `make mutation` finds the same kills.
+TARGETED = ("the 2026-12-14 results hold 281 kills recorded that way: lte 275 (the new stations, "
+            "Friis, antenna-vector, channel-table, wedge, roof-index, Bullington and rooftop-gain "
+            "tests), route 2 (the HAL default's test, missing from mutmut's map), sky 4 (the "
+            "nine-gap message)")
 
 # Mutations equivalent in one function only (the same change elsewhere can matter): function
 # label (as in the results, "Class.method" for methods) → [(pattern, why)]
@@ -308,6 +317,20 @@ EQUIVALENT_IN = {
          "without a lit set there are no two-bounce or wall–edge candidates to read it "
          "(max_reflections < 2 and no diffraction): the placeholder is never read"),
     ],
+    "rooftop.rooftop_paths": [
+        (re.compile(r"np\.arange\(len\(rx\) \+ 2\)"), "one bound more, never read"),
+        (re.compile(r'np\.array\(out\["(length_m|loss_db|edges)"\], (None|)\)|'
+                    r'dtype=None\),$|for m in edges\], \),$|default=1\)$', re.M),
+         "lists of floats (ints) are float64 (int64) without the dtype, and an empty one is "
+         "never read as an index; labels of up to 8 D's fit any string dtype; with no path the "
+         "points array is empty either way"),
+        (re.compile(r"pol = (None|np\.zeros\(1\))"),
+         "the polarisation factor of no path: multiplied into an empty gain array"),
+    ],
+    "channel.path_gain": [
+        (re.compile(r'_polarization: str = "(XXVXX|v)"'),
+         "every caller (propagation_paths) passes both polarisations: the default is unused"),
+    ],
     "channel.channel_table": [(re.compile(r"\.sum\(\+1\)"),
                                "gain[received] is [M, P]: axis +1 is axis −1")],
     "stations.strongest_stations": [
@@ -322,6 +345,34 @@ EQUIVALENT_IN = {
         (re.compile(r"bs\.lon_deg, (\)|1\.0\))"),
          "the up component is replaced by ground + antenna height; 1 m up moves the map "
          "position by d/R · 1 m (< 0.2 mm within 1 km)")],
+    "gps_minus_utc_s": [(re.compile(r"np\.clip\(i, None, None\)"),
+                         "a negative index (before the first leap second) is masked by i ≥ 0")],
+    "KeplerEphemeris.select_records": [(re.compile(r"^\+\s+break$", re.M),
+                                        "every satellite id has at least one record (the ids "
+                                        "are made from the records): the branch never runs")],
+    "_parse_rinex_nav": [
+        (re.compile(r"lines\[0\]\[20:41\]\.upper\(\)"),
+         "column 41 holds the satellite system letter (G, R, E, M …): it cannot complete "
+         "'NAV' in a file-type field that lacks it"),
+        (re.compile(r"^\+\s+break$", re.M),
+         "a truncated record is the file's last: the loop ends either way")],
+    "_parse_tle": [
+        (re.compile(r'not line\.startswith\("XX2 XX"\)'),
+         "a line 2 taken as a name holds no PRN (digits only), and a name line belongs to the "
+         "one set after it: the set it would name has no PRN either way"),
+        (re.compile(r'dropped\["(XXbad_checksumXX|BAD_CHECKSUM|bad_checksum)"\]\.append\((None|prn)\)'
+                    r'|^\+\s+break$', re.M),
+         "the except branch of Satrec.twoline2rv: the C++ sgp4 parser does not raise on lines "
+         "that pass the checksum (letters tried in four fields); kept for its pure-Python "
+         "fallback"),
+        (re.compile(r'86400e9\)\), \)\)'),
+         "a unitless timedelta64 added to datetime64[ns] is read in ns"),
+    ],
+    "_parse_yuma": [(re.compile(r'values\.get\("id", -2\)'),
+                     "a missing ID reads as −2 or −1: invalid either way")],
+    "utc_instant": [(re.compile(r'np\.datetime64\(text, \)'),
+                     "numpy keeps the string's own unit (down to ns); every use converts: the "
+                     "same instant")],
     "EnuFrame.map_en": [(re.compile(r"lat_deg, lon_deg, \)"),
                          "h = 0.0 is geodetic_to_enu's default")],
     "EnuFrame.map_lonlat": [(re.compile(r"range\(4\)"),
@@ -449,7 +500,10 @@ def collect() -> dict:
                     "(process_isolation = forkserver): forked from the main process, which has "
                     "run the suite with Open3D/Numba/Dask threads, passing runs died of SIGTERM "
                     "and were reported 'suspicious'. 'equivalent' lists the survivors a rule of "
-                    "EQUIVALENT recognises, with the reason ('boundary only': a comparison made "
-                    "strict or not); 'survivors' the rest. score: killed / mutants; "
-                    "score_without_equivalent: killed / (mutants − equivalent); not_checked "
-                    "mutants (a run interrupted, or results reset by a change) are left out"}
+                    "EQUIVALENT or EQUIVALENT_IN recognises, with the reason ('boundary only': "
+                    "a comparison made strict or not); 'survivors' the rest. score: killed / "
+                    "mutants; score_without_equivalent: killed / (mutants − equivalent); "
+                    "not_checked mutants (a run interrupted, or results reset by a change) are "
+                    "left out. mutmut maps tests to functions once (its stats): a test added "
+                    "later can be missing from the map, and a survivor then needs its new test "
+                    "run by hand — " + TARGETED}

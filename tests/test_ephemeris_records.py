@@ -341,3 +341,21 @@ def test_yuma_ids_at_the_edges_and_a_non_physical_block_before_good_ones(tmp_pat
     eph = load_ephemeris(_write(tmp_path, "edge.alm", [text]))
     assert eph.ids == ["G02", "G99"]
     assert eph.dropped == {"corrupt": ["PRN ?"], "non_physical": ["G14"]}
+
+
+def test_sky_window_lists_eight_of_nine_satellites_without_an_orbit(tmp_path):
+    from stages.frames import EnuFrame, ecef_to_geodetic
+    from stages.sky import sky_window, utc_from_gps_seconds
+
+    lines = _header(2)
+    for k in range(1, 12):  # G01, G02 valid around toe; G03..G11 (nine) 10 h later
+        lines += _record(2, f"G{k:02d}", dict(RECORD, toe=RECORD["toe"] + (k > 2) * 36000.0))
+    eph = load_ephemeris(_write(tmp_path, "eleven.21n", lines))
+    toe = eph.toe_gps_s.min()
+    _, xyz = eph.positions_ecef(utc_from_gps_seconds(np.array([toe])))
+    lat, lon, _ = ecef_to_geodetic(xyz[0, 0])
+    start = utc_from_gps_seconds(np.array([toe]))[0]
+    listed = ", ".join(f"G{k:02d}" for k in range(3, 11))
+    with pytest.raises(EphemerisError, match=rf"and 9 of the file have no valid orbit then "
+                                             rf"\({listed}, …\); the records cover"):
+        sky_window(eph, EnuFrame(float(lat), float(lon)), start, 60.0, 30.0, 5.0)

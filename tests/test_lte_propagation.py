@@ -284,6 +284,23 @@ def test_taut_string_and_two_screen_delay():
     z = np.array([12.0, 25, 25, 18, 18, 1.5])
     assert taut_string(d, z).tolist() == [0, 1, 2, 4, 5]
     assert over.loss_db[0] == pytest.approx(bullington_loss_db(d, z, LAMBDA))
+    # gain: Friis over the string's length × the loss × the V–V projection of the first and
+    # last legs (cos of the angle between them, both in the vertical plane) × the knife-edge
+    # phase e^{−jπ/4} per edge
+    a, b = np.arctan(13.0 / 300.0), np.arctan(16.5 / 390.0)
+    want = (LAMBDA / (4 * np.pi * expect) * 10 ** (-over.loss_db[0] / 20) * np.cos(a + b)
+            * np.exp(-2j * np.pi * expect / LAMBDA - 3j * np.pi / 4))
+    assert abs(over.gain[0] - want) < 1e-6 * abs(want)
+    assert over.node.tolist() == [0] and over.points_m.shape == (1, 3, 3)
+    assert len(rooftop_paths(geometry.roofs, tx, rx, F_HZ, max_diffractions=2).node) == 0
+    assert len(rooftop_paths(geometry.roofs, tx, rx, F_HZ, max_diffractions=3).node) == 1
+    # two receivers at once: each path its own legs (the same gain for the same receiver);
+    # H–H: the φ̂ vectors of the legs are antiparallel (−1, the convention of every H–H path)
+    pair = rooftop_paths(geometry.roofs, tx, np.vstack([rx, [[1000.0, 3.0, 1.5]]]), F_HZ)
+    assert pair.node.tolist() == [0, 1] and pair.gain[0] == pytest.approx(over.gain[0])
+    hh = rooftop_paths(geometry.roofs, tx, rx, F_HZ, tx_polarization="H", rx_polarization="H")
+    assert hh.gain[0] / over.gain[0] == pytest.approx(-1 / np.cos(a + b), rel=1e-9)
+    np.testing.assert_allclose(over.points_m[0][:, [0, 2]], corners[1:4], atol=1e-6)
 
 
 def test_rooftop_path_is_reciprocal():
@@ -304,7 +321,8 @@ def test_line_of_sight_gets_no_rooftop_path():
     geometry = SceneGeometry(scene)
     over = rooftop_paths(geometry.roofs, np.array([0.0, 0.0, 30.0]),
                          np.array([[1000.0, 0.0, 20.0]]), F_HZ, first_order=False)
-    assert len(over.node) == 0
+    assert len(over.node) == 0 and over.node.dtype.kind == "i"  # an index into the receivers
+    assert over.gain.shape == (0,) and over.points_m.shape[0] == 0
 
 
 def test_single_edge_bullington_is_the_knife_edge():
