@@ -185,10 +185,10 @@ EQUIVALENT = [
 # some kills were recorded from targeted runs: the new truth tests (pytest -x) with the mutant
 # active, in a copy of mutmut's mutants/ tree, the kill written to its .meta (a failing test
 # kills a mutant however it is chosen). A full `make mutation` finds the same kills.
-TARGETED = ("the 2026-12-14 results hold 281 kills recorded that way: lte 275 (the new stations, "
-            "Friis, antenna-vector, channel-table, wedge, roof-index, Bullington and rooftop-gain "
-            "tests), route 2 (the HAL default's test, missing from mutmut's map), sky 4 (the "
-            "nine-gap message)")
+TARGETED = ("the 2026-12-14 results hold 283 kills recorded that way: lte 277 (the new stations, "
+            "Friis, antenna-vector, channel-table, wedge, roof-index, Bullington, rooftop-gain "
+            "and deep-shadow edge-path tests), route 2 (the HAL default's test, missing from "
+            "mutmut's map), sky 4 (the nine-gap message)")
 
 # Mutations equivalent in one function only (the same change elsewhere can matter): function
 # label (as in the results, "Class.method" for methods) → [(pattern, why)]

@@ -461,3 +461,23 @@ def test_wedges_of_a_box_an_l_and_a_raised_block():
     flat = scene_from_footprints([], [])
     empty = Wedges.from_scene(flat, WallQuads.from_scene(flat).of_triangle)
     assert len(empty) == 0 and empty.quad_offsets.tolist() == [0]
+
+
+@pytest.mark.parametrize("x_rx", [360.0, 400.0])
+def test_roof_edge_path_in_the_deep_shadow_is_near_the_knife_edge(x_rx):
+    """A 20 m block 300–320 m from a 60 m transmitter, the receiver low behind it (ν = 7.5 and
+    3.2 at the far roof edge): the first-order D path has the exact Fermat length over that
+    edge, and its amplitude is free space × the ITU-R P.526 knife-edge loss J(ν) within 2 dB
+    (a 90° concrete wedge is not a half-plane: 1.5 and 1.1 dB here)."""
+    scene = scene_from_footprints([shapely.box(300, -300, 320, 300)], [20.0])
+    tx, rx = np.array([0.0, 0.0, 60.0]), np.array([[x_rx, 0.0, 1.5]])
+    paths = propagation_paths(scene, tx, rx, F_HZ)[0]
+    d = list(paths.label).index("D")
+    s1, s2 = np.hypot(320.0, 40.0), np.hypot(x_rx - 320.0, 18.5)
+    assert paths.delay_s[d] * C_M_S == pytest.approx(s1 + s2, abs=1e-6)
+    h = 20.0 - (60.0 + (1.5 - 60.0) * 320.0 / x_rx)  # the edge above the tx–rx line
+    nu = fresnel_parameter(h, 320.0, x_rx - 320.0, LAMBDA)
+    assert nu > 3
+    free = LAMBDA / (4 * np.pi * (s1 + s2))
+    loss_db = -20 * np.log10(abs(paths.gain[d]) / free)
+    assert loss_db == pytest.approx(float(knife_edge_loss_db(nu)), abs=2.0)
