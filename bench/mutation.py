@@ -185,10 +185,10 @@ EQUIVALENT = [
 # some kills were recorded from targeted runs: the new truth tests (pytest -x) with the mutant
 # active, in a copy of mutmut's mutants/ tree, the kill written to its .meta (a failing test
 # kills a mutant however it is chosen). A full `make mutation` finds the same kills.
-TARGETED = ("the 2026-12-14 results hold 283 kills recorded that way: lte 277 (the new stations, "
-            "Friis, antenna-vector, channel-table, wedge, roof-index, Bullington, rooftop-gain "
-            "and deep-shadow edge-path tests), route 2 (the HAL default's test, missing from "
-            "mutmut's map), sky 4 (the nine-gap message)")
+TARGETED = ("the 2026-12-14 results hold 308 kills recorded that way: lte 302 (the new stations, "
+            "Friis, antenna-vector, channel-table, wedge, roof-index, Bullington, rooftop-gain, "
+            "deep-shadow edge-path, subcarrier-sum, Fibonacci-sphere and cot·F tests), route 2 "
+            "(the HAL default's test, missing from mutmut's map), sky 4 (the nine-gap message)")
 
 # Mutations equivalent in one function only (the same change elsewhere can matter): function
 # label (as in the results, "Class.method" for methods) → [(pattern, why)]
@@ -331,6 +331,14 @@ EQUIVALENT_IN = {
         (re.compile(r'_polarization: str = "(XXVXX|v)"'),
          "every caller (propagation_paths) passes both polarisations: the default is unused"),
     ],
+    "discriminator._subcarrier_sum": [
+        (re.compile(r"np\.where\(small, (2\.0|1\.0), den\)\)|np\.where\(None, 1\.0, den\)"),
+         "where den ≈ 0 the outer where takes B: the inner placeholder only keeps the division "
+         "finite")],
+    "diffraction._cot_f": [
+        (re.compile(r"np\.broadcast\((None, x|arg, None|x|arg, )\)\.shape"),
+         "arg and x come with the same shape (both per path): either one's shape is the "
+         "product's")],
     "channel.channel_table": [(re.compile(r"\.sum\(\+1\)"),
                                "gain[received] is [M, P]: axis +1 is axis −1")],
     "stations.strongest_stations": [

@@ -481,3 +481,42 @@ def test_roof_edge_path_in_the_deep_shadow_is_near_the_knife_edge(x_rx):
     free = LAMBDA / (4 * np.pi * (s1 + s2))
     loss_db = -20 * np.log10(abs(paths.gain[d]) / free)
     assert loss_db == pytest.approx(float(knife_edge_loss_db(nu)), abs=2.0)
+
+
+def test_subcarrier_sum_is_the_geometric_series():
+    """The closed form of Σ_{b<B} e^{−j2π b x/B} against the sum itself, integer x included."""
+    from stages.lte.discriminator import _subcarrier_sum
+
+    x = np.concatenate([np.random.default_rng(9).uniform(-40, 40, 200), [0.0, 3.0, -12.0]])
+    for n_sub in (12, 600):
+        want = np.exp(-2j * np.pi * np.outer(x, np.arange(n_sub)) / n_sub).sum(1)
+        np.testing.assert_allclose(_subcarrier_sum(x, n_sub), want, atol=1e-8 * n_sub)
+
+
+def test_fibonacci_sphere_is_the_golden_spiral():
+    """Unit vectors at z_k = 1 − (2k + 1)/n (equal-area bands), azimuth stepping by the golden
+    angle π (3 − √5) (mod 2π), centred on the origin."""
+    from stages.lte.walls import fibonacci_sphere
+
+    n = 1000
+    p = fibonacci_sphere(n)
+    np.testing.assert_allclose(np.linalg.norm(p, axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(p[:, 2], 1 - (2 * np.arange(n) + 1) / n, atol=1e-12)
+    step = np.diff(np.unwrap(np.arctan2(p[:, 1], p[:, 0])))
+    np.testing.assert_allclose(np.angle(np.exp(1j * (step + np.pi * (3 - 5**0.5)))), 0.0,
+                               atol=1e-9)
+    assert np.abs(p.mean(0)).max() < 2e-3
+
+
+def test_cot_f_on_a_boundary_is_the_limit_from_beside_it():
+    """cot(arg)·F(x) with x = 2 k L n² (arg − mπ)² (the a of Kouyoumjian–Pathak near the
+    boundary): just beside a boundary the product tends to the value the function uses on it,
+    n √(2π k L) e^{jπ/4}."""
+    from stages.lte.diffraction import _cot_f
+
+    n, kl = np.array([1.5]), np.array([400.0])
+    on = _cot_f(np.array([np.pi]), np.array([0.0]), n, kl)[0]
+    assert on == pytest.approx(1.5 * np.sqrt(2 * np.pi * 400.0) * np.exp(1j * np.pi / 4))
+    eps = 1e-5
+    near = _cot_f(np.array([np.pi + eps]), 2 * kl * n**2 * eps**2, n, kl)[0]
+    assert near == pytest.approx(on, rel=1e-3)
