@@ -185,10 +185,11 @@ EQUIVALENT = [
 # some kills were recorded from targeted runs: the new truth tests (pytest -x) with the mutant
 # active, in a copy of mutmut's mutants/ tree, the kill written to its .meta (a failing test
 # kills a mutant however it is chosen). A full `make mutation` finds the same kills.
-TARGETED = ("the 2026-12-14 results hold 308 kills recorded that way: lte 302 (the new stations, "
+TARGETED = ("the 2026-12-14 results hold 320 kills recorded that way: lte 314 (the new stations, "
             "Friis, antenna-vector, channel-table, wedge, roof-index, Bullington, rooftop-gain, "
-            "deep-shadow edge-path, subcarrier-sum, Fibonacci-sphere and cot·F tests), route 2 "
-            "(the HAL default's test, missing from mutmut's map), sky 4 (the nine-gap message)")
+            "deep-shadow edge-path, subcarrier-sum, Fibonacci-sphere, cot·F, terrace-ground and "
+            "TE-basis tests), route 2 (the HAL default's test, missing from mutmut's map), sky 4 "
+            "(the nine-gap message)")
 
 # Mutations equivalent in one function only (the same change elsewhere can matter): function
 # label (as in the results, "Class.method" for methods) → [(pattern, why)]
@@ -339,6 +340,14 @@ EQUIVALENT_IN = {
         (re.compile(r"np\.broadcast\((None, x|arg, None|x|arg, )\)\.shape"),
          "arg and x come with the same shape (both per path): either one's shape is the "
          "product's")],
+    "polarization.te_basis": [
+        (re.compile(r"k_in\[small, 2:4\]|"
+                    r"\[\[(0\.0, 1\.0, 1\.0|0\.0, 0\.0, 2\.0|1\.0, 0\.0, 1\.0)\]\], "
+                    r"\[\[1\.0, 0\.0, 0\.0\]\]|\[\[0\.0, 0\.0, 1\.0\]\], \[\[(2\.0, 0\.0, 0\.0|"
+                    r"1\.0, 1\.0, 0\.0|1\.0, 0\.0, 1\.0)\]\]"),
+         "at normal incidence any helper not parallel to k gives a unit vector ⊥ k, and TE "
+         "and TM coincide there (test_te_basis_at_normal_incidence_is_a_unit_vector_across_"
+         "the_ray); the slice 2:4 of three columns is 2:3")],
     "channel.channel_table": [(re.compile(r"\.sum\(\+1\)"),
                                "gain[received] is [M, P]: axis +1 is axis −1")],
     "stations.strongest_stations": [

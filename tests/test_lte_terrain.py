@@ -226,3 +226,46 @@ def test_bullington_with_the_profile_clear_of_the_line_and_the_knife_edge_floor(
     assert low.dtype == float and (low == 0.0).all()
     assert taut_string(np.array([0.0, 1.0, 2.0, 3.0]), np.array([0.0, 1.0, 2.0, 0.0])).tolist() \
         == [0, 2, 3]  # (1, 1) lies on the chord (0, 0) → (2, 2)
+
+
+def test_ground_planes_under_points_on_a_terrace_and_off_the_terrain():
+    """A terrace: z = 0 for x ≤ 0, z = 10 m for x ≥ 100, a ramp between. Each map point gets
+    the plane of the facet under it (off the terrain: z = 0); a point solved in one facet's
+    plane lies on the ground only where that facet is under it — a point of the lower plane
+    found over the upper terrace (same normal, other offset) does not."""
+    from stages.lte import Ground
+
+    xs, ys = np.array([-500.0, 0.0, 100.0, 500.0]), np.array([-500.0, 500.0])
+    v, tri = _grid_mesh(xs, ys, lambda x, y: np.clip(x / 10.0, 0.0, 10.0))
+    ground = Ground(_scene(v, tri))
+    xy = np.array([[-200.0, 0.0], [50.0, 0.0], [300.0, 0.0], [900.0, 0.0]])
+    normal, offset = ground.plane_under(xy)
+    ramp = np.array([-0.1, 0.0, 1.0]) / np.sqrt(1.01)
+    np.testing.assert_allclose(normal, [[0, 0, 1], ramp, [0, 0, 1], [0, 0, 1]], atol=1e-12)
+    np.testing.assert_allclose(offset, [0.0, 0.0, 10.0, 0.0], atol=1e-9)
+    pts = np.array([[-200.0, 0.0, 0.0], [300.0, 0.0, 0.0], [300.0, 0.0, 10.0]])
+    flat_n = np.tile([0.0, 0.0, 1.0], (3, 1))
+    assert ground.on_plane(pts, flat_n, np.array([0.0, 0.0, 10.0])).tolist() == [True, False,
+                                                                               True]
+    assert ground.on_plane(pts[1:2], flat_n[:1], np.zeros(1)).tolist() == [False]
+    level = Ground(scene_from_footprints([], []))
+    assert level.on_plane(pts, flat_n, np.zeros(3)).tolist() == [True, True, True]
+
+
+def test_te_basis_at_normal_incidence_is_a_unit_vector_across_the_ray():
+    """k ∥ n: TE is undefined, any unit vector ⊥ k serves (TE and TM coincide); for oblique
+    incidence s = k × n / |k × n|."""
+    from stages.lte.polarization import te_basis
+
+    k = np.array([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [1.0, 0.0, 1.0], [0.0, 0.6, 0.8],
+                  [0.3, -0.2, 0.93]])
+    k /= np.linalg.norm(k, axis=1, keepdims=True)
+    s = te_basis(k, -k)
+    assert np.isfinite(s).all()
+    np.testing.assert_allclose(np.linalg.norm(s, axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(np.einsum("ij,ij->i", s, k), 0.0, atol=1e-12)
+    n = np.tile([0.0, 0.0, 1.0], (5, 1))
+    oblique = te_basis(k[1:4], n[1:4])
+    want = np.cross(k[1:4], n[1:4])
+    np.testing.assert_allclose(oblique, want / np.linalg.norm(want, axis=1, keepdims=True),
+                               atol=1e-12)
