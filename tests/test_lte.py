@@ -429,3 +429,25 @@ def test_horizontal_antennas_bounce_off_the_ground_as_te():
     assert hh.gain[g] / hh.gain[0] == pytest.approx(ground / direct, rel=1e-6)
     assert abs(hh.gain[0]) == pytest.approx(abs(direct), rel=1e-9)
     assert vv.gain[0] == pytest.approx(direct, rel=1e-6)
+
+
+def test_legs_clear_by_hand():
+    """One wall at x = 20…21 m, 40 m tall: a leg through it is blocked, legs beside or over it
+    are clear, legs ending on its face (a reflection point) are clear up to the 2 cm trim, and
+    a path is clear only if all its legs are; no path, no answer."""
+    from stages.lte import legs_clear
+
+    scene = scene_from_footprints([shapely.box(WALL_X, -300, WALL_X + 1, 300)], [40.0])
+    a = np.array([[0.0, 0.0, 1.5], [0.0, 0.0, 1.5], [0.0, 0.0, 1.5], [0.0, 0.0, 1.5]])
+    b = np.array([[50.0, 0.0, 1.5],  # through the wall
+                  [0.0, 80.0, 1.5],  # along it, 20 m away
+                  [50.0, 0.0, 120.0],  # over it (at x = 20 m the leg is at 48 m)
+                  [WALL_X, 5.0, 10.0]])  # to a point on its face
+    np.testing.assert_array_equal(legs_clear(scene, [a], [b]), [False, True, True, True])
+    c = np.tile([[-30.0, 0.0, 1.5]], (4, 1))  # second legs: clear, but 2 down into the wall
+    c[1] = [0.0, 90.0, 1.5]
+    c[2] = [10.0, 0.0, 1.5]  # from 120 m at x = 50 to x = 10: 34 m high at x = 21
+    np.testing.assert_array_equal(legs_clear(scene, [a, b], [b, c]), [False, True, False,
+                                                                      True])
+    assert legs_clear(scene, [], []).shape == (0,)
+    assert legs_clear(scene, [a[:0]], [b[:0]]).shape == (0,)
