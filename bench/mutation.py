@@ -185,11 +185,11 @@ EQUIVALENT = [
 # some kills were recorded from targeted runs: the new truth tests (pytest -x) with the mutant
 # active, in a copy of mutmut's mutants/ tree, the kill written to its .meta (a failing test
 # kills a mutant however it is chosen). A full `make mutation` finds the same kills.
-TARGETED = ("the 2026-12-14 results hold 320 kills recorded that way: lte 314 (the new stations, "
+TARGETED = ("the 2026-12-14 results hold 323 kills recorded that way: lte 317 (the new stations, "
             "Friis, antenna-vector, channel-table, wedge, roof-index, Bullington, rooftop-gain, "
-            "deep-shadow edge-path, subcarrier-sum, Fibonacci-sphere, cot·F, terrace-ground and "
-            "TE-basis tests), route 2 (the HAL default's test, missing from mutmut's map), sky 4 "
-            "(the nine-gap message)")
+            "deep-shadow edge-path, subcarrier-sum, Fibonacci-sphere, cot·F, terrace-ground, "
+            "TE-basis and legs-clear tests), route 2 (the HAL default's test, missing from "
+            "mutmut's map), sky 4 (the nine-gap message)")
 
 # Mutations equivalent in one function only (the same change elsewhere can matter): function
 # label (as in the results, "Class.method" for methods) → [(pattern, why)]
@@ -203,6 +203,8 @@ PLANES = ("the wall planes are recomputed from the same scene instead of passed 
           "slower")
 CHUNKS = ("another chunking (or chunks that overlap and are recomputed) gives the same values "
           "(test_compute_of_no_nodes_and_of_chunks)")
+COMPLEX = ("path amplitudes enter products with the complex subcarrier sums: real or complex "
+           "input, the same values")
 EQUIVALENT_IN = {
     "_compact": [(re.compile(r"n_max = max|np\.where\(v, s, 2\.0\)|, 0\.0\)\[:, :n_max\]\n\+"),
                   PADDING)],
@@ -340,6 +342,14 @@ EQUIVALENT_IN = {
         (re.compile(r"np\.broadcast\((None, x|arg, None|x|arg, )\)\.shape"),
          "arg and x come with the same shape (both per path): either one's shape is the "
          "product's")],
+    "discriminator.discriminator": [(re.compile(r"np\.asarray\(alpha, (dtype=None|)\)"), COMPLEX)],
+    "discriminator.tracking_error_ts": [(re.compile(r"np\.asarray\(alpha, (dtype=None|)\)"),
+                                         COMPLEX)],
+    "discriminator.discriminator_bias_m": [(re.compile(r"np\.asarray\(gain, (dtype=None|)\)"),
+                                            COMPLEX)],
+    "discriminator.multipath_error_envelope": [
+        (re.compile(r"np\.ones_like\(tau, (dtype=None|)\)|np\.full\(tau\.shape, alpha, (None|)\)"),
+         "np.stack promotes the pair to complex (one of them is): the same gains")],
     "polarization.te_basis": [
         (re.compile(r"k_in\[small, 2:4\]|"
                     r"\[\[(0\.0, 1\.0, 1\.0|0\.0, 0\.0, 2\.0|1\.0, 0\.0, 1\.0)\]\], "
