@@ -114,8 +114,9 @@ def test_edges_of_lit_walls_are_candidates_when_the_receiver_sees_no_wall():
     tx, rx = np.array([0.0, -60.0, 25.0]), np.array([[140.0, 30.0, 1.5]])
     lit = np.flatnonzero(geometry.quads.n[:, 1] < -0.5)  # the wall facing the transmitter
     seen_nothing = (np.zeros(2, np.int64), np.zeros(0, np.int64))
-    assert len(diffraction_paths(tx, rx, geometry.wedges, seen_nothing, False)[0]) == 0
-    d = diffraction_paths(tx, rx, geometry.wedges, seen_nothing, False, lit=lit)[0]
+    ground = geometry.ground.plane_under(rx[:, :2])
+    assert len(diffraction_paths(tx, rx, geometry.wedges, seen_nothing, False, ground)[0]) == 0
+    d = diffraction_paths(tx, rx, geometry.wedges, seen_nothing, False, ground, lit=lit)[0]
     corner = np.all(np.isclose(d.points_m[:, 1, :2], [100.0, 0.0]), axis=1)
     best = minimize_scalar(lambda z: np.linalg.norm(tx - [100, 0, z]) +
                            np.linalg.norm(rx[0] - [100, 0, z]), bounds=(0, 20),

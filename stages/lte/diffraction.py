@@ -518,7 +518,7 @@ def near_walls_and_wedges(planes: Planes, wedges: Wedges, radius_m: float
 
 
 def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
-                      with_ground: bool, ground: tuple[np.ndarray, np.ndarray] | None = None,
+                      with_ground: bool, ground: tuple[np.ndarray, np.ndarray],
                       planes: Planes | None = None, lit: np.ndarray | None = None,
                       near: tuple | None = None) -> list[PathGroup]:
     """Candidate first-order diffracted paths (not yet checked for occlusion).
@@ -548,9 +548,8 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
         CSR (offsets [N + 1], wall ids) of :func:`walls_seen_from_points`.
     with_ground : bool
         Add GD and DG (and WD, DW with ``planes``): one bounce with the diffraction.
-    ground : (normal [N, 3], offset [N]), optional
-        Each receiver's ground plane (:meth:`stages.lte.ground.Ground.plane_under`); default
-        z = 0.
+    ground : (normal [N, 3], offset [N])
+        Each receiver's ground plane (:meth:`stages.lte.ground.Ground.plane_under`).
     planes : Planes, optional
         The walls' planes (:class:`stages.lte.specular.Planes`), for WD and DW.
     lit : ndarray of int, optional
@@ -565,8 +564,7 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
     """
     tx, rx = np.asarray(tx_m, float), np.asarray(rx_m, float).reshape(-1, 3)
     offsets, seen_ids = seen
-    g_n, g_c = ((np.tile([0.0, 0.0, 1.0], (len(rx), 1)), np.zeros(len(rx))) if ground is None
-                else ground)
+    g_n, g_c = ground
     tx_n = np.broadcast_to(tx, rx.shape)
     arrays = (wedges.quad_offsets, wedges.quad_wedges, wedges.a_m, wedges.e, wedges.length_m,
               wedges.n0, wedges.nn)

@@ -169,7 +169,7 @@ def _group(tx, rx, node, plane_ids: list[np.ndarray], points: list[np.ndarray],
 
 
 def specular_paths(tx_m: np.ndarray, rx_m: np.ndarray, planes: Planes, seen, lit: np.ndarray,
-                   max_reflections: int, ground: tuple[np.ndarray, np.ndarray] | None = None
+                   max_reflections: int, ground: tuple[np.ndarray, np.ndarray]
                    ) -> list[PathGroup]:
     """Direct and specular path candidates (not yet checked for occlusion), by the image
     method.
@@ -188,9 +188,8 @@ def specular_paths(tx_m: np.ndarray, rx_m: np.ndarray, planes: Planes, seen, lit
         Walls the transmitter lights.
     max_reflections : int
         Bounces per path, ground included.
-    ground : (normal [N, 3], offset [N]), optional
-        Each receiver's ground plane (:meth:`stages.lte.ground.Ground.plane_under`); default
-        z = 0 for all.
+    ground : (normal [N, 3], offset [N])
+        Each receiver's ground plane (:meth:`stages.lte.ground.Ground.plane_under`).
 
     Returns
     -------
@@ -199,8 +198,6 @@ def specular_paths(tx_m: np.ndarray, rx_m: np.ndarray, planes: Planes, seen, lit
     """
     tx, rx = np.asarray(tx_m, float), np.asarray(rx_m, float).reshape(-1, 3)
     offsets, seen_ids = seen
-    if ground is None:
-        ground = (np.tile([0.0, 0.0, 1.0], (len(rx), 1)), np.zeros(len(rx)))
     g = (np.ascontiguousarray(ground[0], float), np.ascontiguousarray(ground[1], float))
     # the kernels write each receiver's ground plane into the ground row: work on copies
     arrays = (planes.normal.copy(), planes.offset.copy(), planes.p, planes.q, planes.z0,
