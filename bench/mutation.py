@@ -37,7 +37,7 @@ EQUIVALENT = [
     (re.compile(r"\+ 0j\)\n\+.*- 0j\)"),
      "the sign of a zero imaginary part: the lossy permittivity's own imaginary part sets the "
      "square root's branch"),
-    (re.compile(r'float\("NAN"\)'), "float('NAN') is float('nan')"),
+    (re.compile(r'float\("(NAN|INF)"\)'), "float() reads 'NAN' and 'INF' as 'nan' and 'inf'"),
     (re.compile(r"np\.asarray\(times_utc, (dtype=None|\))"),
      "datetime64 instants of any unit (the documented input) compare and subtract alike with "
      "or without the cast to ns"),
@@ -163,8 +163,6 @@ EQUIVALENT = [
     (re.compile(r"-\s+(sig0 = np\.sqrt\(np\.diag\(p0\)\[:3\]\)|b0 = np\.abs\(s0\[:3\]\)).*"
                 r"\n\+.*\[:4\]"),
      "a fourth (clock) entry computed and never read"),
-    (re.compile(r'einsum\("qj,j,qj->q".*\n\+.*einsum\("QJ,J,QJ->Q"'),
-     "einsum subscripts in upper case name the same axes"),
     (re.compile(r"-.*AddAllocation\(p_hmi_vert=0\.0.*p_fa_vert=0\.0,\n(-.*\n)?\+.*"
                 r"(p_fa_vert=1\.0|p_fa_hor=params\.p_fa_hor\)  #)|-\s+p_fa_hor=params\.p_fa_hor\)"
                 r"  #.*\n\+\s+\)  #"),
@@ -174,7 +172,6 @@ EQUIVALENT = [
      "numpy reads -2 as the unknown dimension and the sort kind case-insensitively"),
     (re.compile(r"\+.*np\.full\(.*, None, dtype=np\.float32\)"),
      "None cast to float32 is NaN, the value it replaces"),
-    (re.compile(r"-.*strict=True\)\)\n\+(.*, |\s*)\)\)$"), "zip's strict: the lengths are equal"),
     (re.compile(r"np\.asarray\(([\w.]+), float\).*\n\+.*np\.asarray\(\1, (None)?\)"),
      "np.asarray's dtype float dropped: the inputs are numbers and every use promotes to "
      "float"),
@@ -234,7 +231,6 @@ EQUIVALENT_IN = {
         (re.compile(r"len\(rows\) < 3 - len\(present\)"),
          "fewer rows than unknowns make the normal matrix singular: the condition test that "
          "follows returns None as this guard does"),
-        (re.compile(r'float\("INF"\)'), "float('INF') is float('inf')"),
         (re.compile(r"if j not in out\], (dtype=None|)\)"),
          "a non-empty list of ints is int64 without the dtype (a mode leaves rows)"),
     ],
@@ -436,17 +432,6 @@ def _label(name: str) -> str:
     return f"{m.group(1)}{m.group(2).replace('ǁ', '.').strip('.')}#{m.group(3)}"
 
 
-def _strictness_only(changed: str) -> bool:
-    """The mutant turns one comparison strict or non-strict and changes nothing else."""
-    removed = [ln[2:] for ln in changed.splitlines() if ln.startswith("- ")]
-    added = [ln[2:] for ln in changed.splitlines() if ln.startswith("+ ")]
-
-    def loose(lines):
-        return [ln.replace("<=", "<").replace(">=", ">") for ln in lines]
-
-    return len(removed) == len(added) == 1 and removed != added and loose(removed) == loose(added)
-
-
 def _equivalent(name: str) -> str | None:
     """Why the surviving mutant ``name`` is equivalent (or differs only at an exact tie),
     when its diff shows it; else None."""
@@ -454,7 +439,7 @@ def _equivalent(name: str) -> str | None:
     function = _label(name).rsplit("#", 1)[0]
     rules = EQUIVALENT + EQUIVALENT_IN.get(function, [])
     why = next((why for pattern, why in rules if pattern.search(changed)), None)
-    if why is None and _strictness_only(changed):
+    if why is None and _one_line_change(changed, _loose):
         why = ("boundary only: strict or not, it differs from the original only where two "
                "real quantities are exactly equal")
     if why is None and _one_line_change(changed, _without_strict):
@@ -462,6 +447,11 @@ def _equivalent(name: str) -> str | None:
     if why is None and _one_line_change(changed, str.lower) and "einsum(" in changed:
         why = "einsum subscripts in upper case name the same axes"
     return why
+
+
+def _loose(line: str) -> str:
+    """The line with its comparisons made non-strict."""
+    return line.replace("<=", "<").replace(">=", ">")
 
 
 def _without_strict(line: str) -> str:
