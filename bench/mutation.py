@@ -168,7 +168,7 @@ EQUIVALENT = [
                 r"  #.*\n\+\s+\)  #"),
      "the vertical false-alarm budget of the horizontal-only araim-add path: it sets only "
      "the vertical threshold, which neither the HPL nor the horizontal fault test reads"),
-    (re.compile(r"\+.*(reshape\([^)]*-2\)|reshape\(-2, |kind=\"STABLE\")"),
+    (re.compile(r"\+.*(reshape\(.*-2\)|reshape\(-2, |kind=\"STABLE\")"),
      "numpy reads -2 as the unknown dimension and the sort kind case-insensitively"),
     (re.compile(r"\+.*np\.full\(.*, None, dtype=np\.float32\)"),
      "None cast to float32 is NaN, the value it replaces"),
@@ -304,6 +304,12 @@ EQUIVALENT_IN = {
                      "on the constraints"),
                     ],
     "channel.propagation_paths": [
+        (re.compile(r"n_rays: int = 200001"),
+         "one lit-set ray more in 200 000: the lit set is a sampling of directions, and no "
+         "truth pins one ray (the validation bench measures what sampling misses)"),
+        (re.compile(r"^\+\s+n_max = 3$", re.M),
+         "one more NaN padding column of Paths.points_m, read only up to each path's "
+         "interactions"),
         (re.compile(r"max_reflections: int = 3"),
          "three bounces behave as two: the specular kernels stop at two (documented 0–2, the "
          "config's maximum)"),
@@ -327,6 +333,10 @@ EQUIVALENT_IN = {
          "the polarisation factor of no path: multiplied into an empty gain array"),
     ],
     "channel.path_gain": [
+        (re.compile(r"antenna_vector\(\+k_dir\[:, -1\], rx_polarization\)"),
+         "θ̂(−k) = θ̂(k) and φ̂(−k) = −φ̂(k): a V receiver is unchanged and an H receiver flips "
+         "every path's sign at once, a common phase that no power, delay or discriminator "
+         "output (ratios to the first path) sees"),
         (re.compile(r'_polarization: str = "(XXVXX|v)"'),
          "every caller (propagation_paths) passes both polarisations: the default is unused"),
     ],
@@ -335,13 +345,20 @@ EQUIVALENT_IN = {
          "where den ≈ 0 the outer where takes B: the inner placeholder only keeps the division "
          "finite")],
     "diffraction._cot_f": [
+        (re.compile(r"^\+\s+off = None$", re.M),
+         "product[None] is the whole array: every element gets the off-boundary formula first "
+         "and the boundary ones are then overwritten with their limit, the same values"),
         (re.compile(r"np\.broadcast\((None, x|arg, None|x|arg, )\)\.shape"),
          "arg and x come with the same shape (both per path): either one's shape is the "
          "product's")],
     "discriminator.discriminator": [(re.compile(r"np\.asarray\(alpha, (dtype=None|)\)"), COMPLEX)],
     "discriminator.tracking_error_ts": [(re.compile(r"np\.asarray\(alpha, (dtype=None|)\)"),
                                          COMPLEX)],
-    "discriminator.discriminator_bias_m": [(re.compile(r"np\.asarray\(gain, (dtype=None|)\)"),
+    "discriminator.discriminator_bias_m": [
+        (re.compile(r"g \* g\[\.\.\., :1\], 0\)|g\[\.\.\., :1\], None\)"),
+         "g·g0 instead of g/g0 scales a path set by the common factor g0² (its zero crossings "
+         "stay); None where the first gain is 0 is cast to NaN, and such a set has no root "
+         "either way"),(re.compile(r"np\.asarray\(gain, (dtype=None|)\)"),
                                             COMPLEX)],
     "discriminator.multipath_error_envelope": [
         (re.compile(r"np\.ones_like\(tau, (dtype=None|)\)|np\.full\(tau\.shape, alpha, (None|)\)"),
@@ -357,6 +374,9 @@ EQUIVALENT_IN = {
     "channel.channel_table": [(re.compile(r"\.sum\(\+1\)"),
                                "gain[received] is [M, P]: axis +1 is axis −1")],
     "stations.strongest_stations": [
+        (re.compile(r"axis=2\), 2\.0\)"),
+         "the near-field clamp of the ranking moved from 1 m to 2 m: antennas stand metres "
+         "above the road nodes, always farther than 2 m"),
         (re.compile(r"argsort\(-score, axis=1, kind=\"stable\"\), (axis=1, kind=None|"
                     r"kind=\"stable\"|axis=1, \))"),
          "the outer argsort ranks a permutation (no ties) along the last axis, 1"),
@@ -365,9 +385,135 @@ EQUIVALENT_IN = {
          "(−inf), which near masks"),
     ],
     "stations.place_in_frame": [
+        (re.compile(r'source: str = "XXXX"'),
+         "the label an error message starts with when a caller gives none (the pipeline "
+         "always passes the file)"),
         (re.compile(r"bs\.lon_deg, (\)|1\.0\))"),
          "the up component is replaced by ground + antenna height; 1 m up moves the map "
          "position by d/R · 1 m (< 0.2 mm within 1 km)")],
+    "reference.wedge_scattered_field": [
+        (re.compile(r"k_rho \+ 81"), "one more term of a converged series: J_ν(kρ) for "
+         "ν > kρ + 80 is below 1e-30")],
+    "channel.SceneGeometry.__init__": [
+        (re.compile(r"\(self\.ground\.is_flat\) and False"),
+         "a flat ground given to the roof index: walls on z = 0 are the same, and its profile "
+         "samples at z = 0 lie under every antenna-to-antenna line, never on the taut string "
+         "(only slower)")],
+    "channel._ground_bounces_on_plane": [
+        (re.compile(r"k == 0 and len\(group\) == 0|is_flat and k == 0"),
+         "the shortcut taken less often: with no bounce the loop does nothing, and on flat "
+         "ground Ground.on_plane passes every point"),
+        (re.compile(r"ok\[g\] = ground\.on_plane"),
+         "a path has at most one ground bounce (two-bounce depth, and G–G is no path): = and &= "
+         "on the all-true mask agree")],
+    "rooftop.RoofIndex.crossings": [
+        (re.compile(r"np\.where\(ok, den, 2\.0\)|den, 1\.0\), (\+1|-2)\)$", re.M),
+         "the placeholder of a parallel pair, which the ok mask drops"),
+        (re.compile(r"\(t < 2\)"),
+         "the STRtree keeps walls that meet the track segment, so t ≤ 1; t < 2 differs only for "
+         "a wall through the receiver point itself")],
+    "ground.Ground.on_plane": [
+        (re.compile(r"is_flat and len\(pts\) == 0"),
+         "on flat ground every plane a point is solved in is z = 0, which plane_under returns "
+         "too: the check passes every point, as the shortcut does"),
+        (re.compile(r"COPLANAR_TOL (/ \(1|\* \(2) \+ np\.abs\(offset\)\)"),
+         "the offset tolerance scaled by at most 1 + |offset|: facet offsets of one plane differ "
+         "by rounding (≤ 1e-12 m), of two planes by the relief (≥ 1 mm), both sides of either "
+         "tolerance")],
+    "diffraction.Wedges.from_scene": [
+        (re.compile(r"\]\]\]\), \)$|np\.tile\(np\.arange\(t\), 4\)", re.M),
+         "np.sort's default axis is the last (1); a longer face table is read only at the 3t "
+         "edge positions, which repeat the same face numbers"),
+        (re.compile(r"same & ~before \| ~after|same \| ~before & ~after"),
+         "on every mesh the project builds (per-building vertices, one ground or terrain mesh) "
+         "each edge has exactly two faces, but the ground's border edges have one: the "
+         "variants pick the same two-face edges, and pair a border edge only with ground "
+         "faces, which the keep filter drops"),
+        (re.compile(r"tb, na\) < \+1e-9|na, nb\) < (1 \+ 1e-9|2 - 1e-9)\)"),
+         "tb·na = 0 only between coplanar faces (na·nb = 1), which fail both the convexity and "
+         "the coplanarity test (loosening one alone keeps the same edges), or on a "
+         "zero-thickness fin, which no extruded footprint has"),
+        (re.compile(r"na, nb\), (-1, (None|2)|None, 1|-2, 1)\)\) / np\.pi"),
+         "na·nb stays below 1 − 1e-9 (the keep filter), and reaches −1 only for back-to-back "
+         "faces (a zero-thickness fin), which no extruded footprint has"),
+        (re.compile(r"max\(initial=(None|-2)\)"),
+         "a scene has triangles (its ground), and −2 or −1 as the floor of the maximum both give "
+         "no quads when no triangle is a wall")],
+    "specular.Planes.from_quads": [
+        (re.compile(r"np\.zeros\(\((w \+ 2, 3|2, 2)\)\)|normal\[w\] = quads\.n, "
+                    r"\((1\.0, 0\.0, 1\.0|0\.0, 1\.0, 1\.0|0\.0, 0\.0, 2\.0)\)|"
+                    r"append\(quads\.offset, 1\.0\)|"
+                    r"append\(quads\.z0, 1\.0\)|append\(quads\.z1, 1\.0\)"),
+         "the ground's row (and any padding row after it) is never read: the kernels overwrite "
+         "the ground's normal and offset with each receiver's plane and skip its patch test")],
+    "specular._group": [
+        (re.compile(r"np\.zeros\(\(m, 1\), np\.int64\)"),
+         "the direct path (k = 0) has no interaction: its normals are never read"),
+        (re.compile(r'dtype=None\) if k else|letters\], \) if k else|np\.full\(\(m, k\), -1, '
+                    r'(None|)\)|np\.full\(\(m, k\), -2, '),
+         "np.full of −1 is int64 and the labels (two letters at most) fit any string dtype "
+         "without the dtype; any negative wedge number marks a reflection (readers test "
+         "wedge ≥ 0)")],
+    "diffraction._diffracted_group": [
+        (re.compile(r"np\.full\(\(m, nk\), (-1, (None|)|-2, np\.int64)\)|"
+                    r"np\.full\(m, label, (dtype=None|)\)"),
+         "np.full of −1 is int64 and a label (two letters) fits any string dtype without the "
+         "dtype; any negative wedge number marks a reflection (readers test wedge ≥ 0)")],
+    "diffraction._csr_subset": [
+        (re.compile(r"np\.cumsum\(counts\)\]\)\.astype\(None\)"),
+         "the cumulative sum of bincount's int64 counts is int64 already")],
+    "diffraction.near_walls_and_wedges": [
+        (re.compile(r"n_walls == 0 and len\(wedges\) == 0"),
+         "a scene has wedges exactly when it has walls (every building has convex edges on its "
+         "walls), so the two tests agree")],
+    "diffraction.diffraction_paths": [
+        (re.compile(r"np\.(as)?array\((lit|w|d|x), (None|)\)"),
+         "the kernels' lists are int64 and float64 (and lit an int64 array, walls_lit_from) "
+         "without the dtype; an empty one only fills an empty column")],
+    "specular.specular_paths": [
+        (re.compile(r"np\.(ascontiguous)?(as)?array\(([\w\[\]0-9]+|lit), (None|)\)"),
+         "the ground planes are float64 (Ground.plane_under), lit is int64 (walls_lit_from) "
+         "and the kernels' lists of floats become float64 without the dtype")],
+    "stations.read_base_stations": [
+        (re.compile(r"for i in ids\], \)\.reshape"),
+         "np.array of tuples of floats is float64 without the dtype")],
+    "rooftop.taut_string": [
+        (re.compile(r"np\.array\(hull, (dtype=None|)\)"),
+         "np.array of a list of ints (never empty: it holds both ends) is int64")],
+    "walls.WallQuads.from_scene": [
+        (re.compile(r"np\.full\(scene\.n_triangles, -1, (dtype=None|)\)"),
+         "np.full of −1 is int64 without the dtype"),
+        (re.compile(r"z0, z1\]\), 4\)"),
+         "a quad's two triangles share their corner vertices: their keys are equal at any "
+         "number of decimals")],
+    "walls._first_hit_quads": [
+        (re.compile(r'numpy\(\), 1\)\.astype'),
+         "the primitive of a missed ray is a placeholder: the next line maps misses to −1"),
+        (re.compile(r"quads\.of_triangle\[prim\], -2\)"),
+         "any negative id marks a miss: both callers keep q ≥ 0")],
+    "polarization._unit": [(re.compile(r"axis=\+1, keepdims"),
+                            "its only input is [M, 3]: axis +1 is axis −1")],
+    "ground.Ground.__init__": [
+        (re.compile(r"^\+\s+self\.is_flat = None$", re.M),
+         "a flat ground taken as terrain: its two triangles are the plane z = 0 over the whole "
+         "scene, what the flat shortcuts return (only slower)")],
+    "walls.walls_seen_from_points": [
+        (re.compile(r'n_azimuths, \)$|np\.sort\(q\.reshape\(len\(points_m\), m\), \)', re.M),
+         "meshgrid's other indexing enumerates the same elevation × azimuth pairs (the seen set "
+         "is a set); np.sort's default axis is the last, 1"),
+        (re.compile(r"n_azimuths: int = 361|np\.arange\(n_azimuths\) (- 0\.5|\+ 1\.5)\)|"
+                    r"361\.0 / n_azimuths"),
+         "the receivers' fan shifted or one azimuth denser: a sampling of directions, which no "
+         "truth pins ray by ray (the validation bench measures what the fan misses)")],
+    "walls.subset_rows": [
+        (re.compile(r"for p in parts\], (dtype=None|)\)"),
+         "np.array of ints is int64 (an empty one float64, cast by the .astype(np.int64) of "
+         "its cumulative sum)")],
+    "walls.legs_clear": [
+        (re.compile(r"if \(starts\) and False else 0"),
+         "reached only when there are no legs or they are empty: zeros(0) either way"),
+        (re.compile(r"astype\(None\)$|tnear=0\.0,\n.*\n\+.*test_occlusions\(.*tfar=1\.0\)", re.M),
+         "any() of a float 0/1 array is the same boolean array; tnear's default is 0")],
     "gps_minus_utc_s": [(re.compile(r"np\.clip\(i, None, None\)"),
                          "a negative index (before the first leap second) is masked by i ≥ 0")],
     "KeplerEphemeris.select_records": [(re.compile(r"^\+\s+break$", re.M),
@@ -418,10 +564,11 @@ def _diff(name: str) -> str:
     dotted, function = name.rsplit(".", 1)
     path = ROOT / "mutants" / (dotted.replace(".", "/") + ".py")
     functions = _functions(path)
-    orig = functions.get(function.rsplit("__mutmut_", 1)[0] + "__mutmut_orig", "")
-    mutant = functions.get(function, "")
+    orig_name = function.rsplit("__mutmut_", 1)[0] + "__mutmut_orig"
+    orig = functions.get(orig_name, "")
+    mutant = functions.get(function, "").replace(function + "(", orig_name + "(", 1)
     changed = [ln[0] + ln[2:] for ln in difflib.ndiff(orig.splitlines(), mutant.splitlines())
-               if ln[:2] in ("- ", "+ ") and "__mutmut_" not in ln]  # def lines differ by name
+               if ln[:2] in ("- ", "+ ")]  # (the def lines compared under one name)
     return "\n".join(sorted(changed, key=lambda ln: ln[0] != "-"))  # removed lines first
 
 

@@ -359,3 +359,26 @@ def test_sky_window_lists_eight_of_nine_satellites_without_an_orbit(tmp_path):
     with pytest.raises(EphemerisError, match=rf"and 9 of the file have no valid orbit then "
                                              rf"\({listed}, …\); the records cover"):
         sky_window(eph, EnuFrame(float(lat), float(lon)), start, 60.0, 30.0, 5.0)
+
+
+def test_a_poor_sky_with_every_orbit_known_is_no_ephemeris_error(tmp_path):
+    """Four clustered satellites overhead at the start, setting through a 71° mask after
+    ~36 min; G05's orbit (toe 3 h later) starts 30 min into the window. Epochs with fewer
+    than 4 usable satellites come only after G05 has an orbit: a poor sky, returned for MHSS
+    to judge, not an ephemeris error (that is for epochs where satellites lack an orbit)."""
+    from stages.frames import EnuFrame, ecef_to_geodetic
+    from stages.sky import sky_window, utc_from_gps_seconds
+
+    lines = _header(2)
+    for k in range(1, 5):
+        lines += _record(2, f"G{k:02d}", dict(RECORD, m0=RECORD["m0"] + 0.001 * k))
+    lines += _record(2, "G05", dict(RECORD, toe=RECORD["toe"] + 3 * 3600.0))
+    eph = load_ephemeris(_write(tmp_path, "five.21n", lines))
+    start = utc_from_gps_seconds(np.array([eph.toe_gps_s.min() + 1800.0]))[0]
+    _, xyz = eph.positions_ecef(np.array([start]))
+    lat, lon, _ = ecef_to_geodetic(xyz[0, 0])  # under G01 at the start
+    sky = sky_window(eph, EnuFrame(float(lat), float(lon)), start, 3600.0, 180.0, 71.0)
+    n_usable = sky.usable.sum(1)
+    missing = ~np.isfinite(sky.xyz_m[..., 0]).all(1)
+    assert missing[:10].all() and not missing[10:].any()  # G05 from 30 min on
+    assert (n_usable[:13] == 4).all() and (n_usable[13:] == 0).all()

@@ -6,6 +6,7 @@ from stages.frames import C_M_S
 from stages.lte import (
     T_S_S,
     BaseStationError,
+    cn0_dbhz,
     discriminator,
     discriminator_bias_m,
     free_space_gain,
@@ -13,6 +14,7 @@ from stages.lte import (
     propagation_paths,
     read_base_stations,
     sigma_lte_m,
+    sigma_received_m,
 )
 from stages.materials import fresnel_coefficients, relative_permittivity
 from stages.scene import scene_from_footprints
@@ -270,20 +272,23 @@ def _ocid(radio, cell, lon, lat):
 
 def test_opencellid_rows_by_hand(tmp_path):
     """LTE rows only; cells at one position (to 1e-5°) are one site named by its first cell;
-    (0, 0) and out-of-range coordinates are bad rows (by line), ±90° and ±180° are not; the
-    format's missing height, power and frequency take the defaults (30 m, 46 dBm, 2.1 GHz)."""
-    rows = [_ocid("LTE", 1, 24.9400001, 60.1700001), _ocid("LTE", 2, 24.9400004, 60.1700004),
+    (0, 0), unreadable and out-of-range coordinates are bad rows (by line), ±90° and ±180° are
+    not; the format's missing height, power and frequency take the defaults (30 m, 46 dBm,
+    2.1 GHz)."""
+    rows = [_ocid("LTE", 1, 24.9400001, 60.1700001), _ocid("LTE", 2, 24.9400006, 60.1700006),
             _ocid("GSM", 3, 24.95, 60.18), _ocid("LTE", 4, 0, 0), _ocid("LTE", 5, 180, 90),
             _ocid("LTE", 6, -180, -90), _ocid("LTE", 7, 24.9400001, 60.1700201),
             _ocid("LTE", 8, 24.9400201, 60.1700001), _ocid("LTE", 9, 181, 10),
-            _ocid("LTE", 10, 10, -90.5), _ocid("LTE", 11, 0, 5), _ocid("LTE", 12, 5, 0)]
+            _ocid("LTE", 10, 10, -90.5), _ocid("LTE", 11, 0, 5), _ocid("LTE", 12, 5, 0),
+            _ocid("LTE", 13, 10, 90.5), _ocid("LTE", 14, -180.5, 10),
+            _ocid("LTE", 15, 24.9, "north")]
     p = tmp_path / "cells.csv"
     p.write_text("\n".join([OPENCELLID, *rows]) + "\n")
     bs = read_base_stations(p)
     assert bs.ids == ["244-91-100-1", "244-91-100-5", "244-91-100-6", "244-91-100-7",
                       "244-91-100-8", "244-91-100-11", "244-91-100-12"]
-    assert bs.counts == {"rows": 12, "bad_rows": [5, 10, 11], "lte_rows": 11, "sites": 7,
-                         "bad_rows_count": 3}
+    assert bs.counts == {"rows": 15, "bad_rows": [5, 10, 11, 14, 15, 16], "lte_rows": 14,
+                         "sites": 7, "bad_rows_count": 6}
     assert bs.lat_deg[0] == 60.1700001 and bs.lon_deg[0] == 24.9400001
     assert (bs.height_m == 30.0).all() and (bs.tx_power_dbm == 46.0).all()
     assert (bs.frequency_hz == 2.1e9).all()
@@ -451,3 +456,72 @@ def test_legs_clear_by_hand():
                                                                       True])
     assert legs_clear(scene, [], []).shape == (0,)
     assert legs_clear(scene, [a[:0]], [b[:0]]).shape == (0,)
+    short_a = np.array([[WALL_X - 0.4, 0.0, 1.5], [WALL_X - 0.8, 0.0, 1.5]])
+    short_b = short_a + [0.5, 0.0, 0.0]  # 0.5 m legs: into the wall at 0.4 m; 0.3 m short of it
+    np.testing.assert_array_equal(legs_clear(scene, [short_a], [short_b]), [False, True])
+    # legs ending 1 cm and 3 cm inside the wall (beside 500 m legs elsewhere): the 2 cm trim
+    # at each end absorbs the first, not the second
+    ends = np.array([[WALL_X + 0.01, 5.0, 10.0], [WALL_X + 0.03, 5.0, 10.0],
+                     [0.0, 500.0, 1.5], [0.0, -500.0, 1.5]])
+    np.testing.assert_array_equal(legs_clear(scene, [a], [ends]), [True, False, True, True])
+
+
+def test_wall_quads_map_wall_triangles_only_and_row_subsets():
+    """Each wall triangle maps to its quad (two triangles a quad, the box's 4 walls), every
+    roof, floor and ground triangle to −1; quads run p → q with the outward normal on their
+    right; a CSR subset of no rows is empty and integer."""
+    from stages.lte import WallQuads, subset_rows
+    from stages.scene import WALL
+
+    scene = scene_from_footprints([shapely.box(0, 0, 10, 20)], [15.0])
+    of_tri = WallQuads.from_scene(scene).of_triangle
+    assert (of_tri[scene.kind != WALL] == -1).all()
+    assert np.bincount(of_tri[scene.kind == WALL]).tolist() == [2, 2, 2, 2]
+    parts = scene_from_footprints([shapely.box(0, 0, 10, 10), shapely.box(0.3, 0.3, 10.3, 10.3)],
+                                  [10.0, 10.0])  # overlapping building parts, 0.3 m apart
+    quads = WallQuads.from_scene(parts)
+    d = quads.q - quads.p
+    assert len(quads) == 8  # each part keeps its own walls
+    np.testing.assert_allclose(quads.n, np.column_stack([d[:, 1], -d[:, 0]])
+                               / np.linalg.norm(d, axis=1)[:, None], atol=1e-12)  # n = (dy, −dx)
+    offsets, ids = subset_rows(np.array([0, 2, 3]), np.array([5, 6, 7]), np.zeros(0, int))
+    assert offsets.tolist() == [0] and ids.dtype == np.int64 and ids.shape == (0,)
+    offsets, ids = subset_rows(np.array([0, 2, 3]), np.array([5, 6, 7]), np.array([1, 0]))
+    assert offsets.tolist() == [0, 1, 3] and ids.tolist() == [7, 5, 6]
+
+
+def test_bias_of_random_path_sets_equals_a_dense_scan_of_the_batched_discriminator():
+    """300 random 3-path sets (echoes up to 2.5 T_s, any phase, stronger than the first too),
+    early-late half spacing 0.3 T_s: the bias is −c T_s × the − → + zero crossing of D(e)
+    nearest 0 found on a 0.001 T_s grid of the batched discriminator (NaN where none lies in
+    ±1.5 T_s), whatever the common scale of the gains; a set of zero gains has none."""
+    rng = np.random.default_rng(3)
+    n, xi = 300, 0.3
+    tau = np.sort(rng.uniform(0.0, 2.5, (n, 3)), 1)
+    tau[:, 0] = 0.0
+    alpha = rng.uniform(0.2, 3.0, (n, 3)) * np.exp(2j * np.pi * rng.uniform(size=(n, 3)))
+    alpha[:, 0] = 1.0
+    e = np.linspace(-1.5, 1.5, 3001)
+    d = discriminator(e[None], tau, alpha, xi=xi)  # [n, 3001]
+    np.testing.assert_allclose(d[7], discriminator(e, tau[7], alpha[7], xi=xi), rtol=1e-12)
+    want = np.full(n, np.nan)
+    for p in range(n):
+        s = np.flatnonzero((d[p, :-1] < 0) & (d[p, 1:] >= 0))
+        if len(s):
+            root = e[s] - (e[1] - e[0]) * d[p, s] / (d[p, s + 1] - d[p, s])
+            want[p] = root[np.argmin(np.abs(root))]
+    assert 0 < np.isnan(want).sum() < 20  # some sets have no stable root in the scan
+    scale = 3e-4 * np.exp(1j)
+    delays = np.vstack([tau * T_S_S, [[0.0, np.nan, np.nan]]])
+    gains = np.vstack([scale * alpha, [[0.0, 0.0, 0.0]]])
+    got = discriminator_bias_m(delays, gains, xi=xi)
+    np.testing.assert_allclose(got[:-1], -C_M_S * T_S_S * want, atol=C_M_S * T_S_S * 1e-5)
+    assert np.isnan(got[-1])
+
+
+def test_sigma_of_received_pairs_and_the_floor():
+    """Pairs count where received (0/1 flags as well as booleans) and their power is finite;
+    at a very high C/N0 the DLL term vanishes and σ is the floor."""
+    got = sigma_received_m([-80.0, -90.0, np.nan], [1, 0, 1])
+    assert got[0] == pytest.approx(float(sigma_lte_m(cn0_dbhz(-80.0)))) and np.isnan(got[1:]).all()
+    assert sigma_lte_m(150.0, floor_m=2.5) == pytest.approx(2.5, rel=1e-6)

@@ -1,6 +1,8 @@
 """Truth tests of the LTE channel beyond single specular bounces: wall–ground paths, UTD edge
 diffraction, polarimetric reflection, reciprocity, and over-rooftop multiple diffraction."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import shapely
@@ -9,6 +11,7 @@ from scipy.optimize import minimize_scalar
 from stages.frames import C_M_S
 from stages.lte import (
     SceneGeometry,
+    WallQuads,
     Wedges,
     bullington_loss_db,
     fresnel_parameter,
@@ -18,6 +21,8 @@ from stages.lte import (
     rooftop_paths,
     taut_string,
     utd_coefficients,
+    walls_lit_from,
+    walls_seen_from_points,
 )
 from stages.lte.diffraction import diffract_field
 from stages.lte.reference import wedge_scattered_field
@@ -163,6 +168,22 @@ def test_utd_equals_the_exact_wedge_series(phi_p_deg):
             exact = wedge_scattered_field(phi, phi_p, n, K * rho, hard)
             assert abs(utd - exact) <= 0.02 * abs(exact) + 1e-4, (phi_p_deg, np.degrees(phi))
 
+@pytest.mark.parametrize(("n", "phi_p_deg"), [(1.5, 5.0), (1.5, 265.0), (4 / 3, 30.0),
+                                              (4 / 3, 200.0)])
+def test_utd_equals_the_exact_series_at_grazing_incidence_and_on_an_obtuse_corner(n, phi_p_deg):
+    """A wave grazing either face of a 90° wedge (both faces' reflection terms near their
+    limits), and a 120° building corner (n = 4/3: 2nπN^± no longer a multiple of π): UTD
+    equals the exact series within 0.2 % every 4° around the wedge (0.07 % is the worst
+    seen), boundaries excepted."""
+    rho, phi_p = 8.0, np.radians(phi_p_deg)
+    phi = np.radians(np.arange(3.5, n * 180.0 - 2.0, 4.0))
+    d_s, d_h = utd_coefficients(phi, np.full_like(phi, phi_p), 1.0, n, rho, K,
+                                -1.0, 1.0, -1.0, 1.0)
+    for d, hard in ((d_s, False), (d_h, True)):
+        exact = np.array([wedge_scattered_field(p, phi_p, n, K * rho, hard) for p in phi])
+        utd = d * np.exp(-1j * K * rho) / np.sqrt(rho)
+        np.testing.assert_array_less(np.abs(utd - exact), 2e-3 * np.maximum(np.abs(exact), 1e-3))
+
 
 def test_utd_on_a_boundary_is_its_limit_not_zero():
     """Exactly on the 0-face reflection boundary the diffracted field is half the reflected
@@ -174,6 +195,31 @@ def test_utd_on_a_boundary_is_its_limit_not_zero():
         exact = wedge_scattered_field(phi, phi_p, n, K * rho, hard)
         assert abs(d) / np.sqrt(rho) == pytest.approx(0.5, rel=0.06)
         assert abs(exact) == pytest.approx(0.5, rel=0.06)
+
+# (φ′, boundary φ) of a 90° wedge: incident shadow boundaries φ = φ′ ± π (the terms t2, t1),
+# the 0-face reflection boundary φ = π − φ′ (t3), the n-face one φ = (2n − 1)π − φ′ (t4)
+BOUNDARIES_DEG = [(30.0, 210.0), (230.0, 50.0), (30.0, 150.0), (100.0, 260.0), (200.0, 160.0)]
+
+
+@pytest.mark.parametrize(("phi_p_deg", "boundary_deg"), BOUNDARIES_DEG)
+def test_utd_beside_and_on_every_boundary(phi_p_deg, boundary_deg):
+    """1° and 2° either side of each shadow and reflection boundary, where F(kLa) is in its
+    transition, the UTD field equals the exact series within 0.1 % (a^± picks the right N^±);
+    exactly on it, the limit from one side (about half the jump there), not the 0 of F(0)."""
+    rho, n, phi_p = 8.0, 1.5, np.radians(phi_p_deg)
+
+    def utd(off_deg):
+        d = utd_coefficients(np.radians(boundary_deg + off_deg), phi_p, 1.0, n, rho, K,
+                             -1.0, 1.0, -1.0, 1.0)
+        return np.array(d) * np.exp(-1j * K * rho) / np.sqrt(rho)
+
+    for off in (-2.0, -1.0, 1.0, 2.0):
+        exact = [wedge_scattered_field(np.radians(boundary_deg + off), phi_p, n, K * rho, hard)
+                 for hard in (False, True)]
+        np.testing.assert_array_less(np.abs(utd(off) - exact), 1e-3 * np.abs(exact))
+    on = utd(0.0)
+    assert ((0.4 < np.abs(on)) & (np.abs(on) < 0.6)).all()
+    assert min(np.abs(on - utd(side)).max() for side in (-1e-3, 1e-3)) < 0.01 * np.abs(on).min()
 
 
 def _square_wedge() -> Wedges:
@@ -190,6 +236,36 @@ def test_square_wedge_frame_is_consistent():
     np.testing.assert_allclose(np.cross(w.t0, w.n0), w.e)  # ê = t̂0 × n̂0
     tn = np.cos(1.5 * np.pi) * w.t0 + np.sin(1.5 * np.pi) * w.n0  # direction(nπ) = n-face
     np.testing.assert_allclose(tn, [[0.0, 0.0, -1.0]], atol=1e-12)
+
+@pytest.mark.parametrize("phi_p_deg", [30.0, 100.0])
+def test_oblique_incidence_is_the_exact_wedge_series_at_the_transverse_wavenumber(phi_p_deg):
+    """A plane wave at β0 = 53° to the edge of a perfectly conducting 90° wedge: the problem
+    separates, so the field along the edge (soft) and the magnetic field along it (hard) are
+    the exact 2D series at k sin β0, ρ = s sin β0, times the phase e^{−jk cos β0 z} along the
+    edge. Checks the 1/sin β0 of D, L = s sin²β0 and the edge-fixed unit vectors."""
+    w, idx = _square_wedge(), np.zeros(1, int)
+    cos_b, sin_b = 0.6, 0.8
+    phi_p, s, n = np.radians(phi_p_deg), 10.0, 1.5
+
+    def direction(phi):  # from the edge, on the Keller cone
+        return sin_b * (np.cos(phi) * w.t0[0] + np.sin(phi) * w.n0[0]) + cos_b * w.e[0]
+
+    k_in = -direction(phi_p) + 2 * cos_b * w.e[0]  # arrives from φ′, moving along +ê
+    e_inc = np.cross(k_in, [0.3, 0.5, 0.8]).astype(complex)
+    e_inc /= np.linalg.norm(e_inc)
+    pec = lambda c: (np.full(len(c), -1.0), np.full(len(c), 1.0))  # noqa: E731
+    for phi in np.radians(np.arange(15.0, 270.0, 10.0)):
+        k_out = direction(phi)
+        e_d = diffract_field(e_inc[None], k_in[None], k_out[None], w, idx, np.array([1e12]),
+                             np.array([s]), K, pec)[0] * np.exp(-1j * K * s) / np.sqrt(s)
+        along = np.exp(-1j * K * cos_b * s * cos_b)  # phase of the observer's z = s cos β0
+        for got, amp, hard in ((e_d @ w.e[0], e_inc @ w.e[0], False),
+                               (np.cross(k_out, e_d) @ w.e[0], np.cross(k_in, e_inc) @ w.e[0],
+                                True)):
+            exact = amp * along * wedge_scattered_field(phi, phi_p, n, K * sin_b * s * sin_b,
+                                                        hard)
+            assert abs(got - exact) <= 0.02 * abs(exact) + 1e-4 * abs(amp), (
+                phi_p_deg, np.degrees(phi), hard)
 
 
 @pytest.mark.parametrize("pol", [np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0])])
@@ -459,9 +535,17 @@ def test_wedges_of_a_box_an_l_and_a_raised_block():
         0, 0, 10, 20, 5.0, 15.0, base=True)
     rests = Wedges.from_scene(raised, rq.of_triangle, lambda xy: np.full(len(xy), 5.0))
     assert _wedge_set(rests) == _box_edges(0, 0, 10, 20, 5.0, 15.0)
+    stilts = scene_from_footprints([shapely.box(0, 0, 10, 20)], [15.0], base_m=[0.5])
+    assert _wedge_set(Wedges.from_scene(stilts, WallQuads.from_scene(stilts).of_triangle)) \
+        == _box_edges(0, 0, 10, 20, 0.5, 15.0, base=True)  # 0.5 m up: it does not rest
     flat = scene_from_footprints([], [])
     empty = Wedges.from_scene(flat, WallQuads.from_scene(flat).of_triangle)
     assert len(empty) == 0 and empty.quad_offsets.tolist() == [0]
+    kiosk = scene_from_footprints([shapely.box(0, 0, 0.5, 0.6)], [0.8])  # every edge < 1 m
+    small = Wedges.from_scene(kiosk, WallQuads.from_scene(kiosk).of_triangle)
+    assert _wedge_set(small) == _box_edges(0, 0, 0.5, 0.6, 0.0, 0.8)
+    for w in (small, Wedges.from_scene(scene, WallQuads.from_scene(scene).of_triangle)):
+        np.testing.assert_allclose(w.b_m - w.a_m, w.e * w.length_m[:, None], atol=1e-9)
 
 
 @pytest.mark.parametrize("x_rx", [360.0, 400.0])
@@ -521,3 +605,223 @@ def test_cot_f_on_a_boundary_is_the_limit_from_beside_it():
     eps = 1e-5
     near = _cot_f(np.array([np.pi + eps]), 2 * kl * n**2 * eps**2, n, kl)[0]
     assert near == pytest.approx(on, rel=1e-3)
+
+
+CANYON = [shapely.box(-150, 10, 150, 30), shapely.box(-150, -30, 150, -10)]
+
+
+def test_one_bounce_depth_is_the_two_bounce_channel_less_its_double_bounces():
+    """With ``max_reflections = 1`` a street canyon lit from outside gets exactly the paths of
+    ``max_reflections = 2`` with at most one bounce: D with a ground or wall bounce (DG, DW)
+    included, the lit walls found for them, and no WW, WG or GW."""
+    scene = scene_from_footprints(CANYON, [20.0, 25.0])
+    tx = np.array([-250.0, 0.0, 30.0])
+    rx = np.array([[0.0, 0.0, 1.5], [50.0, 5.0, 1.5], [100.0, -5.0, 1.5]])
+    one, two = (propagation_paths(scene, tx, rx, F_HZ, max_reflections=m) for m in (1, 2))
+    for p1, p2 in zip(one, two, strict=True):
+        bounces = np.array([sum(c in "WG" for c in label) for label in p2.label])
+        assert set(p1.label) >= {"DG", "DW"} and max(bounces) == 2
+        np.testing.assert_allclose(p1.delay_s, p2.delay_s[bounces <= 1], rtol=1e-12)
+        np.testing.assert_allclose(p1.gain, p2.gain[bounces <= 1], rtol=1e-9)
+
+
+def test_wall_edge_paths_only_with_a_bounce_allowed():
+    """The canyon's candidates: D alone without ``with_ground``, though walls and the lit set
+    are given; with it, GD/DG and WD/DW as well."""
+    from stages.lte.diffraction import diffraction_paths
+
+    scene = scene_from_footprints(CANYON, [20.0, 25.0])
+    geometry = SceneGeometry(scene)
+    tx, rx = np.array([-250.0, 0.0, 30.0]), np.array([[0.0, 0.0, 1.5], [50.0, 5.0, 1.5]])
+    args = (walls_seen_from_points(scene, geometry.quads, rx),)
+    extra = (geometry.ground.plane_under(rx[:, :2]), geometry.planes,
+             walls_lit_from(scene, geometry.quads, tx, 20_000))
+    labels = [{g.label[0] for g in diffraction_paths(tx, rx, geometry.wedges, *args, bounce,
+                                                      *extra) if len(g)}
+              for bounce in (False, True)]
+    assert labels[0] == {"D"} and labels[1] >= {"D", "DG", "DW"}
+
+
+def test_a_paths_gain_and_validation_points_follow_its_wedge_not_the_wedges_number():
+    """The canyon's diffracted paths (D, DG, DW) with the wedge table renumbered — the wedge of
+    the first D path becoming number 0 — have the same gains and the same validation points
+    (each moved off its own edge)."""
+    from stages.lte.channel import _validation_points, path_gain
+    from stages.lte.diffraction import diffraction_paths
+
+    scene = scene_from_footprints(CANYON, [20.0, 25.0])
+    geometry = SceneGeometry(scene)
+    tx, rx = np.array([-250.0, 0.0, 30.0]), np.array([[0.0, 0.0, 1.5], [50.0, 5.0, 1.5]])
+    groups = [g for g in diffraction_paths(
+        tx, rx, geometry.wedges, walls_seen_from_points(scene, geometry.quads, rx), True,
+        geometry.ground.plane_under(rx[:, :2]), geometry.planes,
+        walls_lit_from(scene, geometry.quads, tx, 20_000)) if len(g)]
+    assert {g.label[0] for g in groups} >= {"D", "DG", "DW"}
+    w = geometry.wedges
+    old_of_new = (np.arange(len(w)) + groups[0].wedge[0, 0]) % len(w)
+    new_of_old = np.argsort(old_of_new)
+    renumbered = replace(w, **{f: getattr(w, f)[old_of_new]
+                               for f in ("a_m", "b_m", "e", "t0", "n0", "nn", "n")},
+                         quad_wedges=new_of_old[w.quad_wedges])
+    for g in groups:
+        g2 = replace(g, wedge=np.where(g.wedge >= 0, new_of_old[np.maximum(g.wedge, 0)], -1))
+        np.testing.assert_allclose(path_gain(g2, F_HZ, renumbered), path_gain(g, F_HZ, w),
+                                   rtol=1e-12)
+        np.testing.assert_allclose(_validation_points(g2, renumbered),
+                                   _validation_points(g, w), atol=1e-12)
+    assert (groups[0].wedge[0, 0] != 0) and (new_of_old[groups[0].wedge[0, 0]] == 0)
+
+
+def _crosses_box(p, q, lo, hi) -> bool:
+    """Whether the segment p → q enters the box [lo, hi] shrunk by 1 mm (slab clipping)."""
+    lo, hi = np.asarray(lo) + 1e-3, np.asarray(hi) - 1e-3
+    d = q - p
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t0, t1 = (lo - p) / d, (hi - p) / d
+    inside = (p > lo) & (p < hi)
+    t_in = np.where(d == 0, np.where(inside, -np.inf, np.inf), np.minimum(t0, t1)).max()
+    t_out = np.where(d == 0, np.where(inside, np.inf, -np.inf), np.maximum(t0, t1)).min()
+    return bool(max(t_in, 0.0) < min(t_out, 1.0))
+
+
+def test_no_kept_path_runs_through_a_building():
+    """Behind the 20 m block of the deep-shadow test, a 30 m one hides the receiver from the
+    first block's edges, and a 55 m slab near the mast hides the second block's far roof edge
+    from the mast (that edge is still a candidate: the receiver sees its wall). Every kept
+    path, diffracted ones checked through their true edge points, stays outside all three
+    blocks by slab clipping of each leg: no first-order edge path survives."""
+    from stages.lte.diffraction import diffraction_paths
+
+    blocks = [((300, -300, 0), (320, 300, 20)), ((340, -300, 0), (360, 300, 30)),
+              ((150, -300, 0), (160, 300, 55))]
+    scene = scene_from_footprints([shapely.box(lo[0], lo[1], hi[0], hi[1]) for lo, hi in blocks],
+                                  [hi[2] for _, hi in blocks])
+    tx, rx = np.array([0.0, 0.0, 60.0]), np.array([[400.0, 0.0, 1.5]])
+    geometry = SceneGeometry(scene)
+    far_b = np.array([360.0, 0.0, 30.0])
+    candidates = diffraction_paths(tx, rx, geometry.wedges,
+                                   walls_seen_from_points(scene, geometry.quads, rx), False,
+                                   geometry.ground.plane_under(rx[:, :2]))[0]
+    assert np.isclose(candidates.points_m[:, 1], far_b, atol=1e-6).all(1).any()
+    assert _crosses_box(tx, far_b, *blocks[2])
+    without_slab = scene_from_footprints([shapely.box(300, -300, 320, 300),
+                                          shapely.box(340, -300, 360, 300)], [20.0, 30.0])
+    open_d = propagation_paths(without_slab, tx, rx, F_HZ)[0]
+    assert np.isclose(open_d.points_m[open_d.label == "D", 0], far_b, atol=1e-6).all(1).any()
+    paths = propagation_paths(scene, tx, rx, F_HZ, geometry=geometry)[0]
+    assert "D" not in paths.label  # the slab blocks it
+    for label, pts in zip(paths.label, paths.points_m, strict=True):
+        route = np.vstack([tx, pts[np.isfinite(pts[:, 0])], rx[0]])
+        for a, b in zip(route[:-1], route[1:], strict=True):
+            assert not any(_crosses_box(a, b, lo, hi) for lo, hi in blocks), label
+
+
+@pytest.mark.parametrize("order", ["reversed", "random", "roof edges first and last"])
+def test_wedges_do_not_depend_on_how_the_mesh_numbers_its_vertices(order):
+    """The box-and-L scene with its vertices renumbered (in the last case two roof edges are
+    the first and the last of the sorted edge list): the same wedges, with the same exterior
+    angles."""
+    scene = scene_from_footprints([shapely.box(0, 0, 10, 20), shapely.Polygon(
+        [(30, 0), (60, 0), (60, 10), (40, 10), (40, 30), (30, 30)])], [15.0, 9.0])
+    v = len(scene.vertices_m)
+    perm = (np.arange(v)[::-1] if order == "reversed"
+            else np.random.default_rng(2).permutation(v))  # new vertex i is old perm[i]
+    if order.startswith("roof"):
+        top = np.flatnonzero(np.isclose(scene.vertices_m[:, 2], 15.0))
+        (a, b), (c, d) = top[:2], top[2:4]  # consecutive roof corners: one roof edge each
+        rest = [i for i in range(v) if i not in (a, b, c, d)]
+        perm = np.array([a, b, *rest, c, d])
+    new_of_old = np.argsort(perm)
+    renumbered = replace(scene, vertices_m=scene.vertices_m[perm],
+                         triangles=new_of_old[scene.triangles].astype(np.int32), _raycasting=None)
+    want = Wedges.from_scene(scene, WallQuads.from_scene(scene).of_triangle)
+    got = Wedges.from_scene(renumbered, WallQuads.from_scene(renumbered).of_triangle)
+    assert _wedge_set(got) == _wedge_set(want) and len(got) == len(want) == 8 + 11
+    key = lambda w: np.lexsort(np.round(np.hstack([w.a_m + w.b_m, w.n[:, None]]), 6).T)  # noqa
+    np.testing.assert_allclose(got.n[key(got)], want.n[key(want)], atol=1e-12)
+
+
+def test_bisector_of_the_square_wedge_points_out_over_its_corner():
+    np.testing.assert_allclose(_square_wedge().bisector(np.zeros(1, int)),
+                               [[np.sqrt(0.5), 0.0, np.sqrt(0.5)]], atol=1e-12)
+
+
+def test_near_walls_and_wedges_and_csr_subsets_against_brute_force():
+    """Pairs whose bounding circles (base segment, edge in plan) are less than r apart, both
+    ways, against a double loop; r = 0 gives none; one wall with one edge is a pair; a CSR
+    row subset keeps, row by row, the ids asked for."""
+    from stages.lte.diffraction import _csr_subset, near_walls_and_wedges
+    from stages.lte.specular import Planes
+
+    scene = scene_from_footprints([shapely.box(0, 0, 10, 20), shapely.box(40, 0, 50, 10)],
+                                  [15.0, 9.0])
+    geometry = SceneGeometry(scene)
+    planes, w = geometry.planes, geometry.wedges
+    n_walls = len(w.quad_offsets) - 1
+    mid_q, half_q = 0.5 * (planes.p + planes.q), 0.5 * np.linalg.norm(planes.q - planes.p, axis=1)
+    mid_e = 0.5 * (w.a_m + w.b_m)[:, :2]
+    half_e = 0.5 * np.linalg.norm((w.b_m - w.a_m)[:, :2], axis=1)
+    for r in (0.0, 1.0, 25.0):
+        pairs = {(i, j) for i in range(n_walls) for j in range(len(w))
+                 if r > 0 and np.linalg.norm(mid_q[i] - mid_e[j]) - half_q[i] - half_e[j] < r}
+        wo, we, eo, ew = near_walls_and_wedges(planes, w, r)
+        assert len(wo) == n_walls + 1 and len(eo) == len(w) + 1
+        assert {(i, int(j)) for i in range(n_walls) for j in we[wo[i]:wo[i + 1]]} == pairs
+        assert {(int(i), j) for j in range(len(w)) for i in ew[eo[j]:eo[j + 1]]} == pairs
+        assert (len(pairs) > 0) == (r > 0)
+    quads = WallQuads(np.array([[0.0, 0.0]]), np.array([[10.0, 0.0]]), np.zeros(1),
+                      np.array([5.0]), np.array([[0.0, -1.0]]), np.zeros(1), np.zeros(0, int))
+    one = replace(_square_wedge(), quad_offsets=np.array([0, 1]), quad_wedges=np.array([0]))
+    assert [a.tolist() for a in near_walls_and_wedges(Planes.from_quads(quads), one, 200.0)] \
+        == [[0, 1], [0], [0, 1], [0]]
+    rng = np.random.default_rng(1)
+    counts = rng.integers(0, 5, 7)
+    offsets = np.concatenate([[0], np.cumsum(counts)])
+    ids, keep = rng.integers(0, 10, offsets[-1]), rng.uniform(size=10) < 0.5
+    got_offsets, got_ids = _csr_subset(offsets, ids, keep)
+    rows = [[i for i in ids[a:b] if keep[i]]
+            for a, b in zip(offsets[:-1], offsets[1:], strict=True)]
+    assert got_offsets.tolist() == [0, *np.cumsum([len(x) for x in rows]).tolist()]
+    assert got_ids.tolist() == [i for row in rows for i in row]
+
+
+def test_validation_points_move_each_edge_point_off_its_edge_and_nothing_else():
+    """A DW path over the square wedge: the diffraction point is tested 2 cm out along the
+    wedge's exterior bisector (1, 0, 1)/√2; transmitter, bounce point and receiver stay."""
+    from stages.lte.channel import _validation_points
+    from stages.lte.diffraction import VALIDATION_OFFSET_M
+    from stages.lte.paths import PathGroup
+
+    pts = np.array([[[-50.0, 0.0, 30.0], [0.0, 3.0, 0.0], [40.0, 5.0, -8.0], [20.0, 9.0, -19.0]]])
+    group = PathGroup(np.zeros(1, int), pts, np.full((1, 2, 3), np.nan), np.array([[0, -1]]),
+                      np.array(["DW"]))
+    want = pts.copy()
+    want[0, 1] += VALIDATION_OFFSET_M * np.array([1.0, 0.0, 1.0]) / np.sqrt(2.0)
+    np.testing.assert_allclose(_validation_points(group, _square_wedge()), want, atol=1e-12)
+
+
+def test_edge_then_ground_is_the_edge_path_to_the_receivers_image_times_the_tm_coefficient():
+    """A DG path in the plane across a long roof edge (vertical antennas): unfolded, it is the
+    D path to the receiver's image in the ground, and the field it carries lies in the plane
+    of incidence, so its amplitude is that D path's × |Γ_TM| of concrete at the bounce."""
+    from stages.lte.channel import path_gain
+    from stages.lte.diffraction import diffraction_paths
+    from stages.lte.paths import PathGroup
+
+    scene = scene_from_footprints([shapely.box(300, -300, 320, 300)], [20.0])
+    geometry = SceneGeometry(scene)
+    tx, rx = np.array([0.0, 0.0, 60.0]), np.array([[400.0, 0.0, 1.5]])
+    groups = diffraction_paths(tx, rx, geometry.wedges,
+                               walls_seen_from_points(scene, geometry.quads, rx), True,
+                               geometry.ground.plane_under(rx[:, :2]))
+    dg = next(g for g in groups if len(g) and g.label[0] == "DG")
+    far = np.flatnonzero(np.isclose(dg.points_m[:, 1, 0], 320.0))[0]  # over the far edge
+    dg = dg.subset([far])
+    image = rx * [1, 1, -1]
+    d = PathGroup(dg.node, np.stack([tx, dg.points_m[0, 1], image[0]])[None],
+                  np.full((1, 1, 3), np.nan), dg.wedge[:, :1], np.array(["D"]))
+    k = dg.points_m[0, 2] - dg.points_m[0, 1]
+    _, gamma_tm = fresnel_coefficients(np.array([abs(k[2]) / np.linalg.norm(k)]),
+                                       relative_permittivity(F_HZ))
+    assert abs(path_gain(dg, F_HZ, geometry.wedges)[0]) == pytest.approx(
+        abs(path_gain(d, F_HZ, geometry.wedges)[0]) * abs(gamma_tm[0]), rel=1e-9)

@@ -155,12 +155,14 @@ def test_roof_crossings_against_shapely():
     p = rng.uniform(-100, 100, (60, 2))
     q = p + rng.uniform(-30, 30, (60, 2))
     q[0] = p[0] + [0.03, 0.04]  # a 5 cm wall
+    p[1], q[1] = [0.5, -0.02], [0.5, 0.03]  # another, half a metre out: track 42 is 1 m long
     p[5] = [0.0, 0.0]  # wall 5 starts at the transmitter; track 41 runs along it
     quads = WallQuads(p, q, np.zeros(60), rng.uniform(5, 40, 60), np.zeros((60, 2)),
                       np.zeros(60), np.zeros(0, np.int64))
     roofs = RoofIndex(quads)
     tx = np.array([0.0, 0.0])
-    rx = np.vstack([rng.uniform(-150, 150, (40, 2)), p[0] + [0.035, -0.03], 2 * q[5]])
+    rx = np.vstack([rng.uniform(-150, 150, (40, 2)), p[0] + [0.035, -0.03], 2 * q[5],
+                    [1.0, 0.0]])
     got = sorted(zip(*(a.tolist() for a in roofs.crossings(tx, rx)), strict=True))
     want = []
     for k, r in enumerate(rx):
@@ -173,6 +175,7 @@ def test_roof_crossings_against_shapely():
     assert len(got) == len(want) > 50
     np.testing.assert_allclose(np.array(got), np.array(want), atol=1e-9)
     assert any(k == 40 for k, _, _ in got)  # the 5 cm wall is crossed
+    assert (42, 0.5, roofs.top_m[1]) in got  # and by a 1 m track (|u × v| = 0.05 m²)
     assert not any(k == 41 and top == roofs.top_m[5] for k, _, top in got)  # collinear: none
 
 
@@ -186,14 +189,15 @@ def test_roof_index_keeps_walls_standing_on_the_terrain_and_samples_its_profile(
 
     xs = ys = np.linspace(-1000, 1000, 11)
     v, tri = _grid_mesh(xs, ys, lambda x, y: 0.05 * x + 100.0)
-    houses = [shapely.box(200, -10, 220, 10), shapely.box(400, -10, 420, 10)]
-    scene = scene_from_footprints(houses, [140.0, 140.0], base_m=[110.0, 121.5],
+    houses = [shapely.box(200, -10, 220, 10), shapely.box(400, -10, 420, 10),
+              shapely.box(-320, -10, -300, 10)]
+    scene = scene_from_footprints(houses, [140.0, 140.0, 100.0], base_m=[110.0, 121.5, 84.0],
                                   terrain=(v, tri))
     ground = Ground(scene)
     roofs = RoofIndex(WallQuads.from_scene(scene), ground)
-    assert len(roofs.p) == 4 and (roofs.p[:, 0] <= 220).all()  # the raised house is left out
+    assert len(roofs.p) == 8 and (roofs.p[:, 0] <= 220).all()  # the raised house is left out
     flat = RoofIndex(WallQuads.from_scene(scene))
-    assert len(flat.p) == 0  # on flat ground z = 0 both houses stand off it
+    assert len(flat.p) == 0  # on flat ground z = 0 every house stands off it
     tx, rx = np.array([0.0, 0.0]), np.array([[250.0, 0.0], [0.0, -95.0], [20.0, 0.0]])
     k, t, z = roofs.terrain_profile(tx, rx)
     n = np.ceil(np.array([250.0, 95.0, 20.0]) / TERRAIN_PROFILE_STEP_M).astype(int) - 1
@@ -222,6 +226,12 @@ def test_bullington_with_the_profile_clear_of_the_line_and_the_knife_edge_floor(
     j = float(knife_edge_loss_db(nu.max()))
     want = j + (1 - np.exp(-j / 6)) * (10 + 0.02 * 5.0)
     assert bullington_loss_db(d, z, lam) == pytest.approx(want, rel=1e-12)
+    # two 5 m obstacles on a level 3 km link: the steepest slopes from either end meet at
+    # d_b = 1500 m, 7.5 m above the line (ITU-R P.526-15 §4.5.1)
+    d2, z2 = np.array([0.0, 1000.0, 2000.0, 3000.0]), np.array([30.0, 35.0, 35.0, 30.0])
+    j2 = float(knife_edge_loss_db(fresnel_parameter(7.5, 1500.0, 1500.0, lam)))
+    assert bullington_loss_db(d2, z2, lam) == pytest.approx(
+        j2 + (1 - np.exp(-j2 / 6)) * (10 + 0.02 * 3.0), rel=1e-12)
     low = knife_edge_loss_db(np.array([-0.79, -2.0]))
     assert low.dtype == float and (low == 0.0).all()
     assert taut_string(np.array([0.0, 1.0, 2.0, 3.0]), np.array([0.0, 1.0, 2.0, 0.0])).tolist() \
@@ -249,7 +259,8 @@ def test_ground_planes_under_points_on_a_terrace_and_off_the_terrain():
                                                                                True]
     assert ground.on_plane(pts[1:2], flat_n[:1], np.zeros(1)).tolist() == [False]
     level = Ground(scene_from_footprints([], []))
-    assert level.on_plane(pts, flat_n, np.zeros(3)).tolist() == [True, True, True]
+    on_level = level.on_plane(pts, flat_n, np.zeros(3))
+    assert on_level.dtype == bool and on_level.tolist() == [True, True, True]
 
 
 def test_te_basis_at_normal_incidence_is_a_unit_vector_across_the_ray():
@@ -269,3 +280,150 @@ def test_te_basis_at_normal_incidence_is_a_unit_vector_across_the_ray():
     want = np.cross(k[1:4], n[1:4])
     np.testing.assert_allclose(oblique, want / np.linalg.norm(want, axis=1, keepdims=True),
                                atol=1e-12)
+
+
+def test_a_lone_receivers_ground_bounce_off_its_facet_is_dropped():
+    """A receiver on the upper terrace of :func:`test_ground_planes_under_points_on_a_terrace…`
+    and a low mast on the lower one: the G bounce solved in the receiver's plane z = 10 m
+    falls over the ramp, where the ground is lower, so no kept ground bounce is off the
+    terrain (the receiver alone in its group: the check is per path)."""
+    xs, ys = np.array([-500.0, 0.0, 100.0, 500.0]), np.array([-500.0, 500.0])
+    z_of = lambda x, y: np.clip(x / 10.0, 0.0, 10.0)  # noqa: E731
+    v, tri = _grid_mesh(xs, ys, z_of)
+    tx, rx = np.array([-300.0, 0.0, 12.0]), np.array([[300.0, 0.0, 11.5]])
+    image = tx * [1, 1, -1] + [0, 0, 20.0]  # the mast imaged in z = 10
+    t = (10.0 - image[2]) / (rx[0, 2] - image[2])
+    assert 0.0 < image[0] + t * (rx[0, 0] - image[0]) < 100.0  # that bounce is over the ramp
+    paths = propagation_paths(_scene(v, tri), tx, rx, F_HZ, max_reflections=1, n_rays=2000)[0]
+    for label, pts in zip(paths.label, paths.points_m, strict=True):
+        for j in (j for j, letter in enumerate(label) if letter == "G"):
+            assert pts[j, 2] == pytest.approx(z_of(pts[j, 0], pts[j, 1]), abs=1e-6), label
+
+
+def test_plane_under_is_the_facet_under_each_point_on_curved_terrain():
+    """On a curved grid (no two facets coplanar) the plane under random points, facet 0's
+    corner among them, is the brute-force plane of the grid triangle containing the point."""
+    from stages.lte import Ground
+
+    xs, ys = np.linspace(-500, 500, 11), np.linspace(-500, 500, 9)
+    z_of = lambda x, y: 1e-4 * x**2 + 0.03 * y + 2e-5 * x * y  # noqa: E731
+    v, tri = _grid_mesh(xs, ys, z_of)
+    ground = Ground(_scene(v, tri))
+    xy = np.vstack([[[-480.0, -495.0], [-420.0, -480.0]],
+                    np.random.default_rng(5).uniform(-499, 499, (30, 2))])
+    normal, offset = ground.plane_under(xy)
+    for (x, y), n, c in zip(xy, normal, offset, strict=True):
+        want_n, want_c = _facet_plane(xs, ys, z_of, x, y)
+        np.testing.assert_allclose(n, want_n, atol=1e-12)
+        assert c == pytest.approx(want_c, abs=1e-9)
+
+
+def test_images_and_crossings_in_a_raised_plane():
+    """In the plane z = 10 m: the image of (1, 2, 13) is (1, 2, 7); the segment (0, 0, 20) →
+    (10, 0, 0) crosses it at (5, 0, 10)."""
+    from stages.lte.ground import crossing, mirror
+
+    n, c = np.array([[0.0, 0.0, 1.0]]), np.array([10.0])
+    np.testing.assert_allclose(mirror(np.array([[1.0, 2.0, 13.0]]), n, c), [[1.0, 2.0, 7.0]])
+    np.testing.assert_allclose(crossing(np.array([[0.0, 0.0, 20.0]]),
+                                        np.array([[10.0, 0.0, 0.0]]), n, c), [[5.0, 0.0, 10.0]])
+
+
+@pytest.mark.parametrize("slope", [0.0, 0.05])
+def test_houses_standing_on_raised_terrain_have_no_edges_at_their_foot(slope):
+    """A terrain at 100 m, level or on a 5 % ramp, with a house standing at its lowest ground:
+    its wedges are the 4 roof edges and the 4 vertical corners; the floor edges lie on the
+    ground (no diffraction there)."""
+    xs = ys = np.linspace(-500, 500, 5)
+    v, tri = _grid_mesh(xs, ys, lambda x, y: 100.0 + slope * x)
+    scene = scene_from_footprints([shapely.box(200, 0, 210, 20)], [115.0],
+                                  base_m=[100.0 + slope * 200], terrain=(v, tri))
+    wedges = SceneGeometry(scene).wedges
+    assert len(wedges) == 8
+    vertical = np.abs(wedges.e[:, 2]) > 0.99
+    assert vertical.sum() == 4
+    assert np.allclose(wedges.a_m[~vertical, 2], 115.0)
+
+
+def test_over_rooftop_paths_of_receivers_in_turn():
+    """Receivers around a 30 m mast: beyond one 20 m block (only its far roof edge on the taut
+    string: first-order UTD's case, no rooftop path unless asked), in the clear, and beyond a
+    26 m then a 20 m block (the far edges of both on the string: a DD path through them)."""
+    houses = [shapely.box(-60, -20, -50, 20), shapely.box(50, -20, 60, 20),
+              shapely.box(100, -20, 110, 20)]
+    scene = scene_from_footprints(houses, [20.0, 26.0, 20.0])
+    roofs = SceneGeometry(scene).roofs
+    tx = np.array([0.0, 0.0, 30.0])
+    rx = np.array([[-150.0, 0.0, 1.5], [0.0, 150.0, 1.5], [150.0, 0.0, 1.5]])
+    over = rooftop_paths(roofs, tx, rx, F_HZ)
+    assert over.node.tolist() == [2] and over.label.tolist() == ["DD"]
+    edges = np.array([[60.0, 0.0, 26.0], [110.0, 0.0, 20.0]])
+    np.testing.assert_allclose(over.points_m[0], edges, atol=1e-9)
+    route = np.vstack([tx, edges, rx[2]])
+    assert over.length_m[0] == pytest.approx(np.linalg.norm(np.diff(route, axis=0), axis=1).sum(),
+                                             abs=1e-9)
+    every = rooftop_paths(roofs, tx, rx, F_HZ, first_order=False)
+    assert every.node.tolist() == [0, 2] and every.label.tolist() == ["D", "DD"]
+    assert every.length_m[0] == pytest.approx(np.linalg.norm(tx - [-60, 0, 20])
+                                              + np.linalg.norm(rx[0] - [-60, 0, 20]), abs=1e-9)
+    assert len(rooftop_paths(roofs, tx, rx, F_HZ, max_diffractions=1).node) == 0
+
+
+def test_rooftop_paths_through_propagation_paths_threshold_polarisation_and_edge_count():
+    """The DD path of the three blocks above, through :func:`propagation_paths`: kept 0.1 dB
+    above the threshold, dropped 0.1 dB below it; with horizontal antennas at both ends its
+    amplitude is free space × the Bullington loss (φ̂ is the same at both ends of a path in one
+    vertical plane). Eight thin blocks whose corners lie on a parabola put 9 roof edges on the
+    string: none with the default ``max_diffractions`` (8), all nine with 9."""
+    from stages.lte import free_space_gain
+
+    houses = [shapely.box(-60, -20, -50, 20), shapely.box(50, -20, 60, 20),
+              shapely.box(100, -20, 110, 20)]
+    scene = scene_from_footprints(houses, [20.0, 26.0, 20.0])
+    tx, rx = np.array([0.0, 0.0, 30.0]), np.array([[150.0, 0.0, 1.5]])
+    every = propagation_paths(scene, tx, rx, F_HZ, threshold_db=-300.0)[0]
+    g = every.gain[every.label == "DD"][0]
+    power_db = 20 * np.log10(abs(g))
+    for shift, kept in ((-0.1, True), (0.1, False)):
+        got = propagation_paths(scene, tx, rx, F_HZ, threshold_db=power_db + shift)[0]
+        assert ("DD" in got.label) == kept
+    hh = propagation_paths(scene, tx, rx, F_HZ, threshold_db=-300.0, tx_polarization="H",
+                           rx_polarization="H")[0]
+    over = rooftop_paths(SceneGeometry(scene).roofs, tx, rx, F_HZ)
+    want = abs(free_space_gain(over.length_m[0], F_HZ)) * 10 ** (-over.loss_db[0] / 20)
+    assert abs(hh.gain[hh.label == "DD"][0]) == pytest.approx(want, rel=1e-9)
+    assert "DD" not in propagation_paths(scene, tx, rx, F_HZ, max_diffractions=1)[0].label
+
+    p = lambda x: 1.5 + 0.0015 * x * (320.0 - x)  # noqa: E731  (through tx and rx)
+    spans = [(20, 26), (55, 61), (90, 96), (125, 131), (157, 163), (189, 195), (224, 230),
+             (259, 265)]
+    corners = [20, 55, 90, 125, 157, 163, 195, 230, 265]  # rising: near; falling: far
+    tops = [p(a) if a < 160 else p(b) for a, b in spans]
+    scene = scene_from_footprints([shapely.box(a, -20, b, 20) for a, b in spans], tops)
+    tx, rx = np.array([0.0, 0.0, 1.5]), np.array([[320.0, 0.0, 1.5]])
+    assert not any(set(lb) == {"D"} and len(lb) > 1
+                   for lb in propagation_paths(scene, tx, rx, F_HZ)[0].label)
+    assert len(rooftop_paths(SceneGeometry(scene).roofs, tx, rx, F_HZ).node) == 0
+    nine = propagation_paths(scene, tx, rx, F_HZ, max_diffractions=9, threshold_db=-300.0)[0]
+    d9 = nine.points_m[list(nine.label).index("D" * 9)]
+    np.testing.assert_allclose(d9[:, 0], corners, atol=1e-9)
+    np.testing.assert_allclose(d9[:, 2], p(np.array(corners, float)), atol=1e-9)
+
+
+def test_a_single_roof_edge_over_sloping_terrain_is_left_to_first_order_diffraction():
+    """A 40 m deep house on a 1 % slope (a terrain sample falls under its roof, between its two
+    wall crossings): only its far roof edge is on the string, a building edge, so the rooftop
+    model leaves it to the first-order D path unless asked for every string."""
+    xs = ys = np.linspace(-1000, 1000, 11)
+    z_of = lambda x, y: 0.01 * x + 0 * y  # noqa: E731
+    v, tri = _grid_mesh(xs, ys, z_of)
+    scene = scene_from_footprints([shapely.box(100, -20, 140, 20)], [21.0], base_m=[1.0],
+                                  terrain=(v, tri))
+    roofs = SceneGeometry(scene).roofs
+    tx, rx = np.array([0.0, 0.0, 30.0]), np.array([[300.0, 0.0, z_of(300.0, 0.0) + 1.5]])
+    k, t, _ = roofs.terrain_profile(tx[:2], rx[:, :2])
+    assert ((100 < 300 * t) & (300 * t < 140)).any()  # a sample under the roof
+    assert len(rooftop_paths(roofs, tx, rx, F_HZ).node) == 0
+    every = rooftop_paths(roofs, tx, rx, F_HZ, first_order=False)
+    assert every.label.tolist() == ["D"]
+    np.testing.assert_allclose(every.points_m[0], [[140.0, 0.0, 21.0]], atol=1e-9)

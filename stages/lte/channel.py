@@ -42,7 +42,6 @@ class SceneGeometry:
     ``wall_edge_radius_m`` of each other (WD/DW candidates, :func:`near_walls_and_wedges`)."""
 
     def __init__(self, scene: Scene, wall_edge_radius_m: float = WALL_EDGE_RADIUS_M):
-        self.scene = scene
         self.ground = Ground(scene)
         self.quads = WallQuads.from_scene(scene)
         self.planes = Planes.from_quads(self.quads)
@@ -189,9 +188,9 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
         gain.append(g)
         label.append(group.label)
         points.append(group.points_m[:, 1:-1])
-    if diffraction:
+    if diffraction:  # (single building edges: the first-order D paths above)
         over = rooftop.rooftop_paths(geometry.roofs, tx, rx, frequency_hz, max_diffractions,
-                                     first_order=True, tx_polarization=tx_polarization,
+                                     tx_polarization=tx_polarization,
                                      rx_polarization=rx_polarization)
         strong = 20 * np.log10(np.maximum(np.abs(over.gain), 1e-300)) >= threshold_db
         node.append(over.node[strong])
