@@ -182,11 +182,16 @@ EQUIVALENT = [
 # some kills were recorded from targeted runs: the new truth tests (pytest -x) with the mutant
 # active, in a copy of mutmut's mutants/ tree, the kill written to its .meta (a failing test
 # kills a mutant however it is chosen). A full `make mutation` finds the same kills.
-TARGETED = ("the 2026-12-14 results hold 323 kills recorded that way: lte 317 (the new stations, "
-            "Friis, antenna-vector, channel-table, wedge, roof-index, Bullington, rooftop-gain, "
-            "deep-shadow edge-path, subcarrier-sum, Fibonacci-sphere, cot·F, terrace-ground, "
-            "TE-basis and legs-clear tests), route 2 (the HAL default's test, missing from "
-            "mutmut's map), sky 4 (the nine-gap message)")
+TARGETED = ("the results hold 429 kills recorded that way: on 2026-12-14 (01:40–04:00) lte 317 "
+            "(the new stations, Friis, antenna-vector, channel-table, wedge, roof-index, "
+            "Bullington, rooftop-gain, deep-shadow edge-path, subcarrier-sum, Fibonacci-sphere, "
+            "cot·F, terrace-ground, TE-basis and legs-clear tests), route 2 (the HAL default's "
+            "test, missing from mutmut's map), sky 4 (the nine-gap message); on 2026-12-14 "
+            "(04:10–05:00) lte 105 (the oblique-incidence, boundary, grazing and obtuse-corner "
+            "wedge-series tests, the batched-discriminator scan, rooftop strings in turn and "
+            "with 9 edges, ground planes and near pairs by brute force, wedges under vertex "
+            "renumbering, paths clear of buildings, DG as the image D path, validation points, "
+            "legs ending inside a wall) and sky 1 (the poor sky with every orbit known)")
 
 # Mutations equivalent in one function only (the same change elsewhere can matter): function
 # label (as in the results, "Class.method" for methods) → [(pattern, why)]

@@ -737,6 +737,7 @@ def test_wedges_do_not_depend_on_how_the_mesh_numbers_its_vertices(order):
     want = Wedges.from_scene(scene, WallQuads.from_scene(scene).of_triangle)
     got = Wedges.from_scene(renumbered, WallQuads.from_scene(renumbered).of_triangle)
     assert _wedge_set(got) == _wedge_set(want) and len(got) == len(want) == 8 + 11
+    np.testing.assert_allclose(got.b_m - got.a_m, got.e * got.length_m[:, None], atol=1e-9)
     key = lambda w: np.lexsort(np.round(np.hstack([w.a_m + w.b_m, w.n[:, None]]), 6).T)  # noqa
     np.testing.assert_allclose(got.n[key(got)], want.n[key(want)], atol=1e-12)
 
@@ -825,3 +826,36 @@ def test_edge_then_ground_is_the_edge_path_to_the_receivers_image_times_the_tm_c
                                        relative_permittivity(F_HZ))
     assert abs(path_gain(dg, F_HZ, geometry.wedges)[0]) == pytest.approx(
         abs(path_gain(d, F_HZ, geometry.wedges)[0]) * abs(gamma_tm[0]), rel=1e-9)
+
+
+def test_a_roof_edge_lit_through_its_roof_pairs_with_the_wall_across_the_street():
+    """A mast beyond one block of a canyon lights that block's roof but not its canyon-side
+    wall: the roof edge over that wall is lit all the same (:func:`lit_from`), so the DW path
+    over it and off the opposite wall is found, at the Fermat length through the edge to the
+    receiver's image in that wall (x = 10 m)."""
+    from stages.lte import lit_from
+
+    scene = scene_from_footprints([shapely.box(-25, -300, -10, 300),
+                                   shapely.box(10, -300, 25, 300)], [20.0, 24.0])
+    geometry = SceneGeometry(scene)
+    tx, rx = np.array([-100.0, 0.0, 60.0]), np.array([[0.0, 30.0, 1.5]])
+    walls, wedges = lit_from(scene, geometry, tx, 200_000)
+    np.testing.assert_array_equal(walls, walls_lit_from(scene, geometry.quads, tx, 200_000))
+    east_wall = np.flatnonzero(np.isclose(geometry.quads.p[:, 0], -10.0)
+                               & np.isclose(geometry.quads.q[:, 0], -10.0))
+    roof_edge = np.flatnonzero(np.isclose(geometry.wedges.a_m[:, 0], -10.0)
+                               & np.isclose(geometry.wedges.b_m[:, 0], -10.0)
+                               & np.isclose(geometry.wedges.a_m[:, 2], 20.0))
+    assert len(east_wall) == len(roof_edge) == 1 and east_wall[0] not in walls
+    assert roof_edge[0] in wedges
+    image = rx[0] * [-1, 1, 1] + [20.0, 0, 0]
+    best = minimize_scalar(lambda y: np.linalg.norm(tx - [-10, y, 20]) +
+                           np.linalg.norm(image - [-10, y, 20]), bounds=(-300, 300),
+                           method="bounded", options={"xatol": 1e-10})
+    paths = propagation_paths(scene, tx, rx, F_HZ, geometry=geometry)[0]
+    dw = (paths.label == "DW") & np.isclose(paths.points_m[:, 0, 0], -10.0)
+    assert dw.sum() == 1
+    assert paths.delay_s[dw][0] * C_M_S == pytest.approx(best.fun, abs=1e-6)
+    np.testing.assert_allclose(paths.points_m[dw][0, 0], [-10.0, best.x, 20.0], atol=1e-4)
+    walls_only = propagation_paths(scene, tx, rx, F_HZ, geometry=geometry, lit=walls)[0]
+    assert not ((walls_only.label == "DW") & np.isclose(walls_only.points_m[:, 0, 0], -10)).any()

@@ -401,8 +401,8 @@ def test_rooftop_paths_through_propagation_paths_threshold_polarisation_and_edge
     tops = [p(a) if a < 160 else p(b) for a, b in spans]
     scene = scene_from_footprints([shapely.box(a, -20, b, 20) for a, b in spans], tops)
     tx, rx = np.array([0.0, 0.0, 1.5]), np.array([[320.0, 0.0, 1.5]])
-    assert not any(set(lb) == {"D"} and len(lb) > 1
-                   for lb in propagation_paths(scene, tx, rx, F_HZ)[0].label)
+    assert not any(set(lb) == {"D"} and len(lb) > 1 for lb in propagation_paths(
+        scene, tx, rx, F_HZ, threshold_db=-300.0)[0].label)
     assert len(rooftop_paths(SceneGeometry(scene).roofs, tx, rx, F_HZ).node) == 0
     nine = propagation_paths(scene, tx, rx, F_HZ, max_diffractions=9, threshold_db=-300.0)[0]
     d9 = nine.points_m[list(nine.label).index("D" * 9)]

@@ -28,7 +28,8 @@ def trace_rows(scene, geometry: lte_mod.SceneGeometry, rx: np.ndarray, tx_enu: n
                lit_of=None) -> dict:
     """The channel table (:func:`stages.lte.channel_table`) of receivers ``rx`` [K, 3] against
     every base station in range, with the ``[lte]`` settings ``lte``; ``lit_of(j)`` gives
-    station j's lit walls when the caller caches them."""
+    station j's lit walls and wedges (:func:`stages.lte.lit_from`) when the caller caches
+    them."""
     seen = lte_mod.walls_seen_from_points(scene, geometry.quads, rx)
     traced = lte_mod.strongest_stations(rx, tx_enu, tx_power_dbm, lte["max_range_m"],
                                         lte["max_stations_per_node"])
@@ -39,13 +40,13 @@ def trace_rows(scene, geometry: lte_mod.SceneGeometry, rx: np.ndarray, tx_enu: n
         paths_by_bs.append(paths)
         if len(rows) == 0:
             continue
-        lit = (lit_of(j) if lit_of is not None else
-               lte_mod.walls_lit_from(scene, geometry.quads, tx_enu[j], lte["rays"]))
+        lit, lit_wedges = (lit_of(j) if lit_of is not None else
+                           lte_mod.lit_from(scene, geometry, tx_enu[j], lte["rays"]))
         found = lte_mod.propagation_paths(
             scene, tx_enu[j], rx[rows], frequency_hz[j], lte["max_reflections"],
             lte["path_loss_threshold_db"], lte["rays"], geometry,
             lte_mod.subset_rows(*seen, rows), lit, lte["diffraction"], lte["max_diffractions"],
-            lte["tx_polarization"], lte["rx_polarization"])
+            lte["tx_polarization"], lte["rx_polarization"], lit_wedges)
         for r, path in zip(rows, found, strict=True):
             paths[r] = path
     table = lte_mod.channel_table(paths_by_bs, rx, tx_enu, tx_power_dbm, MAX_PATHS)
@@ -66,8 +67,7 @@ def _chunk(i0: int, i1: int, zarr_path: str, scene_dir: str, nodes_dir: str,
     table = trace_rows(scene, geometry, rx, tx_enu, tx_power_dbm, frequency_hz, lte,
                        lambda j: worker_cached(
                            ("lit", scene_dir, tuple(tx_enu[j]), lte["rays"]),
-                           lambda: lte_mod.walls_lit_from(scene, geometry.quads, tx_enu[j],
-                                                          lte["rays"])))
+                           lambda: lte_mod.lit_from(scene, geometry, tx_enu[j], lte["rays"])))
     traced = table.pop("pairs_traced")
     root = zarr.open_group(zarr_path, mode="r+")
     for name, arr in table.items():

@@ -16,7 +16,13 @@ A package split by concern (DESIGN.md §3 "lte"):
   pipeline).
 """
 
-from stages.lte.channel import SceneGeometry, channel_table, path_gain, propagation_paths
+from stages.lte.channel import (
+    SceneGeometry,
+    channel_table,
+    lit_from,
+    path_gain,
+    propagation_paths,
+)
 from stages.lte.diffraction import Wedges, transition_function, utd_coefficients
 from stages.lte.discriminator import (
     N_SUBCARRIERS,
@@ -54,6 +60,7 @@ from stages.lte.walls import (
     fibonacci_sphere,
     legs_clear,
     subset_rows,
+    triangles_lit_from,
     walls_lit_from,
     walls_seen_from_points,
 )
@@ -63,11 +70,12 @@ __all__ = [
     "Paths",
     "RoofIndex", "SceneGeometry", "WallQuads", "Wedges", "antenna_vector", "channel_table",
     "cn0_dbhz", "bullington_loss_db", "discriminator", "discriminator_bias_m", "fibonacci_sphere",
-    "free_space_gain", "fresnel_parameter", "knife_edge_loss_db", "legs_clear",
+    "free_space_gain", "fresnel_parameter", "knife_edge_loss_db", "legs_clear", "lit_from",
     "multipath_error_envelope", "path_gain", "propagation_paths", "read_base_stations",
     "strongest_stations",
     "reflect_field", "rooftop_paths", "sigma_lte_m", "sigma_received_m", "in_range_rows",
     "place_in_frame", "subset_rows", "taut_string",
-    "tracking_error_ts", "transition_function", "utd_coefficients", "walls_lit_from",
+    "tracking_error_ts", "transition_function", "triangles_lit_from", "utd_coefficients",
+    "walls_lit_from",
     "walls_seen_from_points",
 ]

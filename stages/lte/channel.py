@@ -31,7 +31,7 @@ from stages.lte.ground import Ground
 from stages.lte.paths import PathGroup, Paths
 from stages.lte.polarization import antenna_vector, reflect_field
 from stages.lte.specular import Planes, specular_paths
-from stages.lte.walls import WallQuads, legs_clear, walls_lit_from, walls_seen_from_points
+from stages.lte.walls import WallQuads, legs_clear, triangles_lit_from, walls_seen_from_points
 from stages.materials import fresnel_coefficients, relative_permittivity
 from stages.scene import Scene
 
@@ -48,6 +48,22 @@ class SceneGeometry:
         self.wedges = Wedges.from_scene(scene, self.quads.of_triangle, self.ground.height_m)
         self.roofs = rooftop.RoofIndex(self.quads, None if self.ground.is_flat else self.ground)
         self.near = near_walls_and_wedges(self.planes, self.wedges, wall_edge_radius_m)
+
+
+def lit_from(scene: Scene, geometry: SceneGeometry, tx_m: np.ndarray, n_rays: int
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """What a transmitter lights, from one cast of ``n_rays`` rays over its sphere
+    (:func:`stages.lte.walls.triangles_lit_from`).
+
+    Returns
+    -------
+    (walls, wedges) : tuple of ndarray of int
+        The wall quads hit, and the wedges with a lit face: a roof edge is lit through its
+        roof where its own wall faces away from the transmitter.
+    """
+    tri = triangles_lit_from(scene, tx_m, n_rays)
+    q = geometry.quads.of_triangle[tri]
+    return np.unique(q[q >= 0]), geometry.wedges.on_triangles(tri)
 
 
 def path_gain(group: PathGroup, frequency_hz: float, wedges: Wedges | None,
@@ -133,7 +149,8 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
                       geometry: SceneGeometry | None = None, seen=None,
                       lit: np.ndarray | None = None, diffraction: bool = True,
                       max_diffractions: int = 8, tx_polarization: str = "V",
-                      rx_polarization: str = "V") -> list[Paths]:
+                      rx_polarization: str = "V",
+                      lit_wedges: np.ndarray | None = None) -> list[Paths]:
     """Propagation paths from one transmitter [3] to N receivers [N, 3], first arrival first.
 
     Parameters
@@ -145,13 +162,15 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
     threshold_db : paths with power gain |gain|² under this (dB) are dropped.
     n_rays : rays the transmitter shoots to find the walls it lights.
     geometry, seen, lit : :class:`SceneGeometry`, the receivers' seen walls
-        (:func:`walls_seen_from_points`) and the transmitter's lit walls
-        (:func:`walls_lit_from`), when the caller reuses them.
+        (:func:`walls_seen_from_points`) and the transmitter's lit walls (:func:`lit_from`),
+        when the caller reuses them.
     diffraction : first-order edge diffraction (D; GD, DG, WD and DW when ``max_reflections``
         ≥ 1 — one bounce with the diffraction stays within the two-interaction depth) and
         over-rooftop multiple diffraction.
     max_diffractions : most roof edges of an over-rooftop path (:mod:`stages.lte.rooftop`).
     tx_polarization, rx_polarization : ``"V"`` or ``"H"`` (isotropic patterns).
+    lit_wedges : the wedges the transmitter lights (:func:`lit_from`), with ``lit``; without
+        them only the lit walls' own wedges count as lit.
 
     Returns
     -------
@@ -162,14 +181,14 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
     geometry = SceneGeometry(scene) if geometry is None else geometry
     seen = walls_seen_from_points(scene, geometry.quads, rx) if seen is None else seen
     if lit is None and (max_reflections >= 2 or (diffraction and max_reflections >= 1)):
-        lit = walls_lit_from(scene, geometry.quads, tx, n_rays)
+        lit, lit_wedges = lit_from(scene, geometry, tx, n_rays)
     planes_rx = geometry.ground.plane_under(rx[:, :2])
     groups = specular_paths(tx, rx, geometry.planes, seen,
                             np.zeros(0, np.int64) if lit is None else lit, max_reflections,
                             planes_rx)
     if diffraction:
         groups += diffraction_paths(tx, rx, geometry.wedges, seen, max_reflections >= 1,
-                                    planes_rx, geometry.planes, lit, geometry.near)
+                                    planes_rx, geometry.planes, lit, geometry.near, lit_wedges)
     node, length, gain, label, points = [], [], [], [], []
     n_max = 2
     for group in groups:

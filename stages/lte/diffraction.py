@@ -43,8 +43,9 @@ WALL_EDGE_RADIUS_M = 60.0
 class Wedges:
     """Diffracting edges of a scene: ``a_m``, ``b_m`` [E, 3] end points (a → b along ê),
     ``e``, ``t0``, ``n0``, ``nn`` [E, 3] edge direction, 0-face tangent and normal, n-face
-    normal, ``n`` [E] exterior angle / π, and the CSR
-    ``quad_offsets`` [Q+1], ``quad_wedges`` of the wedges on each wall quad."""
+    normal, ``n`` [E] exterior angle / π, the CSR ``quad_offsets`` [Q+1], ``quad_wedges`` of
+    the wedges on each wall quad, and ``faces`` [E, 2] the mesh triangles of the 0- and n-face
+    (None for a wedge built by hand)."""
 
     a_m: np.ndarray
     b_m: np.ndarray
@@ -55,6 +56,7 @@ class Wedges:
     n: np.ndarray
     quad_offsets: np.ndarray
     quad_wedges: np.ndarray
+    faces: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.n)
@@ -131,7 +133,13 @@ class Wedges:
         pairs = np.unique(pairs, axis=0)
         n_quads = int(wall_of_triangle.max(initial=-1)) + 1
         offsets = np.searchsorted(pairs[:, 0], np.arange(n_quads + 1)).astype(np.int64)
-        return cls(a, b, e, ta, na, nb, n, offsets, pairs[:, 1].astype(np.int64))
+        return cls(a, b, e, ta, na, nb, n, offsets, pairs[:, 1].astype(np.int64),
+                   np.column_stack([fa, fb]))
+
+    def on_triangles(self, triangles: np.ndarray) -> np.ndarray:
+        """Ids of the wedges with a face among mesh ``triangles`` (e.g. those a transmitter
+        lights: a roof edge is lit through its roof even where its wall faces away)."""
+        return np.flatnonzero(np.isin(self.faces, triangles).any(1))
 
     def phi(self, idx: np.ndarray, direction: np.ndarray) -> np.ndarray:
         """Angle φ ∈ [0, 2π) of directions [M, 3] (from the edge) around wedges ``idx`` [M]."""
@@ -406,8 +414,9 @@ def _wall_edge_kernel(tx, rx, offsets, seen, lit, lit_wedge, near_off, near_wedg
     and DW (tx → edge → wall → rx, rx imaged in the wall). Candidate (wall, edge) pairs of
     receiver k: the wall and the edge's wall both seen by the receiver and lit by the
     transmitter; or, for pairs in the near relation (``near_*`` CSRs, wall → wedges and
-    wedge → walls), the physical need of each order: DW's edge on a lit wall and its wall
-    seen, WD's wall lit and its edge on a wall the receiver sees. Returns (wall first, node,
+    wedge → walls), the physical need of each order: DW's edge lit (``lit_wedge``: on a lit
+    wall or a lit roof) and its wall seen, WD's wall lit and its edge on a wall the receiver
+    sees. Returns (wall first, node,
     wall, wedge, Q [3] on the wall, D [3] on the edge)."""
     n_walls = len(q_off) - 1
     wedge_stamp = np.full(len(length), -1, np.int64)
@@ -520,7 +529,8 @@ def near_walls_and_wedges(planes: Planes, wedges: Wedges, radius_m: float
 def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
                       with_ground: bool, ground: tuple[np.ndarray, np.ndarray],
                       planes: Planes | None = None, lit: np.ndarray | None = None,
-                      near: tuple | None = None) -> list[PathGroup]:
+                      near: tuple | None = None,
+                      lit_wedges: np.ndarray | None = None) -> list[PathGroup]:
     """Candidate first-order diffracted paths (not yet checked for occlusion).
 
     D and, with ``with_ground``, GD (ground bounce before the edge) and DG (after it); ground
@@ -557,6 +567,9 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
         receiver's candidates, and WD and DW need them.
     near : tuple, optional
         :func:`near_walls_and_wedges` of the scene (default: at ``WALL_EDGE_RADIUS_M``).
+    lit_wedges : ndarray of int, optional
+        Wedges the transmitter lights besides those of the ``lit`` walls (:func:`lit_from`:
+        roof edges lit through their roofs).
 
     Returns
     -------
@@ -569,11 +582,12 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
     arrays = (wedges.quad_offsets, wedges.quad_wedges, wedges.a_m, wedges.e, wedges.length_m,
               wedges.n0, wedges.nn)
     edge_offsets, edge_walls, edge_arrays = offsets, seen_ids, arrays
-    if lit is not None:  # the lit walls' wedges as one more "wall" every receiver sees
+    if lit is not None:  # the lit wedges as one more "wall" every receiver sees
         lit = np.asarray(lit, np.int64)
         first, count = wedges.quad_offsets[lit], np.diff(wedges.quad_offsets)[lit]
-        lit_wedges = np.unique(wedges.quad_wedges[np.repeat(first - np.cumsum(count) + count,
-                                                            count) + np.arange(count.sum())])
+        lit_wedges = np.union1d(wedges.quad_wedges[np.repeat(first - np.cumsum(count) + count,
+                                                             count) + np.arange(count.sum())],
+                                [] if lit_wedges is None else lit_wedges).astype(np.int64)
         pseudo = len(wedges.quad_offsets) - 1
         edge_walls = np.insert(seen_ids, offsets[1:], pseudo)
         edge_offsets = offsets + np.arange(len(offsets))

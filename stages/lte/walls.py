@@ -77,16 +77,22 @@ def fibonacci_sphere(n: int) -> np.ndarray:
     return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
 
 
-def _first_hit_quads(scene: Scene, quads: WallQuads, origins: np.ndarray,
-                     directions: np.ndarray) -> np.ndarray:
+def _first_hit_triangles(scene: Scene, origins: np.ndarray, directions: np.ndarray
+                         ) -> np.ndarray:
+    """The mesh triangle each ray [R] hits first (−1: none)."""
     import open3d as o3d
 
     rays = np.empty((len(origins), 6), dtype=np.float32)
     rays[:, :3], rays[:, 3:] = scene.local(origins), directions
     hit = scene.raycasting.cast_rays(o3d.core.Tensor.from_numpy(rays))
-    t = hit["t_hit"].numpy()
-    prim = np.where(np.isfinite(t), hit["primitive_ids"].numpy(), 0).astype(np.int64)
-    return np.where(np.isfinite(t), quads.of_triangle[prim], -1)
+    return np.where(np.isfinite(hit["t_hit"].numpy()),
+                    hit["primitive_ids"].numpy().astype(np.int64), -1)
+
+
+def _first_hit_quads(scene: Scene, quads: WallQuads, origins: np.ndarray,
+                     directions: np.ndarray) -> np.ndarray:
+    tri = _first_hit_triangles(scene, origins, directions)
+    return np.where(tri >= 0, quads.of_triangle[np.maximum(tri, 0)], -1)
 
 
 def walls_seen_from_points(scene: Scene, quads: WallQuads, points_m: np.ndarray,
@@ -144,9 +150,16 @@ def walls_lit_from(scene: Scene, quads: WallQuads, tx_m: np.ndarray, n_rays: int
     ndarray of int
         Quad ids, unique.
     """
-    dirs = fibonacci_sphere(n_rays)
-    q = _first_hit_quads(scene, quads, np.repeat(tx_m[None], n_rays, 0), dirs)
+    q = quads.of_triangle[triangles_lit_from(scene, tx_m, n_rays)]
     return np.unique(q[q >= 0])
+
+
+def triangles_lit_from(scene: Scene, tx_m: np.ndarray, n_rays: int) -> np.ndarray:
+    """Mesh triangles a transmitter illuminates (walls, roofs, ground): first hits of rays over
+    its sphere (:func:`fibonacci_sphere`), unique ids."""
+    tri = _first_hit_triangles(scene, np.repeat(np.asarray(tx_m, float)[None], n_rays, 0),
+                               fibonacci_sphere(n_rays))
+    return np.unique(tri[tri >= 0])
 
 
 def legs_clear(scene: Scene, starts: list[np.ndarray], ends: list[np.ndarray]) -> np.ndarray:
