@@ -191,7 +191,9 @@ TARGETED = ("the results hold 429 kills recorded that way: on 2026-12-14 (01:40�
             "wedge-series tests, the batched-discriminator scan, rooftop strings in turn and "
             "with 9 edges, ground planes and near pairs by brute force, wedges under vertex "
             "renumbering, paths clear of buildings, DG as the image D path, validation points, "
-            "legs ending inside a wall) and sky 1 (the poor sky with every orbit known)")
+            "legs ending inside a wall; 23 of them, in functions changed afterwards, were "
+            "redone by mutmut's own rerun of those functions) and sky 1 (the poor sky with "
+            "every orbit known)")
 
 # Mutations equivalent in one function only (the same change elsewhere can matter): function
 # label (as in the results, "Class.method" for methods) → [(pattern, why)]
@@ -491,11 +493,12 @@ EQUIVALENT_IN = {
         (re.compile(r"z0, z1\]\), 4\)"),
          "a quad's two triangles share their corner vertices: their keys are equal at any "
          "number of decimals")],
+    "walls._first_hit_triangles": [
+        (re.compile(r"astype\(np\.int64\), -2\)"),
+         "any negative id marks a miss: every reader keeps ids ≥ 0")],
     "walls._first_hit_quads": [
-        (re.compile(r'numpy\(\), 1\)\.astype'),
-         "the primitive of a missed ray is a placeholder: the next line maps misses to −1"),
-        (re.compile(r"quads\.of_triangle\[prim\], -2\)"),
-         "any negative id marks a miss: both callers keep q ≥ 0")],
+        (re.compile(r"np\.append\(quads\.of_triangle, -2\)"),
+         "any negative id marks a miss or a non-wall: every caller keeps q ≥ 0")],
     "polarization._unit": [(re.compile(r"axis=\+1, keepdims"),
                             "its only input is [M, 3]: axis +1 is axis −1")],
     "ground.Ground.__init__": [

@@ -525,3 +525,40 @@ def test_sigma_of_received_pairs_and_the_floor():
     got = sigma_received_m([-80.0, -90.0, np.nan], [1, 0, 1])
     assert got[0] == pytest.approx(float(sigma_lte_m(cn0_dbhz(-80.0)))) and np.isnan(got[1:]).all()
     assert sigma_lte_m(150.0, floor_m=2.5) == pytest.approx(2.5, rel=1e-6)
+
+
+@pytest.mark.parametrize("tx", [[-100.0, 10.0, 30.0], [110.0, 10.0, 30.0], [5.0, -100.0, 30.0]])
+def test_what_a_mast_beside_a_box_lights(tx):
+    """A 30 m mast 100 m off one side of a 15 m box: its rays first hit the ground, the roof
+    and the one wall facing it (none of them goes on into the empty sky as a hit); lit wedges
+    are the 4 roof edges and that wall's 2 corners (a face of each is lit); a receiver at the
+    mast's foot sees that wall alone."""
+    from stages.lte import (
+        SceneGeometry,
+        WallQuads,
+        lit_from,
+        triangles_lit_from,
+        walls_lit_from,
+        walls_seen_from_points,
+    )
+    from stages.scene import GROUND, ROOF
+
+    scene = scene_from_footprints([shapely.box(0, 0, 10, 20)], [15.0])
+    quads, tx = WallQuads.from_scene(scene), np.array(tx)
+    facing = np.flatnonzero(np.einsum("ij,ij->i", quads.n, tx[:2] - 0.5 * (quads.p + quads.q))
+                            > 0)
+    assert len(facing) == 1
+    want = np.flatnonzero(np.isin(scene.kind, [GROUND, ROOF]) | (quads.of_triangle == facing[0]))
+    np.testing.assert_array_equal(triangles_lit_from(scene, tx, 20_000), want)
+    geometry = SceneGeometry(scene)
+    walls, wedges = lit_from(scene, geometry, tx, 20_000)
+    np.testing.assert_array_equal(walls, facing)
+    np.testing.assert_array_equal(walls_lit_from(scene, quads, tx, 20_000), facing)
+    offsets, seen = walls_seen_from_points(scene, quads, np.array([[tx[0], tx[1], 1.5]]))
+    np.testing.assert_array_equal(seen, facing)  # from the mast's foot: the same wall
+    w = geometry.wedges
+    roof = np.isclose(w.a_m[:, 2], 15.0) & np.isclose(w.b_m[:, 2], 15.0)
+    seg = shapely.LineString([quads.p[facing[0]], quads.q[facing[0]]])
+    corner = ~roof & np.array([seg.distance(shapely.Point(a[:2])) < 1e-9 for a in w.a_m])
+    np.testing.assert_array_equal(wedges, np.flatnonzero(roof | corner))
+    assert roof.sum() == 4 and corner.sum() == 2

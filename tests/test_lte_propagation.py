@@ -128,6 +128,9 @@ def test_edges_of_lit_walls_are_candidates_when_the_receiver_sees_no_wall():
                            method="bounded", options={"xatol": 1e-10}).fun
     assert corner.sum() == 1
     assert d.length_m[corner][0] == pytest.approx(best, abs=1e-6)
+    w = geometry.wedges
+    own = {int(x) for q in lit for x in w.quad_wedges[w.quad_offsets[q]:w.quad_offsets[q + 1]]}
+    assert set(d.wedge[:, 0].tolist()) <= own  # only the lit wall's edges are candidates
 
 
 def _half_plane_ratio_db(h_m: float, d1: float = 500.0, d2: float = 500.0):

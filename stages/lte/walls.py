@@ -91,8 +91,9 @@ def _first_hit_triangles(scene: Scene, origins: np.ndarray, directions: np.ndarr
 
 def _first_hit_quads(scene: Scene, quads: WallQuads, origins: np.ndarray,
                      directions: np.ndarray) -> np.ndarray:
-    tri = _first_hit_triangles(scene, origins, directions)
-    return np.where(tri >= 0, quads.of_triangle[np.maximum(tri, 0)], -1)
+    """The wall quad each ray [R] hits first (−1: none, or not a wall): a miss (−1) reads the
+    −1 appended to the triangle → quad map."""
+    return np.append(quads.of_triangle, -1)[_first_hit_triangles(scene, origins, directions)]
 
 
 def walls_seen_from_points(scene: Scene, quads: WallQuads, points_m: np.ndarray,
