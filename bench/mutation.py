@@ -182,7 +182,7 @@ EQUIVALENT = [
 # some kills were recorded from targeted runs: the new truth tests (pytest -x) with the mutant
 # active, in a copy of mutmut's mutants/ tree, the kill written to its .meta (a failing test
 # kills a mutant however it is chosen). A full `make mutation` finds the same kills.
-TARGETED = ("the results hold 429 kills recorded that way: on 2026-12-14 (01:40–04:00) lte 317 "
+TARGETED = ("the results hold 433 kills recorded that way: on 2026-12-14 (01:40–04:00) lte 317 "
             "(the new stations, Friis, antenna-vector, channel-table, wedge, roof-index, "
             "Bullington, rooftop-gain, deep-shadow edge-path, subcarrier-sum, Fibonacci-sphere, "
             "cot·F, terrace-ground, TE-basis and legs-clear tests), route 2 (the HAL default's "
@@ -192,8 +192,9 @@ TARGETED = ("the results hold 429 kills recorded that way: on 2026-12-14 (01:40�
             "with 9 edges, ground planes and near pairs by brute force, wedges under vertex "
             "renumbering, paths clear of buildings, DG as the image D path, validation points, "
             "legs ending inside a wall; 23 of them, in functions changed afterwards, were "
-            "redone by mutmut's own rerun of those functions) and sky 1 (the poor sky with "
-            "every orbit known)")
+            "redone by mutmut's own rerun of those functions), sky 1 (the poor sky with "
+            "every orbit known), and at 06:10 lte 4 (WallQuads.walls_of, new in a review "
+            "and not yet in mutmut's test map)")
 
 # Mutations equivalent in one function only (the same change elsewhere can matter): function
 # label (as in the results, "Class.method" for methods) → [(pattern, why)]
@@ -207,6 +208,10 @@ PLANES = ("the wall planes are recomputed from the same scene instead of passed 
           "slower")
 CHUNKS = ("another chunking (or chunks that overlap and are recomputed) gives the same values "
           "(test_compute_of_no_nodes_and_of_chunks)")
+GROUP_ARRAYS = ("np.full of −1 is int64 and a label (two letters at most) fits any string "
+                "dtype without the dtype; any negative wedge number marks a reflection "
+                "(readers test wedge ≥ 0)")
+NEGATIVE_ID = "any negative id marks a miss or a non-wall: every reader keeps ids ≥ 0"
 COMPLEX = ("path amplitudes enter products with the complex subcarrier sums: real or complex "
            "input, the same values")
 EQUIVALENT_IN = {
@@ -457,15 +462,10 @@ EQUIVALENT_IN = {
         (re.compile(r"np\.zeros\(\(m, 1\), np\.int64\)"),
          "the direct path (k = 0) has no interaction: its normals are never read"),
         (re.compile(r'dtype=None\) if k else|letters\], \) if k else|np\.full\(\(m, k\), -1, '
-                    r'(None|)\)|np\.full\(\(m, k\), -2, '),
-         "np.full of −1 is int64 and the labels (two letters at most) fit any string dtype "
-         "without the dtype; any negative wedge number marks a reflection (readers test "
-         "wedge ≥ 0)")],
+                    r'(None|)\)|np\.full\(\(m, k\), -2, '), GROUP_ARRAYS)],
     "diffraction._diffracted_group": [
         (re.compile(r"np\.full\(\(m, nk\), (-1, (None|)|-2, np\.int64)\)|"
-                    r"np\.full\(m, label, (dtype=None|)\)"),
-         "np.full of −1 is int64 and a label (two letters) fits any string dtype without the "
-         "dtype; any negative wedge number marks a reflection (readers test wedge ≥ 0)")],
+                    r"np\.full\(m, label, (dtype=None|)\)"), GROUP_ARRAYS)],
     "diffraction._csr_subset": [
         (re.compile(r"np\.cumsum\(counts\)\]\)\.astype\(None\)"),
          "the cumulative sum of bincount's int64 counts is int64 already")],
@@ -493,12 +493,9 @@ EQUIVALENT_IN = {
         (re.compile(r"z0, z1\]\), 4\)"),
          "a quad's two triangles share their corner vertices: their keys are equal at any "
          "number of decimals")],
-    "walls._first_hit_triangles": [
-        (re.compile(r"astype\(np\.int64\), -2\)"),
-         "any negative id marks a miss: every reader keeps ids ≥ 0")],
-    "walls._first_hit_quads": [
-        (re.compile(r"np\.append\(quads\.of_triangle, -2\)"),
-         "any negative id marks a miss or a non-wall: every caller keeps q ≥ 0")],
+    "walls._first_hit_triangles": [(re.compile(r"astype\(np\.int64\), -2\)"), NEGATIVE_ID)],
+    "walls._first_hit_quads": [(re.compile(r"np\.append\(quads\.of_triangle, -2\)"),
+                                NEGATIVE_ID)],
     "polarization._unit": [(re.compile(r"axis=\+1, keepdims"),
                             "its only input is [M, 3]: axis +1 is axis −1")],
     "ground.Ground.__init__": [

@@ -10,12 +10,15 @@ from scipy.optimize import minimize_scalar
 
 from stages.frames import C_M_S
 from stages.lte import (
+    PathGroup,
     SceneGeometry,
     WallQuads,
     Wedges,
     bullington_loss_db,
     fresnel_parameter,
     knife_edge_loss_db,
+    lit_from,
+    path_gain,
     propagation_paths,
     reflect_field,
     rooftop_paths,
@@ -24,8 +27,16 @@ from stages.lte import (
     walls_lit_from,
     walls_seen_from_points,
 )
-from stages.lte.diffraction import diffract_field
+from stages.lte.channel import _validation_points
+from stages.lte.diffraction import (
+    VALIDATION_OFFSET_M,
+    _csr_subset,
+    diffract_field,
+    diffraction_paths,
+    near_walls_and_wedges,
+)
 from stages.lte.reference import wedge_scattered_field
+from stages.lte.specular import Planes
 from stages.materials import fresnel_coefficients, relative_permittivity
 from stages.scene import scene_from_footprints
 
@@ -112,8 +123,6 @@ def test_wall_and_edge_paths_follow_fermat_through_the_image(label):
 def test_edges_of_lit_walls_are_candidates_when_the_receiver_sees_no_wall():
     """A receiver whose wall fan saw nothing still gets the diffraction around the corner of a
     wall the transmitter lights, at the Fermat length through that vertical edge."""
-    from stages.lte.diffraction import diffraction_paths
-
     scene = scene_from_footprints([shapely.box(-100, 0, 100, 10)], [20.0])
     geometry = SceneGeometry(scene)
     tx, rx = np.array([0.0, -60.0, 25.0]), np.array([[140.0, 30.0, 1.5]])
@@ -443,8 +452,6 @@ def test_two_equal_screens_lie_in_the_epstein_peterson_deygout_bracket():
 def test_near_walls_and_wedges_equals_brute_force():
     """The wall–wedge relation against every pair by its definition (plan gap between the
     bounding circles of the wall base and the edge below the radius); both CSRs one relation."""
-    from stages.lte.diffraction import near_walls_and_wedges
-
     boxes = [shapely.box(x, y, x + 12, y + 8) for x in range(0, 120, 30) for y in (0, 40)]
     geometry = SceneGeometry(scene_from_footprints(boxes, [10.0 + 2 * k for k in range(8)]))
     planes, wedges = geometry.planes, geometry.wedges
@@ -631,8 +638,6 @@ def test_one_bounce_depth_is_the_two_bounce_channel_less_its_double_bounces():
 def test_wall_edge_paths_only_with_a_bounce_allowed():
     """The canyon's candidates: D alone without ``with_ground``, though walls and the lit set
     are given; with it, GD/DG and WD/DW as well."""
-    from stages.lte.diffraction import diffraction_paths
-
     scene = scene_from_footprints(CANYON, [20.0, 25.0])
     geometry = SceneGeometry(scene)
     tx, rx = np.array([-250.0, 0.0, 30.0]), np.array([[0.0, 0.0, 1.5], [50.0, 5.0, 1.5]])
@@ -649,9 +654,6 @@ def test_a_paths_gain_and_validation_points_follow_its_wedge_not_the_wedges_numb
     """The canyon's diffracted paths (D, DG, DW) with the wedge table renumbered — the wedge of
     the first D path becoming number 0 — have the same gains and the same validation points
     (each moved off its own edge)."""
-    from stages.lte.channel import _validation_points, path_gain
-    from stages.lte.diffraction import diffraction_paths
-
     scene = scene_from_footprints(CANYON, [20.0, 25.0])
     geometry = SceneGeometry(scene)
     tx, rx = np.array([-250.0, 0.0, 30.0]), np.array([[0.0, 0.0, 1.5], [50.0, 5.0, 1.5]])
@@ -693,8 +695,6 @@ def test_no_kept_path_runs_through_a_building():
     from the mast (that edge is still a candidate: the receiver sees its wall). Every kept
     path, diffracted ones checked through their true edge points, stays outside all three
     blocks by slab clipping of each leg: no first-order edge path survives."""
-    from stages.lte.diffraction import diffraction_paths
-
     blocks = [((300, -300, 0), (320, 300, 20)), ((340, -300, 0), (360, 300, 30)),
               ((150, -300, 0), (160, 300, 55))]
     scene = scene_from_footprints([shapely.box(lo[0], lo[1], hi[0], hi[1]) for lo, hi in blocks],
@@ -754,9 +754,6 @@ def test_near_walls_and_wedges_and_csr_subsets_against_brute_force():
     """Pairs whose bounding circles (base segment, edge in plan) are less than r apart, both
     ways, against a double loop; r = 0 gives none; one wall with one edge is a pair; a CSR
     row subset keeps, row by row, the ids asked for."""
-    from stages.lte.diffraction import _csr_subset, near_walls_and_wedges
-    from stages.lte.specular import Planes
-
     scene = scene_from_footprints([shapely.box(0, 0, 10, 20), shapely.box(40, 0, 50, 10)],
                                   [15.0, 9.0])
     geometry = SceneGeometry(scene)
@@ -792,10 +789,6 @@ def test_near_walls_and_wedges_and_csr_subsets_against_brute_force():
 def test_validation_points_move_each_edge_point_off_its_edge_and_nothing_else():
     """A DW path over the square wedge: the diffraction point is tested 2 cm out along the
     wedge's exterior bisector (1, 0, 1)/√2; transmitter, bounce point and receiver stay."""
-    from stages.lte.channel import _validation_points
-    from stages.lte.diffraction import VALIDATION_OFFSET_M
-    from stages.lte.paths import PathGroup
-
     pts = np.array([[[-50.0, 0.0, 30.0], [0.0, 3.0, 0.0], [40.0, 5.0, -8.0], [20.0, 9.0, -19.0]]])
     group = PathGroup(np.zeros(1, int), pts, np.full((1, 2, 3), np.nan), np.array([[0, -1]]),
                       np.array(["DW"]))
@@ -808,10 +801,6 @@ def test_edge_then_ground_is_the_edge_path_to_the_receivers_image_times_the_tm_c
     """A DG path in the plane across a long roof edge (vertical antennas): unfolded, it is the
     D path to the receiver's image in the ground, and the field it carries lies in the plane
     of incidence, so its amplitude is that D path's × |Γ_TM| of concrete at the bounce."""
-    from stages.lte.channel import path_gain
-    from stages.lte.diffraction import diffraction_paths
-    from stages.lte.paths import PathGroup
-
     scene = scene_from_footprints([shapely.box(300, -300, 320, 300)], [20.0])
     geometry = SceneGeometry(scene)
     tx, rx = np.array([0.0, 0.0, 60.0]), np.array([[400.0, 0.0, 1.5]])
@@ -836,8 +825,6 @@ def test_a_roof_edge_lit_through_its_roof_pairs_with_the_wall_across_the_street(
     wall: the roof edge over that wall is lit all the same (:func:`lit_from`), so the DW path
     over it and off the opposite wall is found, at the Fermat length through the edge to the
     receiver's image in that wall (x = 10 m)."""
-    from stages.lte import lit_from
-
     scene = scene_from_footprints([shapely.box(-25, -300, -10, 300),
                                    shapely.box(10, -300, 25, 300)], [20.0, 24.0])
     geometry = SceneGeometry(scene)

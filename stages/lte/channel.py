@@ -62,8 +62,7 @@ def lit_from(scene: Scene, geometry: SceneGeometry, tx_m: np.ndarray, n_rays: in
         roof where its own wall faces away from the transmitter.
     """
     tri = triangles_lit_from(scene, tx_m, n_rays)
-    q = geometry.quads.of_triangle[tri]
-    return np.unique(q[q >= 0]), geometry.wedges.on_triangles(tri)
+    return geometry.quads.walls_of(tri), geometry.wedges.on_triangles(tri)
 
 
 def path_gain(group: PathGroup, frequency_hz: float, wedges: Wedges | None,

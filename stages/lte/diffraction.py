@@ -416,8 +416,7 @@ def _wall_edge_kernel(tx, rx, offsets, seen, lit, lit_wedge, near_off, near_wedg
     transmitter; or, for pairs in the near relation (``near_*`` CSRs, wall → wedges and
     wedge → walls), the physical need of each order: DW's edge lit (``lit_wedge``: on a lit
     wall or a lit roof) and its wall seen, WD's wall lit and its edge on a wall the receiver
-    sees. Returns (wall first, node,
-    wall, wedge, Q [3] on the wall, D [3] on the edge)."""
+    sees. Returns (wall first, node, wall, wedge, Q [3] on the wall, D [3] on the edge)."""
     n_walls = len(q_off) - 1
     wedge_stamp = np.full(len(length), -1, np.int64)
     wall_stamp = np.full(n_walls, -1, np.int64)

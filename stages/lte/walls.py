@@ -54,6 +54,11 @@ class WallQuads:
     def __len__(self) -> int:
         return len(self.z0)
 
+    def walls_of(self, triangles: np.ndarray) -> np.ndarray:
+        """The distinct quads (sorted ids) that mesh ``triangles`` belong to; others skipped."""
+        q = self.of_triangle[triangles]
+        return np.unique(q[q >= 0])
+
     def arrays(self):
         """(p, q, z0, z1, n, offset): the arrays the Numba kernels take."""
         return (self.p, self.q, self.z0, self.z1, self.n, self.offset)
@@ -151,8 +156,7 @@ def walls_lit_from(scene: Scene, quads: WallQuads, tx_m: np.ndarray, n_rays: int
     ndarray of int
         Quad ids, unique.
     """
-    q = quads.of_triangle[triangles_lit_from(scene, tx_m, n_rays)]
-    return np.unique(q[q >= 0])
+    return quads.walls_of(triangles_lit_from(scene, tx_m, n_rays))
 
 
 def triangles_lit_from(scene: Scene, tx_m: np.ndarray, n_rays: int) -> np.ndarray:
