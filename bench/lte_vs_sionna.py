@@ -12,12 +12,16 @@ the path matching; they are counted separately.
 A third check takes the UTD coefficient itself to an exact truth: a perfectly conducting 90°
 roof edge (``pec_wedge``), where the eigenfunction series of the wedge
 (:mod:`stages.lte.reference`) gives the diffracted field; the project's coefficient and Sionna
-RT's (ITU metal) are both compared with it, per polarisation.
+RT's (ITU metal) are both compared with it, per polarisation. :func:`sionna_arrangement`
+models how Sionna RT 2.2 combines the same four UTD terms; the project's paths are also
+weighted with it (``with_sionna_arrangement``), to tell a difference of coefficient from a
+difference of geometry.
 """
 
 from __future__ import annotations
 
 import collections
+import contextlib
 import os
 import subprocess
 import sys
@@ -30,7 +34,14 @@ import shapely
 
 from bench.common import write
 from stages.frames import C_M_S
-from stages.lte import propagation_paths, utd_coefficients
+from stages.lte import (
+    SceneGeometry,
+    lit_from,
+    propagation_paths,
+    utd_coefficients,
+    utd_terms,
+    walls_seen_from_points,
+)
 from stages.lte.reference import wedge_scattered_field
 from stages.scene import scene_from_footprints
 
@@ -160,7 +171,59 @@ def _first_arrivals(ours, ours_weak, s_rx, s_len, s_lab, s_all_rx, s_all_len, tx
     return counts
 
 
-def _compare(ours, theirs, n_rx: int, tx, rx, polys, heights, ours_weak) -> dict:
+def _wall_edge_rules(scene, geometry: SceneGeometry, tx, rx):
+    """Why the project forms no candidate for a Sionna WD/DW path: its vertices mapped onto the
+    project's wall (plane within 1 cm, inside the quad) and wedge (edge segment within 1 cm),
+    then the candidate rules of :func:`stages.lte.diffraction.diffraction_paths` checked in
+    turn (last wall seen by the receiver, first interaction lit, the pair in sight or both on
+    seen and lit walls). Returns ``classify(rx index, label, points [2, 3]) -> reason``."""
+    quads, wedges = geometry.quads, geometry.wedges
+    seen_off, seen_ids = walls_seen_from_points(scene, quads, rx)
+    lit_walls, lit_wedges = lit_from(scene, geometry, tx, 200_000)
+    of_wall = [wedges.quad_wedges[wedges.quad_offsets[i]:wedges.quad_offsets[i + 1]]
+               for i in range(len(quads))]
+    lit_wedge = set(lit_wedges.tolist()).union(*(of_wall[i].tolist() for i in lit_walls))
+    near_off, near_wedges = geometry.near[:2]
+
+    def wall_at(x):
+        s = ((x[:2] - quads.p) * (quads.q - quads.p)).sum(1) / ((quads.q - quads.p) ** 2).sum(1)
+        on = (np.abs((x[:2] * quads.n).sum(1) - quads.offset) < 0.01) & (s > -1e-3) \
+            & (s < 1 + 1e-3) & (x[2] > quads.z0 - 0.01) & (x[2] < quads.z1 + 0.01)
+        return np.flatnonzero(on)
+
+    def wedge_at(x):
+        u = np.clip(((x - wedges.a_m) * wedges.e).sum(1), 0, wedges.length_m)
+        return np.flatnonzero(np.linalg.norm(wedges.a_m + u[:, None] * wedges.e - x, axis=1)
+                              < 0.01)
+
+    def classify(r: int, label: str, points: np.ndarray) -> str:
+        wall_pt, edge_pt = (points[1], points[0]) if label == "DW" else points
+        walls, edges = wall_at(wall_pt), wedge_at(edge_pt)
+        if not len(walls) or not len(edges):
+            return "vertex_not_on_a_project_wall_or_edge"
+        seen = set(seen_ids[seen_off[r]:seen_off[r + 1]].tolist())
+        on_seen = set().union(*(of_wall[i].tolist() for i in seen))
+        on_seen_lit = set().union(*(of_wall[i].tolist() for i in seen if i in lit_walls))
+        lit_set = set(lit_walls.tolist())
+        for i in walls:
+            for w in edges:
+                paired = w in near_wedges[near_off[i]:near_off[i + 1]] \
+                    or (i in seen and i in lit_set and w in on_seen_lit)
+                if label == "DW":
+                    steps = (("wall_not_seen_by_receiver", i in seen),
+                             ("edge_not_lit", w in lit_wedge))
+                else:
+                    steps = (("wall_not_lit", i in lit_set),
+                             ("edge_not_on_a_wall_the_receiver_sees", w in on_seen))
+                for reason, ok in (*steps, ("pair_neither_in_sight_nor_seen_and_lit", paired)):
+                    if not ok:
+                        return reason
+        return "candidate_formed_but_not_kept"
+
+    return classify
+
+
+def _compare(ours, theirs, n_rx: int, tx, rx, polys, heights, ours_weak, classify=None) -> dict:
     strong = 20 * np.log10(np.maximum(np.abs(theirs["gain"]), 1e-300)) >= THRESHOLD_DB
     s_rx, s_len = theirs["rx"][strong], theirs["delay_s"][strong] * C_M_S
     s_db = 20 * np.log10(np.abs(theirs["gain"][strong]))
@@ -190,6 +253,8 @@ def _compare(ours, theirs, n_rx: int, tx, rx, polys, heights, ours_weak) -> dict
             rows[kind].append((True, 20 * np.log10(abs(gain)) - s_db[best]))
     first = _first_arrivals(ours, ours_weak, s_rx, s_len, s_lab, all_rx, all_len, tx, rx,
                             prisms)
+    weak_too = np.array([_has_length(ours_weak[r].delay_s * C_M_S, length) for r, length
+                         in zip(s_rx[~found_theirs], s_len[~found_theirs], strict=True)], bool)
     ours_rx = np.array([len(p.delay_s) > 0 for p in ours])
     theirs_rx = np.isin(np.arange(n_rx), s_rx)
     total_db = []
@@ -229,11 +294,18 @@ def _compare(ours, theirs, n_rx: int, tx, rx, polys, heights, ours_weak) -> dict
            if len(s_rx) else None,
            "sionna_missed_by_label": {lab: int(((s_lab == lab) & ~found_theirs).sum())
                                       for lab in np.unique(s_lab)},
-           "sionna_missed_found_by_project_below_threshold": int(sum(
-               _has_length(ours_weak[r].delay_s * C_M_S, length)
-               for r, length in zip(s_rx[~found_theirs], s_len[~found_theirs], strict=True))),
+           "sionna_missed_found_by_project_below_threshold": int(weak_too.sum()),
+           "sionna_paths_formed_by_project_fraction":  # at any power: what pruning keeps
+           float((found_theirs.sum() + weak_too.sum()) / len(s_rx)) if len(s_rx) else None,
            "over_rooftop_paths_project": int(sum((np.char.count(p.label.astype(str), "D") > 1
                                                   ).sum() for p in ours))}
+    if classify is not None:  # the WD/DW the project lacks at any power: which rule lost them
+        why = collections.defaultdict(collections.Counter)
+        s_pts = theirs["points"][strong]
+        lost = np.flatnonzero(~found_theirs)[~weak_too]
+        for j in lost[np.isin(s_lab[lost], ["WD", "DW"])]:
+            why[str(s_lab[j])][classify(int(s_rx[j]), str(s_lab[j]), s_pts[j])] += 1
+        out["sionna_missed_wall_edge_why"] = {lab: dict(c) for lab, c in why.items()}
     for kind, tol in (("specular", 1.0), ("diffracted", 2.0)):
         ok = np.array([m for m, _ in rows[kind]], bool)
         diff = np.array([d for m, d in rows[kind] if m])
@@ -257,6 +329,38 @@ def _sionna(scene, tx, rx, **case) -> dict:
         return dict(np.load(d / "sionna.npz"))
 
 
+def sionna_arrangement(phi, phi_prime, sin_beta0, n, distance_l_m, wavenumber: float,
+                       r0_soft, r0_hard, rn_soft, rn_hard) -> tuple[np.ndarray, np.ndarray]:
+    """A scalar model of Sionna RT 2.2's UTD coefficient (``RadioMaterial._diffraction_matrix``),
+    with :func:`stages.lte.utd_coefficients`' signature, for this bench only: each face's
+    reflection coefficient weights the *difference* of one incident-boundary and one
+    reflection-boundary term, D = −Γ_0 (t1 − t3) − Γ_n (t2 − t4) (:func:`stages.lte.utd_terms`),
+    and a face the source does not light takes Γ = +1 for both polarisations (Sionna: R_n = −I
+    when nπ > π + φ′). Kouyoumjian–Pathak's is D = t1 + t2 + Γ_0 t3 + Γ_n t4: the two agree for
+    the soft case of a perfect conductor (Γ = −1) and not for the hard one (Γ = +1), where
+    this arrangement gives the soft coefficient. Not modelled: Sionna's rotation of the face
+    matrices into the plane of incidence at oblique incidence, and its n-face Fresnel
+    coefficient at the incident ray's angle (here the diffracted ray's, as Luebbers)."""
+    t1, t2, t3, t4 = utd_terms(phi, phi_prime, sin_beta0, n, distance_l_m, wavenumber)
+    phi_p, n = np.asarray(phi_prime, float), np.asarray(n, float)
+    lit_0, lit_n = np.sin(phi_p) > 0, np.sin(n * np.pi - phi_p) > 0
+    return tuple(-np.where(lit_0, r0, 1.0) * (t1 - t3) - np.where(lit_n, rn, 1.0) * (t2 - t4)
+                 for r0, rn in ((r0_soft, rn_soft), (r0_hard, rn_hard)))
+
+
+@contextlib.contextmanager
+def _with_sionna_arrangement():
+    """The project's channel traced with :func:`sionna_arrangement` as its UTD coefficient."""
+    import stages.lte.diffraction as diffraction
+
+    original = diffraction.utd_coefficients
+    diffraction.utd_coefficients = sionna_arrangement
+    try:
+        yield
+    finally:
+        diffraction.utd_coefficients = original
+
+
 def _pec_wedge() -> dict:
     """A perfectly conducting 90° roof edge (100 m slab, ITU metal in Sionna): a source 2 km
     away 10° above the roof plane, receivers 30 m from the edge in the plane across it, every
@@ -273,11 +377,12 @@ def _pec_wedge() -> dict:
     k, wavelength = 2 * np.pi * F_HZ / C_M_S, C_M_S / F_HZ
     spread = wavelength / (4 * np.pi) / np.sqrt(rho * s_prime * (rho + s_prime))
     dist_l = rho * s_prime / (rho + s_prime)
-    d_s, d_h = utd_coefficients(phis, np.full_like(phis, phi_p), 1.0, n, dist_l, k,
-                                -1.0, 1.0, -1.0, 1.0)
+    pec = (np.full_like(phis, phi_p), 1.0, n, dist_l, k, -1.0, 1.0, -1.0, 1.0)
+    d_s, d_h = utd_coefficients(phis, *pec)
+    m_s, m_h = sionna_arrangement(phis, *pec)
     length = s_prime + rho
     out = {"phi_deg": np.degrees(phis).round(1).tolist()}
-    for pol, hard, d in (("V", True, d_h), ("H", False, d_s)):
+    for pol, hard, d, model in (("V", True, d_h, m_h), ("H", False, d_s, m_s)):
         exact = [abs(wedge_scattered_field(p, phi_p, n, k * rho, hard)) * np.sqrt(rho)
                  * spread for p in phis]
         theirs = _sionna(scene, tx, rx, material="metal", polarization=pol)
@@ -289,16 +394,21 @@ def _pec_wedge() -> dict:
                 sionna[i] = 20 * np.log10(np.abs(theirs["gain"][c[0]]))
         out[pol] = {"exact_db": np.round(20 * np.log10(exact), 2).tolist(),
                     "project_db": np.round(20 * np.log10(np.abs(d) * spread), 2).tolist(),
+                    "sionna_arrangement_db": np.round(20 * np.log10(np.abs(model) * spread),
+                                                      2).tolist(),
                     "sionna_db": np.round(sionna, 2).tolist()}
     for pol, other in (("V", "H"), ("H", "V")):
         e, o = np.array(out[pol]["exact_db"]), np.array(out[other]["exact_db"])
         p, t = np.array(out[pol]["project_db"]), np.array(out[pol]["sionna_db"])
+        a = np.array(out[pol]["sionna_arrangement_db"])
         on = np.isin(np.degrees(phis).round(), [170.0, 190.0])  # π − φ' and π + φ'
         out[pol].update({
             "project_minus_exact_db_max_abs": round(float(np.nanmax(np.abs(p - e)[~on])), 3),
             "project_minus_exact_db_max_abs_on_the_boundaries":
                 round(float(np.nanmax(np.abs(p - e)[on])), 3),
             "sionna_minus_exact_db_max_abs": round(float(np.nanmax(np.abs(t - e)[~on])), 3),
+            "sionna_minus_sionna_arrangement_db_max_abs":
+                round(float(np.nanmax(np.abs(t - a)[~on])), 3),
             f"sionna_minus_exact_{other}_db_max_abs": round(float(np.nanmax(np.abs(t - o)[~on])),
                                                             3)})
     return out
@@ -311,14 +421,31 @@ def run() -> dict:
     for name, polys, heights, tx, rx in cases:
         scene = scene_from_footprints(polys, heights)
         propagation_paths(scene, tx, rx[:2], F_HZ)  # warm-up (JIT), not timed
+        t0 = time.perf_counter()  # once per scene, like Sionna's scene loading (not timed)
+        geometry = SceneGeometry(scene)
+        scene_s = time.perf_counter() - t0
         t0 = time.perf_counter()
-        ours = propagation_paths(scene, tx, rx, F_HZ, threshold_db=THRESHOLD_DB)
+        ours = propagation_paths(scene, tx, rx, F_HZ, threshold_db=THRESHOLD_DB,
+                                 geometry=geometry)
         ours_s = time.perf_counter() - t0
         theirs = _sionna(scene, tx, rx)
+        weak = propagation_paths(scene, tx, rx, F_HZ, threshold_db=-250.0, geometry=geometry)
+        with _with_sionna_arrangement():  # the same paths weighted as Sionna weighs them
+            as_sionna = _compare(
+                propagation_paths(scene, tx, rx, F_HZ, threshold_db=THRESHOLD_DB,
+                                  geometry=geometry), theirs, len(rx), tx, rx, polys, heights,
+                propagation_paths(scene, tx, rx, F_HZ, threshold_db=-250.0, geometry=geometry))
         row = {"case": name, "buildings": len(polys), "triangles": scene.n_triangles,
-               **_compare(ours, theirs, len(rx), tx, rx, polys, heights,
-                          propagation_paths(scene, tx, rx, F_HZ, threshold_db=-250.0)),
+               **_compare(ours, theirs, len(rx), tx, rx, polys, heights, weak,
+                          _wall_edge_rules(scene, geometry, tx, rx)),
+               "with_sionna_arrangement": {
+                   key: as_sionna[key] for key in (
+                       "diffracted", "sionna_paths_found_by_project_fraction",
+                       "sionna_missed_by_label",
+                       "sionna_missed_found_by_project_below_threshold")},
+               "project_scene_seconds": round(scene_s, 3),
                "project_seconds": round(ours_s, 3),
+               "project_pairs_per_s_with_scene": round(len(rx) / (scene_s + ours_s), 1),
                "sionna_seconds": round(float(theirs["seconds"]), 3),
                "project_pairs_per_s": round(len(rx) / ours_s, 1),
                "sionna_pairs_per_s": round(len(rx) / float(theirs["seconds"]), 1),
@@ -327,10 +454,13 @@ def run() -> dict:
         results.append(row)
         print(name, row, file=sys.stderr)
     return {"frequency_hz": F_HZ, "threshold_db": THRESHOLD_DB, "match_m": MATCH_M,
-            "settings": "project: max_reflections 2, diffraction on (D, GD, DG + over-rooftop); "
-                        "Sionna RT: max_depth 2, LOS, specular, diffraction (wedges, lit region "
-                        "too), no refraction/diffuse, ITU concrete 1 m slab, 1e6 samples/src; "
-                        "both V-pol isotropic; Sionna timed after a warm-up call, CPU (LLVM)",
+            "settings": "project: max_reflections 2, diffraction on (D, GD, DG, WD, DW + "
+                        "over-rooftop); Sionna RT: max_depth 2, LOS, specular, diffraction "
+                        "(wedges, lit region too), no refraction/diffuse, ITU concrete 1 m slab, "
+                        "1e6 samples/src; both V-pol isotropic; both timed after a warm-up call "
+                        "and without the scene preparation (the project's SceneGeometry, once "
+                        "per scene: project_scene_seconds; pairs/s with it: "
+                        "project_pairs_per_s_with_scene), CPU (LLVM)",
             "cases": results, "pec_wedge": _pec_wedge()}
 
 

@@ -168,10 +168,15 @@ class LteSection:
                              "over-rooftop multiple diffraction")
     max_diffractions: int = _opt(8, 1, 64, doc="most roof edges on an over-rooftop path; 8 "
                                  "covers the demo's strings (longest 7 within 3 km)")
-    wall_edge_radius_m: float = _opt(60.0, 0.0, 10000.0, doc="WD/DW paths: walls and edges "
-                                     "this close are tried beyond the seen-and-lit rule (0: "
-                                     "off); the knee of paths found vs time against Sionna RT "
-                                     "(stages.lte.diffraction.WALL_EDGE_RADIUS_M)")
+    wall_edge_view_rays: int = _opt(1000, 0, 100_000, doc="WD/DW paths: walls an edge sees "
+                                    "(first hits of this many rays over the sphere from points "
+                                    "every 10 m along it) are tried beyond the seen-and-lit "
+                                    "rule (0: off); as many Sionna RT paths found as at 2,000 "
+                                    "(stages.lte.diffraction.WALL_EDGE_VIEW_RAYS)")
+    wall_edge_radius_m: float = _opt(0.0, 0.0, 10000.0, doc="WD/DW paths: walls and edges "
+                                     "this close in plan are tried too (0: off; the view rule "
+                                     "finds what 60 m found; "
+                                     "stages.lte.diffraction.WALL_EDGE_RADIUS_M)")
     tx_polarization: str = _opt("V", choices=("V", "H"), doc="eNodeB antennas are mostly "
                                 "vertical or ±45° slant; V as the seed's ray tracing")
     rx_polarization: str = _opt("V", choices=("V", "H"), doc="vehicle monopole: vertical")

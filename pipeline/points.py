@@ -138,7 +138,7 @@ def sky_at_points(runner, points_path: Path, out_dir: Path) -> Path:
 def _integrity_at(runner, atlas, enu: np.ndarray) -> dict:
     """Per point × epoch integrity arrays [P, T] of the trip window (``times_utc`` [T])."""
     from pipeline.steps.integrity import gps_receiver, integrity_params, measure_and_solve
-    from pipeline.steps.lte import stations_in_scene, trace_rows
+    from pipeline.steps.lte import scene_geometry, stations_in_scene, trace_rows
 
     cfg = runner.cfg
     sky = runner.artifact("sky")
@@ -146,8 +146,8 @@ def _integrity_at(runner, atlas, enu: np.ndarray) -> dict:
     if cfg.lte.base_stations:
         bs, tx = stations_in_scene(cfg, runner.artifact("city").frame, scene)
         lte = cfg.section("lte")
-        table = trace_rows(scene, lte_mod.SceneGeometry(scene, lte["wall_edge_radius_m"]), enu,
-                           tx, bs.tx_power_dbm, bs.frequency_hz, lte)
+        table = trace_rows(scene, scene_geometry(scene, lte), enu, tx, bs.tx_power_dbm,
+                           bs.frequency_hz, lte)
         sigma = lte_mod.sigma_received_m(table["power_dbm"], table["received"])
         ranging = mhss_mod.LteRanging(tx, np.isfinite(sigma), table["bias_m"], sigma)
     else:

@@ -22,9 +22,11 @@ def test_defaults_follow_seed_table_1(tmp_path):
 
 
 def test_lte_defaults_are_the_stage_constants(tmp_path):
-    from stages.lte.diffraction import WALL_EDGE_RADIUS_M
+    from stages.lte.diffraction import WALL_EDGE_RADIUS_M, WALL_EDGE_VIEW_RAYS
 
-    assert load_config(_write(tmp_path, "")).lte.wall_edge_radius_m == WALL_EDGE_RADIUS_M
+    lte = load_config(_write(tmp_path, "")).lte
+    assert lte.wall_edge_radius_m == WALL_EDGE_RADIUS_M
+    assert lte.wall_edge_view_rays == WALL_EDGE_VIEW_RAYS
 
 
 @pytest.mark.parametrize(("text", "message"), [

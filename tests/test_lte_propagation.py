@@ -34,6 +34,7 @@ from stages.lte.diffraction import (
     diffract_field,
     diffraction_paths,
     near_walls_and_wedges,
+    walls_seen_from_wedges,
 )
 from stages.lte.reference import wedge_scattered_field
 from stages.lte.specular import Planes
@@ -471,24 +472,22 @@ def test_near_walls_and_wedges_equals_brute_force():
     assert len(near_walls_and_wedges(planes, wedges, 0.0)[1]) == 0
 
 
-def test_near_rule_adds_to_the_seen_and_lit_paths():
-    """WD/DW with the near rule keep every path of the seen-and-lit rule alone (radius 0)."""
+@pytest.mark.parametrize(("radius_m", "view_rays"), [(120.0, 0), (0.0, 1000)])
+def test_near_and_view_rules_add_to_the_seen_and_lit_paths(radius_m, view_rays):
+    """WD/DW with the near rule (walls and edges within a radius) or the view rule (walls an
+    edge sees) keep every path of the seen-and-lit rule alone, and add to them."""
     boxes = [shapely.box(-25, -300, -10, 300), shapely.box(10, -300, 25, -20),
              shapely.box(10, 0, 25, 300), shapely.box(-60, -60, -40, -40)]
     scene = scene_from_footprints(boxes, [20.0, 24.0, 30.0, 28.0])
     tx = np.array([40.0, -10.0, 3.0])  # in the side street: it lights the gap's walls
     rx = np.array([[0.0, y, 1.5] for y in (-120.0, -10.0, 60.0)])
-    counts = []
-    for radius in (0.0, 120.0):
-        paths = propagation_paths(scene, tx, rx, F_HZ, threshold_db=-200,
-                                  geometry=SceneGeometry(scene, radius))
-        wdw = [sorted(np.round(p.delay_s[np.isin(p.label, ["WD", "DW"])] * 1e9, 4)) for p in paths]
-        counts.append(sum(map(len, wdw)))
-        if radius == 0.0:
-            alone = wdw
-    for few, more in zip(alone, wdw, strict=True):
-        assert set(few) <= set(more)
-    assert counts[1] > counts[0] > 0
+    alone, more = (
+        [sorted(np.round(p.delay_s[np.isin(p.label, ["WD", "DW"])] * 1e9, 4)) for p in
+         propagation_paths(scene, tx, rx, F_HZ, threshold_db=-200, geometry=geometry)]
+        for geometry in (SceneGeometry(scene, 0.0, 0), SceneGeometry(scene, radius_m, view_rays)))
+    for few, many in zip(alone, more, strict=True):
+        assert set(few) <= set(many)
+    assert sum(map(len, more)) > sum(map(len, alone)) > 0
 
 
 def _wedge_set(w):
@@ -849,3 +848,68 @@ def test_a_roof_edge_lit_through_its_roof_pairs_with_the_wall_across_the_street(
     np.testing.assert_allclose(paths.points_m[dw][0, 0], [-10.0, best.x, 20.0], atol=1e-4)
     walls_only = propagation_paths(scene, tx, rx, F_HZ, geometry=geometry, lit=walls)[0]
     assert not ((walls_only.label == "DW") & np.isclose(walls_only.points_m[:, 0, 0], -10)).any()
+
+
+def _wall_at(quads, x: float) -> int:
+    """The one wall quad whose base lies on the plane x = ``x``."""
+    ids = np.flatnonzero(np.isclose(quads.p[:, 0], x) & np.isclose(quads.q[:, 0], x))
+    assert len(ids) == 1
+    return int(ids[0])
+
+
+def test_what_a_roof_edge_sees():
+    """Three blocks in a row, 24 m, 30 m and 10 m tall, along the x axis: the first block's east
+    roof edge sees the second's west wall across the street, not its east wall (facing away),
+    nor the third's west wall (lower than the second block, behind it); the second block's
+    east roof edge sees the third's west wall."""
+    scene = scene_from_footprints([shapely.box(-60, -50, -40, 50), shapely.box(0, -50, 20, 50),
+                                   shapely.box(60, -50, 80, 50)], [24.0, 30.0, 10.0])
+    geometry = SceneGeometry(scene, 0.0, 0)
+    quads, wedges = geometry.quads, geometry.wedges
+
+    def roof_edge(x, z):
+        ids = np.flatnonzero(np.isclose(wedges.a_m[:, 0], x) & np.isclose(wedges.b_m[:, 0], x)
+                             & np.isclose(wedges.a_m[:, 2], z) & np.isclose(wedges.b_m[:, 2], z))
+        assert len(ids) == 1
+        return int(ids[0])
+
+    walls, edges = walls_seen_from_wedges(scene, quads, wedges)
+    pairs = set(zip(walls.tolist(), edges.tolist(), strict=True))
+    first, second = roof_edge(-40.0, 24.0), roof_edge(20.0, 30.0)
+    assert (_wall_at(quads, 0.0), first) in pairs
+    assert (_wall_at(quads, 20.0), first) not in pairs
+    assert (_wall_at(quads, 60.0), first) not in pairs
+    assert (_wall_at(quads, 60.0), second) in pairs
+    assert len(walls_seen_from_wedges(scene, quads, wedges, 0)[0]) == 0
+    near = near_walls_and_wedges(geometry.planes, wedges, 0.0, (walls, edges))
+    for wall, edge in pairs:  # both ways in the CSR
+        assert edge in near[1][near[0][wall]:near[0][wall + 1]]
+        assert wall in near[3][near[2][edge]:near[2][edge + 1]]
+    assert len(near[1]) == len(near[3]) == len(pairs)
+
+
+def test_a_roof_edge_pairs_with_a_wall_it_sees_across_a_wide_street():
+    """DW over a roof edge lit through its roof, off a wall 200 m across the street: 100 m
+    blocks lie farther apart than the 60 m near radius, and the edge's own wall faces away from
+    the mast, so only the edge's view of the wall pairs them; the path is at the Fermat length
+    through the edge to the receiver's image in the wall (x = 10 m)."""
+    scene = scene_from_footprints([shapely.box(-205, -50, -190, 50),
+                                   shapely.box(10, -50, 25, 50)], [20.0, 24.0])
+    tx, rx = np.array([-280.0, 0.0, 60.0]), np.array([[0.0, 30.0, 1.5]])
+    image = rx[0] * [-1, 1, 1] + [20.0, 0, 0]
+    best = minimize_scalar(lambda y: np.linalg.norm(tx - [-190, y, 20]) +
+                           np.linalg.norm(image - [-190, y, 20]), bounds=(-50, 50),
+                           method="bounded", options={"xatol": 1e-10})
+
+    def dw_over_the_edge(view_rays):
+        paths = propagation_paths(scene, tx, rx, F_HZ, threshold_db=-200,
+                                  geometry=SceneGeometry(scene, 60.0, view_rays))[0]
+        return paths, (paths.label == "DW") & np.isclose(paths.points_m[:, 0, 0], -190.0)
+
+    paths, dw = dw_over_the_edge(1000)
+    assert dw.sum() == 1
+    assert paths.delay_s[dw][0] * C_M_S == pytest.approx(best.fun, abs=1e-6)
+    edge_point = np.array([-190.0, best.x, 20.0])
+    bounce = edge_point + (10.0 + 190.0) / (image[0] + 190.0) * (image - edge_point)
+    np.testing.assert_allclose(paths.points_m[dw][0], [edge_point, bounce], atol=1e-4)
+    assert not dw_over_the_edge(0)[1].any()

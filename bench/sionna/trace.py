@@ -5,7 +5,8 @@ concrete, and ``polarization``, default V) and ``mesh.ply`` (shared vertices) fr
 given, traces with the same interactions as the project (LOS, specular up to depth 2,
 first-order wedge diffraction, no refraction, no diffuse scattering, the material as a 1 m slab
 — concrete attenuates ~57 dB/m at 2.1 GHz, so that is the project's half-space), isotropic
-antennas, and writes ``sionna.npz``: per path rx index, delay, complex gain, labels.
+antennas, and writes ``sionna.npz``: per path rx index, delay, complex gain, labels and the
+interaction points [2, 3] (NaN past the last interaction).
 """
 
 import sys
@@ -61,7 +62,9 @@ def main(folder: str) -> None:
                 letter = "G" if abs(verts[depth, r, p, 2]) < 1e-3 else "W"
             lab += letter
         labels.append(lab or "L")
+    points = np.where((inter[:, rx_i, p_i] > 0)[..., None], verts[:, rx_i, p_i], np.nan)
     np.savez(d / "sionna.npz", rx=rx_i, delay_s=tau[rx_i, p_i], gain=gain[rx_i, p_i],
+             points=points.transpose(1, 0, 2),
              label=np.array(labels), seconds=seconds, version=rt.__version__)
 
 

@@ -54,6 +54,11 @@ def trace_rows(scene, geometry: lte_mod.SceneGeometry, rx: np.ndarray, tx_enu: n
     return table
 
 
+def scene_geometry(scene, lte: dict) -> lte_mod.SceneGeometry:
+    """The channel's derived geometry of ``scene`` under the ``[lte]`` settings."""
+    return lte_mod.SceneGeometry(scene, lte["wall_edge_radius_m"], lte["wall_edge_view_rays"])
+
+
 def _chunk(i0: int, i1: int, zarr_path: str, scene_dir: str, nodes_dir: str,
            tx_enu: np.ndarray, tx_power_dbm: np.ndarray, frequency_hz: np.ndarray,
            lte: dict) -> dict:
@@ -61,8 +66,8 @@ def _chunk(i0: int, i1: int, zarr_path: str, scene_dir: str, nodes_dir: str,
     import zarr
 
     scene = worker_cached(("scene", scene_dir), lambda: warm_scene(Path(scene_dir)))
-    geometry = worker_cached(("geometry", scene_dir, lte["wall_edge_radius_m"]),
-                             lambda: lte_mod.SceneGeometry(scene, lte["wall_edge_radius_m"]))
+    geometry = worker_cached(("geometry", scene_dir, lte["wall_edge_radius_m"],
+                              lte["wall_edge_view_rays"]), lambda: scene_geometry(scene, lte))
     rx = worker_cached(("nodes", nodes_dir), lambda: node_positions(Path(nodes_dir)))[i0:i1]
     table = trace_rows(scene, geometry, rx, tx_enu, tx_power_dbm, frequency_hz, lte,
                        lambda j: worker_cached(

@@ -23,7 +23,7 @@ from stages.lte.channel import (
     path_gain,
     propagation_paths,
 )
-from stages.lte.diffraction import Wedges, transition_function, utd_coefficients
+from stages.lte.diffraction import Wedges, transition_function, utd_coefficients, utd_terms
 from stages.lte.discriminator import (
     N_SUBCARRIERS,
     T_S_S,
@@ -76,6 +76,6 @@ __all__ = [
     "reflect_field", "rooftop_paths", "sigma_lte_m", "sigma_received_m", "in_range_rows",
     "place_in_frame", "subset_rows", "taut_string",
     "tracking_error_ts", "transition_function", "triangles_lit_from", "utd_coefficients",
-    "walls_lit_from",
+    "utd_terms", "walls_lit_from",
     "walls_seen_from_points",
 ]

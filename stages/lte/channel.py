@@ -21,10 +21,12 @@ from stages.lte import rooftop
 from stages.lte.diffraction import (
     VALIDATION_OFFSET_M,
     WALL_EDGE_RADIUS_M,
+    WALL_EDGE_VIEW_RAYS,
     Wedges,
     diffract_field,
     diffraction_paths,
     near_walls_and_wedges,
+    walls_seen_from_wedges,
 )
 from stages.lte.discriminator import discriminator_bias_m
 from stages.lte.ground import Ground
@@ -39,15 +41,20 @@ from stages.scene import Scene
 class SceneGeometry:
     """What the channel needs of a scene, derived once: wall quads, reflecting planes, wedges,
     the ground's facets, the roof (and terrain) profile index, and the walls and wedges within
-    ``wall_edge_radius_m`` of each other (WD/DW candidates, :func:`near_walls_and_wedges`)."""
+    ``wall_edge_radius_m`` of each other or in sight of each other (``wall_edge_view_rays``
+    rays from points along each edge; 0: by distance alone): the WD/DW candidates
+    (:func:`near_walls_and_wedges`, :func:`walls_seen_from_wedges`)."""
 
-    def __init__(self, scene: Scene, wall_edge_radius_m: float = WALL_EDGE_RADIUS_M):
+    def __init__(self, scene: Scene, wall_edge_radius_m: float = WALL_EDGE_RADIUS_M,
+                 wall_edge_view_rays: int = WALL_EDGE_VIEW_RAYS):
         self.ground = Ground(scene)
         self.quads = WallQuads.from_scene(scene)
         self.planes = Planes.from_quads(self.quads)
         self.wedges = Wedges.from_scene(scene, self.quads.of_triangle, self.ground.height_m)
         self.roofs = rooftop.RoofIndex(self.quads, None if self.ground.is_flat else self.ground)
-        self.near = near_walls_and_wedges(self.planes, self.wedges, wall_edge_radius_m)
+        self.near = near_walls_and_wedges(
+            self.planes, self.wedges, wall_edge_radius_m,
+            walls_seen_from_wedges(scene, self.quads, self.wedges, wall_edge_view_rays))
 
 
 def lit_from(scene: Scene, geometry: SceneGeometry, tx_m: np.ndarray, n_rays: int

@@ -29,14 +29,23 @@ from scipy.special import fresnel
 from stages.lte.ground import crossing, mirror
 from stages.lte.paths import PathGroup
 from stages.lte.specular import Planes, _on_plane_patch, _side
+from stages.lte.walls import WallQuads, _first_hit_quads, fibonacci_sphere
 from stages.scene import FLOOR, GROUND, Scene
 
 VALIDATION_OFFSET_M = 0.02  # diffraction points are tested this far off the edge, outward
-# WD/DW pairs beyond the seen ∩ lit rule are tried within this plan distance of wall and edge.
-# Measured (bench/lte_vs_sionna.py, 2026-12-13): Sionna RT's paths found on the Helsinki
-# patches 73/86/66 % with the rule alone, 86/88/79 % at 60 m, 86/89/82 % at 120 m and 240 m;
-# the demo's lte stage 1.22× at 60 m, 1.55× at 120 m: 60 m is the knee
-WALL_EDGE_RADIUS_M = 60.0
+# WD/DW pairs beyond the seen ∩ lit rule: a wall and an edge in sight of each other — first
+# hits of WALL_EDGE_VIEW_RAYS rays over the sphere (≈ 6.4° apart) from points every
+# WALL_EDGE_VIEW_SPACING_M along each edge (the demo's median edge length is 10.5 m).
+# Measured (bench/lte_vs_sionna.py, 2026-12-21, with the 60 m radius below): Sionna RT's paths
+# found on the Helsinki patches 88.9/89.3/83.2 % without, 94.1/89.9/86.0 % at 500 rays,
+# 94.5/90.1/87.0 % at 1,000 and 2,000, 94.5/90.1/87.4 % at 4,000; 20 m spacing loses 0.3 %
+WALL_EDGE_VIEW_RAYS = 1000
+# ... and, optionally, a wall and an edge less than this apart in plan (0: off). The view rule
+# finds what the 60 m radius found (the same share but one path without it: 94.5/90.1/86.9 %)
+# and the demo's received pairs are the same with and without it, so it is off by default
+WALL_EDGE_RADIUS_M = 0.0
+WALL_EDGE_VIEW_SPACING_M = 10.0
+_VIEW_BATCH_RAYS = 2_000_000  # rays per Open3D cast (≈ 48 MB of float32 rays)
 
 
 @dataclass(frozen=True)
@@ -198,10 +207,36 @@ def _cot_f(arg: np.ndarray, x: np.ndarray, n: np.ndarray, kl: np.ndarray) -> np.
     return product
 
 
+def utd_terms(phi, phi_prime, sin_beta0, n, distance_l_m, wavenumber: float) -> np.ndarray:
+    """The four terms of the UTD wedge diffraction coefficient (Kouyoumjian–Pathak eq. 25),
+    each with its factor −e^{−jπ/4} / (2n √(2πk) sin β0).
+
+    Parameters
+    ----------
+    phi, phi_prime, sin_beta0, n, distance_l_m, wavenumber
+        As for :func:`utd_coefficients`.
+
+    Returns
+    -------
+    ndarray of complex [4, M]
+        cot((π ± (φ − φ′))/2n) F(kLa^±(φ − φ′)) (the incident shadow boundaries), then
+        cot((π ∓ (φ + φ′))/2n) F(kLa^∓(φ + φ′)) (the 0-face and n-face reflection boundaries).
+    """
+    phi, phi_p, n = (np.asarray(a, dtype=float) for a in (phi, phi_prime, n))
+    kl = wavenumber * np.asarray(distance_l_m, dtype=float)
+    dif, tot = phi - phi_p, phi + phi_p
+    factor = -np.exp(-1j * np.pi / 4) / (2 * n * np.sqrt(2 * np.pi * wavenumber) * sin_beta0)
+    return factor * np.stack(np.broadcast_arrays(
+        _cot_f((np.pi + dif) / (2 * n), kl * _a(dif, n, +1), n, kl),
+        _cot_f((np.pi - dif) / (2 * n), kl * _a(dif, n, -1), n, kl),
+        _cot_f((np.pi - tot) / (2 * n), kl * _a(tot, n, -1), n, kl),
+        _cot_f((np.pi + tot) / (2 * n), kl * _a(tot, n, +1), n, kl)))
+
+
 def utd_coefficients(phi, phi_prime, sin_beta0, n, distance_l_m, wavenumber: float,
                      r0_soft, r0_hard, rn_soft, rn_hard) -> tuple[np.ndarray, np.ndarray]:
     """Soft and hard UTD diffraction coefficients of a wedge (Kouyoumjian–Pathak eq. 25,
-    Luebbers' face coefficients).
+    Luebbers' face coefficients): D = t1 + t2 + R_0 t3 + R_n t4 (:func:`utd_terms`).
 
     Parameters
     ----------
@@ -223,16 +258,8 @@ def utd_coefficients(phi, phi_prime, sin_beta0, n, distance_l_m, wavenumber: flo
     (d_soft, d_hard) : tuple of ndarray of complex [M]
         √m.
     """
-    phi, phi_p, n = (np.asarray(a, dtype=float) for a in (phi, phi_prime, n))
-    kl = wavenumber * np.asarray(distance_l_m, dtype=float)
-    dif, tot = phi - phi_p, phi + phi_p
-    t1 = _cot_f((np.pi + dif) / (2 * n), kl * _a(dif, n, +1), n, kl)
-    t2 = _cot_f((np.pi - dif) / (2 * n), kl * _a(dif, n, -1), n, kl)
-    t3 = _cot_f((np.pi - tot) / (2 * n), kl * _a(tot, n, -1), n, kl)
-    t4 = _cot_f((np.pi + tot) / (2 * n), kl * _a(tot, n, +1), n, kl)
-    factor = -np.exp(-1j * np.pi / 4) / (2 * n * np.sqrt(2 * np.pi * wavenumber) * sin_beta0)
-    return (factor * (t1 + t2 + r0_soft * t3 + rn_soft * t4),
-            factor * (t1 + t2 + r0_hard * t3 + rn_hard * t4))
+    t1, t2, t3, t4 = utd_terms(phi, phi_prime, sin_beta0, n, distance_l_m, wavenumber)
+    return t1 + t2 + r0_soft * t3 + rn_soft * t4, t1 + t2 + r0_hard * t3 + rn_hard * t4
 
 
 def diffract_field(field: np.ndarray, k_in: np.ndarray, k_out: np.ndarray, wedges: Wedges,
@@ -499,11 +526,61 @@ def _csr_subset(offsets: np.ndarray, ids: np.ndarray, keep: np.ndarray
     return np.concatenate([[0], np.cumsum(counts)]).astype(np.int64), ids[kept]
 
 
-def near_walls_and_wedges(planes: Planes, wedges: Wedges, radius_m: float
+def walls_seen_from_wedges(scene: Scene, quads: WallQuads, wedges: Wedges,
+                           n_rays: int = WALL_EDGE_VIEW_RAYS,
+                           spacing_m: float = WALL_EDGE_VIEW_SPACING_M
+                           ) -> tuple[np.ndarray, np.ndarray]:
+    """Walls each edge sees: first hits of rays over the exterior of the wedge (in front of
+    either face) from points every ``spacing_m`` along it (at least its midpoint),
+    :data:`VALIDATION_OFFSET_M` off the edge along the bisector.
+
+    Parameters
+    ----------
+    scene : Scene
+        The city mesh.
+    quads : WallQuads
+        Its walls.
+    wedges : Wedges
+        Its wedges.
+    n_rays : int
+        Rays over the whole sphere per point (:func:`stages.lte.walls.fibonacci_sphere`);
+        0: none.
+    spacing_m : float
+        Distance between the points along an edge, m.
+
+    Returns
+    -------
+    (walls, wedges) : tuple of ndarray of int [P]
+        The distinct (wall, wedge) pairs.
+    """
+    if n_rays <= 0 or len(wedges) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    per_edge = np.maximum(1, np.ceil(wedges.length_m / spacing_m)).astype(np.int64)
+    edge = np.repeat(np.arange(len(wedges)), per_edge)
+    along = (np.arange(len(edge)) - np.repeat(np.cumsum(per_edge) - per_edge, per_edge) + 0.5
+             ) / per_edge[edge]
+    points = wedges.a_m[edge] + along[:, None] * (wedges.b_m - wedges.a_m)[edge] \
+        + VALIDATION_OFFSET_M * wedges.bisector(edge)
+    fan = fibonacci_sphere(n_rays)
+    found = []
+    step = max(1, _VIEW_BATCH_RAYS // n_rays)
+    for lo in range(0, len(edge), step):
+        w = edge[lo:lo + step]
+        row, ray = np.nonzero((wedges.n0[w] @ fan.T > 0) | (wedges.nn[w] @ fan.T > 0))
+        quad = _first_hit_quads(scene, quads, points[lo:lo + step][row], fan[ray])
+        hit = quad >= 0
+        found.append(np.unique(quad[hit] * len(wedges) + w[row[hit]]))  # one key per pair
+    key = np.unique(np.concatenate(found))
+    return key // len(wedges), key % len(wedges)
+
+
+def near_walls_and_wedges(planes: Planes, wedges: Wedges, radius_m: float,
+                          seen: tuple[np.ndarray, np.ndarray] | None = None
                           ) -> tuple[np.ndarray, ...]:
     """Walls and wedges less than ``radius_m`` apart in plan (the gap between the bounding
-    circles of the wall's base segment and of the edge), both ways as CSR: (wall offsets
-    [Q+1], wedges, wedge offsets [W+1], walls). ``radius_m`` ≤ 0: none."""
+    circles of the wall's base segment and of the edge), and the (wall, wedge) pairs ``seen``
+    (:func:`walls_seen_from_wedges`), both ways as CSR: (wall offsets [Q+1], wedges, wedge
+    offsets [W+1], walls). ``radius_m`` ≤ 0 and no ``seen``: none."""
     from scipy.spatial import cKDTree
 
     n_walls = len(wedges.quad_offsets) - 1
@@ -511,14 +588,18 @@ def near_walls_and_wedges(planes: Planes, wedges: Wedges, radius_m: float
     wall_half = 0.5 * np.linalg.norm(planes.q[:n_walls] - planes.p[:n_walls], axis=1)
     edge_mid = 0.5 * (wedges.a_m + wedges.b_m)[:, :2]
     edge_half = 0.5 * np.linalg.norm((wedges.b_m - wedges.a_m)[:, :2], axis=1)
-    if n_walls == 0 or len(wedges) == 0 or radius_m <= 0:
-        empty = np.zeros(0, np.int64)
-        return np.zeros(n_walls + 1, np.int64), empty, np.zeros(len(wedges) + 1, np.int64), empty
-    pairs = cKDTree(wall_mid).sparse_distance_matrix(
-        cKDTree(edge_mid), radius_m + wall_half.max() + edge_half.max(), output_type="ndarray")
-    wall_of, wedge_of = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
-    close = pairs["v"] - wall_half[wall_of] - edge_half[wedge_of] < radius_m
-    wall_of, wedge_of = wall_of[close], wedge_of[close]
+    wall_of = wedge_of = np.zeros(0, np.int64)
+    if n_walls and len(wedges) and radius_m > 0:
+        pairs = cKDTree(wall_mid).sparse_distance_matrix(
+            cKDTree(edge_mid), radius_m + wall_half.max() + edge_half.max(),
+            output_type="ndarray")
+        wall_of, wedge_of = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
+        close = pairs["v"] - wall_half[wall_of] - edge_half[wedge_of] < radius_m
+        wall_of, wedge_of = wall_of[close], wedge_of[close]
+    if seen is not None and len(seen[0]):
+        both = np.unique(np.column_stack([np.concatenate([wall_of, seen[0]]),
+                                          np.concatenate([wedge_of, seen[1]])]), axis=0)
+        wall_of, wedge_of = both[:, 0], both[:, 1]
     by_wall = np.lexsort((wedge_of, wall_of))
     by_wedge = np.lexsort((wall_of, wedge_of))
     return (np.searchsorted(wall_of[by_wall], np.arange(n_walls + 1)), wedge_of[by_wall],
@@ -565,7 +646,8 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
         Walls the transmitter lights (:func:`walls_lit_from`): their wedges join every
         receiver's candidates, and WD and DW need them.
     near : tuple, optional
-        :func:`near_walls_and_wedges` of the scene (default: at ``WALL_EDGE_RADIUS_M``).
+        :func:`near_walls_and_wedges` of the scene (default: at ``WALL_EDGE_RADIUS_M``, no
+        view pairs).
     lit_wedges : ndarray of int, optional
         Wedges the transmitter lights besides those of the ``lit`` walls (:func:`lit_from`:
         roof edges lit through their roofs).
