@@ -318,12 +318,16 @@ def _compare(ours, theirs, n_rx: int, tx, rx, polys, heights, ours_weak, classif
     return out
 
 
-def _sionna(scene, tx, rx, **case) -> dict:
+SAMPLES = 10**6  # Sionna RT's rays per source; DENSE_SAMPLES for the sampling check
+DENSE_SAMPLES = 10**7
+
+
+def _sionna(scene, tx, rx, samples: int = SAMPLES, **case) -> dict:
     """Sionna RT's paths for one scene (``bench/sionna/trace.py`` in ``.venv-sionna``)."""
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
         _write_ply(scene, d / "mesh.ply")
-        np.savez(d / "case.npz", tx=tx, rx=rx, frequency_hz=F_HZ, samples=10**6, **case)
+        np.savez(d / "case.npz", tx=tx, rx=rx, frequency_hz=F_HZ, samples=samples, **case)
         subprocess.run([str(SIONNA_PY), "bench/sionna/trace.py", tmp], check=True,
                        env=dict(os.environ, DRJIT_LIBLLVM_PATH=LLVM), stdout=subprocess.DEVNULL)
         return dict(np.load(d / "sionna.npz"))
@@ -435,6 +439,9 @@ def run() -> dict:
                 propagation_paths(scene, tx, rx, F_HZ, threshold_db=THRESHOLD_DB,
                                   geometry=geometry), theirs, len(rx), tx, rx, polys, heights,
                 propagation_paths(scene, tx, rx, F_HZ, threshold_db=-250.0, geometry=geometry))
+        dense = _sionna(scene, tx, rx, DENSE_SAMPLES)  # does Sionna's sampling decide?
+        dense_cmp = _compare(ours, dense, len(rx), tx, rx, polys, heights, weak,
+                             _wall_edge_rules(scene, geometry, tx, rx))
         row = {"case": name, "buildings": len(polys), "triangles": scene.n_triangles,
                **_compare(ours, theirs, len(rx), tx, rx, polys, heights, weak,
                           _wall_edge_rules(scene, geometry, tx, rx)),
@@ -443,6 +450,13 @@ def run() -> dict:
                        "diffracted", "sionna_paths_found_by_project_fraction",
                        "sionna_missed_by_label",
                        "sionna_missed_found_by_project_below_threshold")},
+               "sionna_dense": {
+                   key: dense_cmp[key] for key in (
+                       "received_sionna", "sionna_paths", "first_arrival",
+                       "first_arrival_equal_fraction", "sionna_paths_found_by_project_fraction",
+                       "sionna_paths_formed_by_project_fraction", "sionna_missed_by_label",
+                       "sionna_missed_wall_edge_why")}
+               | {"samples": DENSE_SAMPLES, "sionna_seconds": round(float(dense["seconds"]), 3)},
                "project_scene_seconds": round(scene_s, 3),
                "project_seconds": round(ours_s, 3),
                "project_pairs_per_s_with_scene": round(len(rx) / (scene_s + ours_s), 1),
@@ -457,7 +471,8 @@ def run() -> dict:
             "settings": "project: max_reflections 2, diffraction on (D, GD, DG, WD, DW + "
                         "over-rooftop); Sionna RT: max_depth 2, LOS, specular, diffraction "
                         "(wedges, lit region too), no refraction/diffuse, ITU concrete 1 m slab, "
-                        "1e6 samples/src; both V-pol isotropic; both timed after a warm-up call "
+                        "1e6 samples/src (1e7 in sionna_dense); both V-pol isotropic; both "
+                        "timed after a warm-up call "
                         "and without the scene preparation (the project's SceneGeometry, once "
                         "per scene: project_scene_seconds; pairs/s with it: "
                         "project_pairs_per_s_with_scene), CPU (LLVM)",

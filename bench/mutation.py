@@ -506,7 +506,7 @@ EQUIVALENT_IN = {
         (re.compile(r'n_azimuths, \)$|np\.sort\(q\.reshape\(len\(points_m\), m\), \)', re.M),
          "meshgrid's other indexing enumerates the same elevation × azimuth pairs (the seen set "
          "is a set); np.sort's default axis is the last, 1"),
-        (re.compile(r"n_azimuths: int = 361|np\.arange\(n_azimuths\) (- 0\.5|\+ 1\.5)\)|"
+        (re.compile(r"n_azimuths: int = 721|np\.arange\(n_azimuths\) (- 0\.5|\+ 1\.5)\)|"
                     r"361\.0 / n_azimuths"),
          "the receivers' fan shifted or one azimuth denser: a sampling of directions, which no "
          "truth pins ray by ray (the validation bench measures what the fan misses)")],

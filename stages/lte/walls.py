@@ -102,9 +102,14 @@ def _first_hit_quads(scene: Scene, quads: WallQuads, origins: np.ndarray,
 
 
 def walls_seen_from_points(scene: Scene, quads: WallQuads, points_m: np.ndarray,
-                           n_azimuths: int = 360,
+                           n_azimuths: int = 720,
                            elevations_deg=(0.0, 5.0, 12.0, 22.0, 35.0, 55.0)):
     """Walls each point sees, from a fan of rays around it.
+
+    Default fan: 720 azimuths (0.5° apart) on 6 rings. Measured (bench/lte_vs_sionna.py
+    patches against Sionna RT at 10⁷ samples per source, 2026-12-21): the share of Sionna's
+    paths the channel forms at any power 99.1 / 99.1 / 96.9 % at 360 azimuths, 99.1 / 99.5 /
+    98.2 % at 720, 99.1 / 99.8 / 98.3 % at 720 on 12 rings (twice the rays again).
 
     Parameters
     ----------
