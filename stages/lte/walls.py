@@ -109,7 +109,8 @@ def walls_seen_from_points(scene: Scene, quads: WallQuads, points_m: np.ndarray,
     Default fan: 720 azimuths (0.5° apart) on 6 rings. Measured (bench/lte_vs_sionna.py
     patches against Sionna RT at 10⁷ samples per source, 2026-12-21): the share of Sionna's
     paths the channel forms at any power 99.1 / 99.1 / 96.9 % at 360 azimuths, 99.1 / 99.5 /
-    98.2 % at 720, 99.1 / 99.8 / 98.3 % at 720 on 12 rings (twice the rays again).
+    98.2 % at 720, 99.1 / 99.8 / 98.3 % at 720 on 12 rings 0–55° (twice the rays again),
+    99.4 / 99.8 / 98.6 % on 12 rings packed under 8° (far walls whose foot is hidden).
 
     Parameters
     ----------
