@@ -40,11 +40,11 @@ VALIDATION_OFFSET_M = 0.02  # diffraction points are tested this far off the edg
 # found on the Helsinki patches 88.9/89.3/83.2 % without, 94.1/89.9/86.0 % at 500 rays,
 # 94.5/90.1/87.0 % at 1,000 and 2,000, 94.5/90.1/87.4 % at 4,000; 20 m spacing loses 0.3 %
 WALL_EDGE_VIEW_RAYS = 1000
+WALL_EDGE_VIEW_SPACING_M = 10.0
 # ... and, optionally, a wall and an edge less than this apart in plan (0: off). The view rule
 # finds what the 60 m radius found (the same share but one path without it: 94.5/90.1/86.9 %)
 # and the demo's received pairs are the same with and without it, so it is off by default
 WALL_EDGE_RADIUS_M = 0.0
-WALL_EDGE_VIEW_SPACING_M = 10.0
 _VIEW_BATCH_RAYS = 2_000_000  # rays per Open3D cast (≈ 48 MB of float32 rays)
 
 
@@ -597,9 +597,9 @@ def near_walls_and_wedges(planes: Planes, wedges: Wedges, radius_m: float,
         close = pairs["v"] - wall_half[wall_of] - edge_half[wedge_of] < radius_m
         wall_of, wedge_of = wall_of[close], wedge_of[close]
     if seen is not None and len(seen[0]):
-        both = np.unique(np.column_stack([np.concatenate([wall_of, seen[0]]),
-                                          np.concatenate([wedge_of, seen[1]])]), axis=0)
-        wall_of, wedge_of = both[:, 0], both[:, 1]
+        key = np.unique(np.concatenate([wall_of, seen[0]]) * len(wedges)
+                        + np.concatenate([wedge_of, seen[1]]))  # one per (wall, wedge)
+        wall_of, wedge_of = key // len(wedges), key % len(wedges)
     by_wall = np.lexsort((wedge_of, wall_of))
     by_wedge = np.lexsort((wall_of, wedge_of))
     return (np.searchsorted(wall_of[by_wall], np.arange(n_walls + 1)), wedge_of[by_wall],
