@@ -182,7 +182,8 @@ def _wall_edge_rules(scene, geometry: SceneGeometry, tx, rx):
     lit_walls, lit_wedges = lit_from(scene, geometry, tx, 200_000)
     of_wall = [wedges.quad_wedges[wedges.quad_offsets[i]:wedges.quad_offsets[i + 1]]
                for i in range(len(quads))]
-    lit_wedge = set(lit_wedges.tolist()).union(*(of_wall[i].tolist() for i in lit_walls))
+    lit_set = set(lit_walls.tolist())
+    lit_wedge = set(lit_wedges.tolist()).union(*(of_wall[i].tolist() for i in lit_set))
     near_off, near_wedges = geometry.near[:2]
 
     def wall_at(x):
@@ -203,8 +204,7 @@ def _wall_edge_rules(scene, geometry: SceneGeometry, tx, rx):
             return "vertex_not_on_a_project_wall_or_edge"
         seen = set(seen_ids[seen_off[r]:seen_off[r + 1]].tolist())
         on_seen = set().union(*(of_wall[i].tolist() for i in seen))
-        on_seen_lit = set().union(*(of_wall[i].tolist() for i in seen if i in lit_walls))
-        lit_set = set(lit_walls.tolist())
+        on_seen_lit = set().union(*(of_wall[i].tolist() for i in seen & lit_set))
         for i in walls:
             for w in edges:
                 paired = w in near_wedges[near_off[i]:near_off[i + 1]] \
@@ -439,12 +439,11 @@ def run() -> dict:
                 propagation_paths(scene, tx, rx, F_HZ, threshold_db=THRESHOLD_DB,
                                   geometry=geometry), theirs, len(rx), tx, rx, polys, heights,
                 propagation_paths(scene, tx, rx, F_HZ, threshold_db=-250.0, geometry=geometry))
+        classify = _wall_edge_rules(scene, geometry, tx, rx)
         dense = _sionna(scene, tx, rx, DENSE_SAMPLES)  # does Sionna's sampling decide?
-        dense_cmp = _compare(ours, dense, len(rx), tx, rx, polys, heights, weak,
-                             _wall_edge_rules(scene, geometry, tx, rx))
+        dense_cmp = _compare(ours, dense, len(rx), tx, rx, polys, heights, weak, classify)
         row = {"case": name, "buildings": len(polys), "triangles": scene.n_triangles,
-               **_compare(ours, theirs, len(rx), tx, rx, polys, heights, weak,
-                          _wall_edge_rules(scene, geometry, tx, rx)),
+               **_compare(ours, theirs, len(rx), tx, rx, polys, heights, weak, classify),
                "with_sionna_arrangement": {
                    key: as_sionna[key] for key in (
                        "diffracted", "sionna_paths_found_by_project_fraction",
