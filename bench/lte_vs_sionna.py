@@ -13,9 +13,12 @@ A third check takes the UTD coefficient itself to an exact truth: a perfectly co
 roof edge (``pec_wedge``), where the eigenfunction series of the wedge
 (:mod:`stages.lte.reference`) gives the diffracted field; the project's coefficient and Sionna
 RT's (ITU metal) are both compared with it, per polarisation. :func:`sionna_arrangement`
-models how Sionna RT 2.2 combines the same four UTD terms; the project's paths are also
-weighted with it (``with_sionna_arrangement``), to tell a difference of coefficient from a
-difference of geometry.
+models how Sionna RT 2.2 combines the same four UTD terms, and
+:func:`sionna_diffracted_field` its whole diffraction matrix (face bases, Fresnel angles); the
+project's paths are also weighted with each (``with_sionna_arrangement``,
+``with_sionna_diffraction_matrix``), to tell a difference of coefficient from a difference of
+geometry. Sionna's sampled search converges slowly: it runs again at 10^7 rays per source for
+four seeds, and the union of their paths (``sionna_union``) is the fullest yardstick.
 """
 
 from __future__ import annotations
@@ -318,8 +321,13 @@ def _compare(ours, theirs, n_rx: int, tx, rx, polys, heights, ours_weak, classif
     return out
 
 
-SAMPLES = 10**6  # Sionna RT's rays per source; DENSE_SAMPLES for the sampling check
+SAMPLES = 10**6  # Sionna RT's rays per source; DENSE_SAMPLES per seed for the sampling check
 DENSE_SAMPLES = 10**7
+DENSE_SEEDS = (42, 43, 44, 45)  # 42: Sionna's default; the union of all: its paths at 4·10^7
+# Sionna's max_num_paths_per_src, which also sizes the hash table that keeps one candidate per
+# chain and receiver: at its default 10^6, 50 receivers and 10^7 rays lose candidates (a -103 dB
+# D on Helsinki 75 %, found with 5 of the receivers, is lost with all 50)
+SIONNA_MAX_PATHS = 10**7
 
 
 def _sionna(scene, tx, rx, samples: int = SAMPLES, **case) -> dict:
@@ -327,7 +335,8 @@ def _sionna(scene, tx, rx, samples: int = SAMPLES, **case) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
         _write_ply(scene, d / "mesh.ply")
-        np.savez(d / "case.npz", tx=tx, rx=rx, frequency_hz=F_HZ, samples=samples, **case)
+        np.savez(d / "case.npz", tx=tx, rx=rx, frequency_hz=F_HZ, samples=samples,
+                 max_paths=SIONNA_MAX_PATHS, **case)
         subprocess.run([str(SIONNA_PY), "bench/sionna/trace.py", tmp], check=True,
                        env=dict(os.environ, DRJIT_LIBLLVM_PATH=LLVM), stdout=subprocess.DEVNULL)
         return dict(np.load(d / "sionna.npz"))
@@ -352,17 +361,74 @@ def sionna_arrangement(phi, phi_prime, sin_beta0, n, distance_l_m, wavenumber: f
                  for r0, rn in ((r0_soft, rn_soft), (r0_hard, rn_hard)))
 
 
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def sionna_diffracted_field(field, k_in, k_out, wedges, idx, s_prime_m, s_m, wavenumber: float,
+                            face_coefficients) -> np.ndarray:
+    """A polarimetric model of Sionna RT 2.2's diffraction (``RadioMaterial.
+    _diffraction_matrix``), with :func:`stages.lte.diffraction.diffract_field`'s signature,
+    for this bench only. The 0-face is the one the incident ray meets from the front
+    (Sionna swaps the faces otherwise). Each face f reflects the incident field in its own
+    TE/TM basis (ŝ = k̂_i × n̂_f, Fresnel at the incident ray's angle to that face), the result
+    is read in the basis of that face's reflection-boundary direction (φ̂_f = −k̂_f × ê) and
+    the same components are laid on the diffracted ray's (φ̂ = −k̂_o × ê; Hashimoto's
+    shadow-boundary basis); face 0 weighs t1 − t3, face n t2 − t4
+    (:func:`stages.lte.utd_terms`), and the n-face operator is −I where nπ > π + φ′."""
+    swap = np.einsum("ij,ij->i", k_in, wedges.n0[idx]) > 0
+    e = np.where(swap[:, None], -wedges.e[idx], wedges.e[idx])
+    n0 = np.where(swap[:, None], wedges.nn[idx], wedges.n0[idx])
+    nn = np.where(swap[:, None], wedges.n0[idx], wedges.nn[idx])
+    t0 = np.cross(n0, e)
+
+    def angle(direction):  # from the 0-face toward its normal, [0, 2π)
+        return np.mod(np.arctan2(np.einsum("ij,ij->i", direction, n0),
+                                 np.einsum("ij,ij->i", direction, t0)), 2 * np.pi)
+
+    phi_p, phi = angle(-k_in), angle(k_out)
+    sin_b0 = np.linalg.norm(np.cross(k_in, e), axis=1)
+    n = wedges.n[idx]
+    t1, t2, t3, t4 = utd_terms(phi, phi_p, sin_b0, n, s_m * s_prime_m * sin_b0**2
+                               / (s_m + s_prime_m), wavenumber)
+    phi_out = _unit(-np.cross(k_out, e))
+    out_basis = (phi_out, np.cross(k_out, phi_out))
+
+    def face(normal):
+        te, tm = face_coefficients(np.abs(np.einsum("ij,ij->i", k_in, normal)))
+        s_hat = _unit(np.cross(k_in, normal))
+        k_r = k_in - 2 * np.einsum("ij,ij->i", k_in, normal)[:, None] * normal
+        reflected = (te * np.einsum("ij,ij->i", field, s_hat))[:, None] * s_hat \
+            + (tm * np.einsum("ij,ij->i", field, np.cross(k_in, s_hat)))[:, None] \
+            * np.cross(k_r, s_hat)
+        phi_r = _unit(-np.cross(k_r, e))
+        return sum(np.einsum("ij,ij->i", reflected, b)[:, None] * o for b, o in
+                   zip((phi_r, np.cross(k_r, phi_r)), out_basis, strict=True))
+
+    phi_in = _unit(np.cross(k_in, e))
+    minus_identity = -sum(np.einsum("ij,ij->i", field, b)[:, None] * o for b, o in
+                          zip((phi_in, np.cross(k_in, phi_in)), out_basis, strict=True))
+    wide = (n * np.pi > np.pi + phi_p)[:, None]
+    return (t1 - t3)[:, None] * face(n0) \
+        + (t2 - t4)[:, None] * np.where(wide, minus_identity, face(nn))
+
+
 @contextlib.contextmanager
-def _with_sionna_arrangement():
-    """The project's channel traced with :func:`sionna_arrangement` as its UTD coefficient."""
+def _with_sionna_arrangement(polarimetric: bool = False):
+    """The project's channel traced with Sionna's diffraction: :func:`sionna_arrangement` as
+    its UTD coefficient, or (``polarimetric``) :func:`sionna_diffracted_field` as its
+    diffracted field."""
+    import stages.lte.channel as channel
     import stages.lte.diffraction as diffraction
 
-    original = diffraction.utd_coefficients
-    diffraction.utd_coefficients = sionna_arrangement
+    module, name, model = (channel, "diffract_field", sionna_diffracted_field) if polarimetric \
+        else (diffraction, "utd_coefficients", sionna_arrangement)
+    original = getattr(module, name)
+    setattr(module, name, model)
     try:
         yield
     finally:
-        diffraction.utd_coefficients = original
+        setattr(module, name, original)
 
 
 def _pec_wedge() -> dict:
@@ -418,59 +484,89 @@ def _pec_wedge() -> dict:
     return out
 
 
+def _first_runs(theirs: dict, k: int) -> dict:
+    """Sionna's paths as the first ``k`` seeded runs found them."""
+    keep = theirs["first_run"] < k
+    return {key: v[keep] if key in ("rx", "delay_s", "gain", "points", "label") else v
+            for key, v in theirs.items()}
+
+
+def _case(name: str, polys, heights, tx, rx) -> dict:
+    """One scene: the project's channel against Sionna RT's at 10^6 rays, the same paths with
+    Sionna's UTD arrangement (scalar model, against 10^6 rays), Sionna again at 10^7 rays per
+    seed over DENSE_SEEDS (the first seed alone: ``sionna_dense``; all: ``sionna_union``), and
+    the same paths with Sionna's diffraction matrix against the union."""
+    scene = scene_from_footprints(polys, heights)
+    propagation_paths(scene, tx, rx[:2], F_HZ)  # warm-up (JIT), not timed
+    t0 = time.perf_counter()  # once per scene, like Sionna's scene loading (not timed)
+    geometry = SceneGeometry(scene)
+    scene_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    ours = propagation_paths(scene, tx, rx, F_HZ, threshold_db=THRESHOLD_DB, geometry=geometry)
+    ours_s = time.perf_counter() - t0
+    theirs = _sionna(scene, tx, rx)
+    weak = propagation_paths(scene, tx, rx, F_HZ, threshold_db=-250.0, geometry=geometry)
+    with _with_sionna_arrangement():  # the same paths weighted as Sionna weighs them
+        as_sionna = _compare(
+            propagation_paths(scene, tx, rx, F_HZ, threshold_db=THRESHOLD_DB,
+                              geometry=geometry), theirs, len(rx), tx, rx, polys, heights,
+            propagation_paths(scene, tx, rx, F_HZ, threshold_db=-250.0, geometry=geometry))
+    classify = _wall_edge_rules(scene, geometry, tx, rx)
+    dense = _sionna(scene, tx, rx, DENSE_SAMPLES, seeds=np.array(DENSE_SEEDS))
+    dense_keys = ("received_sionna", "sionna_paths", "first_arrival",
+                  "first_arrival_equal_fraction", "sionna_paths_found_by_project_fraction",
+                  "sionna_paths_formed_by_project_fraction", "sionna_missed_by_label",
+                  "sionna_missed_wall_edge_why")
+    by_runs = [_compare(ours, _first_runs(dense, k), len(rx), tx, rx, polys, heights, weak,
+                        classify) for k in (1, len(DENSE_SEEDS))]
+    with _with_sionna_arrangement(polarimetric=True):  # the same paths, Sionna's matrix
+        strong_m, weak_m = (propagation_paths(scene, tx, rx, F_HZ, threshold_db=t,
+                                              geometry=geometry) for t in (THRESHOLD_DB, -250.0))
+        as_matrix = _compare(strong_m, dense, len(rx), tx, rx, polys, heights, weak_m)
+    row = {"case": name, "buildings": len(polys), "triangles": scene.n_triangles,
+           **_compare(ours, theirs, len(rx), tx, rx, polys, heights, weak, classify),
+           "with_sionna_arrangement": {
+               key: as_sionna[key] for key in (
+                   "diffracted", "sionna_paths_found_by_project_fraction",
+                   "sionna_missed_by_label", "sionna_missed_found_by_project_below_threshold")},
+           "with_sionna_diffraction_matrix": {
+               key: as_matrix[key] for key in (
+                   "specular", "diffracted", "first_arrival", "first_arrival_equal_fraction",
+                   "total_power_diff_db_median", "total_power_diff_db_p90_abs")}
+           | {"against": "sionna_union"},
+           "sionna_dense": {key: by_runs[0][key] for key in dense_keys}
+           | {"samples": DENSE_SAMPLES, "seed": DENSE_SEEDS[0],
+              "sionna_seconds": round(float(dense["seconds_per_seed"][0]), 3)},
+           "sionna_union": {key: by_runs[1][key] for key in dense_keys}
+           | {"samples_per_seed": DENSE_SAMPLES, "seeds": list(DENSE_SEEDS),
+              "sionna_paths_by_seeds": [
+                  int(np.sum((dense["first_run"] < k) & (np.abs(dense["gain"]) >= 10 ** (
+                      THRESHOLD_DB / 20)))) for k in range(1, len(DENSE_SEEDS) + 1)],
+              "sionna_seconds": round(float(np.sum(dense["seconds_per_seed"])), 3)},
+           "project_scene_seconds": round(scene_s, 3),
+           "project_seconds": round(ours_s, 3),
+           "project_pairs_per_s_with_scene": round(len(rx) / (scene_s + ours_s), 1),
+           "sionna_seconds": round(float(theirs["seconds"]), 3),
+           "project_pairs_per_s": round(len(rx) / ours_s, 1),
+           "sionna_pairs_per_s": round(len(rx) / float(theirs["seconds"]), 1),
+           "sionna_version": str(theirs["version"])}
+    row["speedup"] = round(row["project_pairs_per_s"] / row["sionna_pairs_per_s"], 1)
+    return row
+
+
 def run() -> dict:
     if not SIONNA_PY.exists():
         raise SystemExit("no .venv-sionna: run 'make validate-lte'")
-    cases, results = [_canyon(), *_helsinki_patches()], []
-    for name, polys, heights, tx, rx in cases:
-        scene = scene_from_footprints(polys, heights)
-        propagation_paths(scene, tx, rx[:2], F_HZ)  # warm-up (JIT), not timed
-        t0 = time.perf_counter()  # once per scene, like Sionna's scene loading (not timed)
-        geometry = SceneGeometry(scene)
-        scene_s = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        ours = propagation_paths(scene, tx, rx, F_HZ, threshold_db=THRESHOLD_DB,
-                                 geometry=geometry)
-        ours_s = time.perf_counter() - t0
-        theirs = _sionna(scene, tx, rx)
-        weak = propagation_paths(scene, tx, rx, F_HZ, threshold_db=-250.0, geometry=geometry)
-        with _with_sionna_arrangement():  # the same paths weighted as Sionna weighs them
-            as_sionna = _compare(
-                propagation_paths(scene, tx, rx, F_HZ, threshold_db=THRESHOLD_DB,
-                                  geometry=geometry), theirs, len(rx), tx, rx, polys, heights,
-                propagation_paths(scene, tx, rx, F_HZ, threshold_db=-250.0, geometry=geometry))
-        classify = _wall_edge_rules(scene, geometry, tx, rx)
-        dense = _sionna(scene, tx, rx, DENSE_SAMPLES)  # does Sionna's sampling decide?
-        dense_cmp = _compare(ours, dense, len(rx), tx, rx, polys, heights, weak, classify)
-        row = {"case": name, "buildings": len(polys), "triangles": scene.n_triangles,
-               **_compare(ours, theirs, len(rx), tx, rx, polys, heights, weak, classify),
-               "with_sionna_arrangement": {
-                   key: as_sionna[key] for key in (
-                       "diffracted", "sionna_paths_found_by_project_fraction",
-                       "sionna_missed_by_label",
-                       "sionna_missed_found_by_project_below_threshold")},
-               "sionna_dense": {
-                   key: dense_cmp[key] for key in (
-                       "received_sionna", "sionna_paths", "first_arrival",
-                       "first_arrival_equal_fraction", "sionna_paths_found_by_project_fraction",
-                       "sionna_paths_formed_by_project_fraction", "sionna_missed_by_label",
-                       "sionna_missed_wall_edge_why")}
-               | {"samples": DENSE_SAMPLES, "sionna_seconds": round(float(dense["seconds"]), 3)},
-               "project_scene_seconds": round(scene_s, 3),
-               "project_seconds": round(ours_s, 3),
-               "project_pairs_per_s_with_scene": round(len(rx) / (scene_s + ours_s), 1),
-               "sionna_seconds": round(float(theirs["seconds"]), 3),
-               "project_pairs_per_s": round(len(rx) / ours_s, 1),
-               "sionna_pairs_per_s": round(len(rx) / float(theirs["seconds"]), 1),
-               "sionna_version": str(theirs["version"])}
-        row["speedup"] = round(row["project_pairs_per_s"] / row["sionna_pairs_per_s"], 1)
-        results.append(row)
-        print(name, row, file=sys.stderr)
+    results = []
+    for case in (_canyon(), *_helsinki_patches()):
+        results.append(_case(*case))
+        print(case[0], results[-1], file=sys.stderr)
     return {"frequency_hz": F_HZ, "threshold_db": THRESHOLD_DB, "match_m": MATCH_M,
             "settings": "project: max_reflections 2, diffraction on (D, GD, DG, WD, DW + "
                         "over-rooftop); Sionna RT: max_depth 2, LOS, specular, diffraction "
                         "(wedges, lit region too), no refraction/diffuse, ITU concrete 1 m slab, "
-                        "1e6 samples/src (1e7 in sionna_dense); both V-pol isotropic; both "
+                        "1e6 samples/src (1e7 in sionna_dense; 4 seeds x 1e7, each path once, in "
+                        "sionna_union); both V-pol isotropic; both "
                         "timed after a warm-up call "
                         "and without the scene preparation (the project's SceneGeometry, once "
                         "per scene: project_scene_seconds; pairs/s with it: "

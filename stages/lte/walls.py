@@ -16,6 +16,7 @@ from stages.frames import unit_from_azel
 from stages.scene import WALL, Scene
 
 EPS_LEG_M = 0.02  # trim path legs at their end points against self-hits
+SKYLINE_MARGIN_M = 0.05  # a skyline ray's clearance over the wall top it aims past
 
 
 @dataclass(frozen=True)
@@ -82,16 +83,23 @@ def fibonacci_sphere(n: int) -> np.ndarray:
     return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
 
 
-def _first_hit_triangles(scene: Scene, origins: np.ndarray, directions: np.ndarray
-                         ) -> np.ndarray:
-    """The mesh triangle each ray [R] hits first (−1: none)."""
+def _first_hits(scene: Scene, origins: np.ndarray, directions: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """The mesh triangle each ray [R] (unit directions) hits first (−1: none) and its distance
+    in m (inf: none)."""
     import open3d as o3d
 
     rays = np.empty((len(origins), 6), dtype=np.float32)
     rays[:, :3], rays[:, 3:] = scene.local(origins), directions
     hit = scene.raycasting.cast_rays(o3d.core.Tensor.from_numpy(rays))
-    return np.where(np.isfinite(hit["t_hit"].numpy()),
-                    hit["primitive_ids"].numpy().astype(np.int64), -1)
+    t_m = hit["t_hit"].numpy().astype(float)
+    return np.where(np.isfinite(t_m), hit["primitive_ids"].numpy().astype(np.int64), -1), t_m
+
+
+def _first_hit_triangles(scene: Scene, origins: np.ndarray, directions: np.ndarray
+                         ) -> np.ndarray:
+    """The mesh triangle each ray [R] hits first (−1: none)."""
+    return _first_hits(scene, origins, directions)[0]
 
 
 def _first_hit_quads(scene: Scene, quads: WallQuads, origins: np.ndarray,
@@ -103,8 +111,16 @@ def _first_hit_quads(scene: Scene, quads: WallQuads, origins: np.ndarray,
 
 def walls_seen_from_points(scene: Scene, quads: WallQuads, points_m: np.ndarray,
                            n_azimuths: int = 720,
-                           elevations_deg=(0.0, 5.0, 12.0, 22.0, 35.0, 55.0)):
-    """Walls each point sees, from a fan of rays around it.
+                           elevations_deg=(0.0, 5.0, 12.0, 22.0, 35.0, 55.0),
+                           skyline_steps: int = 2):
+    """Walls each point sees, from a fan of rays around it and, per azimuth, rays over the
+    skyline.
+
+    The fan's lowest ring meets the nearest building at each azimuth; a ray then aims just over
+    the top of the wall it hit (:data:`SKYLINE_MARGIN_M` above the wall's top, over the hit
+    point) and meets what stands behind, up to ``skyline_steps`` times. These rays find the far
+    walls whose foot is hidden, whose visible strip lies just above the skyline and between two
+    rings.
 
     Default fan: 720 azimuths (0.5° apart) on 6 rings. Measured (bench/lte_vs_sionna.py
     patches against Sionna RT at 10⁷ samples per source, 2026-12-21): the share of Sionna's
@@ -123,19 +139,43 @@ def walls_seen_from_points(scene: Scene, quads: WallQuads, points_m: np.ndarray,
     n_azimuths : int
         Rays per elevation ring.
     elevations_deg : sequence of float
-        Ring elevations, degrees.
+        Ring elevations, degrees; the first is the ring the skyline rays start from.
+    skyline_steps : int
+        Rays over the skyline per azimuth (0: the fan alone).
 
     Returns
     -------
     (offsets, ids) : tuple of ndarray of int
         CSR: offsets [N + 1], quad ids.
     """
+    points_m = np.asarray(points_m, dtype=float)
     e, a = np.meshgrid(np.asarray(elevations_deg, dtype=float),
                        (np.arange(n_azimuths) + 0.5) * 360.0 / n_azimuths, indexing="ij")
-    fan = unit_from_azel(a.ravel(), e.ravel())  # elevation-major
+    fan = unit_from_azel(a.ravel(), e.ravel())  # elevation-major: the first ring comes first
     m = len(fan)
-    q = _first_hit_quads(scene, quads, np.repeat(points_m, m, 0), np.tile(fan, (len(points_m), 1)))
-    q = np.sort(q.reshape(len(points_m), m), axis=1)  # per row: its distinct walls, sorted
+    origins, directions = np.repeat(points_m, m, 0), np.tile(fan, (len(points_m), 1))
+    tri, t_m = _first_hits(scene, origins, directions)
+    quad_of = np.append(quads.of_triangle, -1)
+    q = quad_of[tri].reshape(len(points_m), m)
+    ring = np.s_[:, :n_azimuths]  # [N, A] views of the first ring's rays
+    o, d = origins.reshape(len(points_m), m, 3)[ring], directions.reshape(len(points_m), m, 3)[ring]
+    hit_q, hit_t = q[ring], t_m.reshape(len(points_m), m)[ring]
+    over = []
+    for _ in range(skyline_steps):
+        on = hit_q >= 0
+        if not on.any():
+            break
+        target = o[on] + d[on] * hit_t[on, None]
+        target[:, 2] = quads.z1[hit_q[on]] + SKYLINE_MARGIN_M
+        d = np.zeros_like(o)
+        d[on] = target - o[on]
+        d[on] /= np.linalg.norm(d[on], axis=1, keepdims=True)
+        hit_q = np.full(on.shape, -1, dtype=np.int64)
+        tri, t_on = _first_hits(scene, o[on], d[on])
+        hit_q[on], hit_t = quad_of[tri], np.zeros(on.shape)
+        hit_t[on] = t_on
+        over.append(hit_q)
+    q = np.sort(np.concatenate([q, *over], axis=1), axis=1)  # per row: its walls, sorted
     first = np.ones(q.shape, bool)
     first[:, 1:] = q[:, 1:] != q[:, :-1]
     keep = first & (q >= 0)
