@@ -44,6 +44,7 @@ from stages.lte import (
     utd_coefficients,
     utd_terms,
     walls_seen_from_points,
+    walls_seen_over_skyline,
 )
 from stages.lte.reference import wedge_scattered_field
 from stages.scene import scene_from_footprints
@@ -178,10 +179,12 @@ def _wall_edge_rules(scene, geometry: SceneGeometry, tx, rx):
     """Why the project forms no candidate for a Sionna WD/DW path: its vertices mapped onto the
     project's wall (plane within 1 cm, inside the quad) and wedge (edge segment within 1 cm),
     then the candidate rules of :func:`stages.lte.diffraction.diffraction_paths` checked in
-    turn (last wall seen by the receiver, first interaction lit, the pair in sight or both on
-    seen and lit walls). Returns ``classify(rx index, label, points [2, 3]) -> reason``."""
+    turn (last wall seen by the receiver, by its fan or over the skyline; first interaction
+    lit; the pair in sight, or both on seen and lit walls of the fan). Returns
+    ``classify(rx index, label, points [2, 3]) -> reason``."""
     quads, wedges = geometry.quads, geometry.wedges
-    seen_off, seen_ids = walls_seen_from_points(scene, quads, rx)
+    seen_off, seen_ids = fan = walls_seen_from_points(scene, quads, rx)
+    over_off, over_ids = walls_seen_over_skyline(scene, quads, rx, fan)
     lit_walls, lit_wedges = lit_from(scene, geometry, tx, 200_000)
     of_wall = [wedges.quad_wedges[wedges.quad_offsets[i]:wedges.quad_offsets[i + 1]]
                for i in range(len(quads))]
@@ -205,13 +208,14 @@ def _wall_edge_rules(scene, geometry: SceneGeometry, tx, rx):
         walls, edges = wall_at(wall_pt), wedge_at(edge_pt)
         if not len(walls) or not len(edges):
             return "vertex_not_on_a_project_wall_or_edge"
-        seen = set(seen_ids[seen_off[r]:seen_off[r + 1]].tolist())
+        by_fan = set(seen_ids[seen_off[r]:seen_off[r + 1]].tolist())
+        seen = by_fan | set(over_ids[over_off[r]:over_off[r + 1]].tolist())
         on_seen = set().union(*(of_wall[i].tolist() for i in seen))
-        on_seen_lit = set().union(*(of_wall[i].tolist() for i in seen & lit_set))
+        on_seen_lit = set().union(*(of_wall[i].tolist() for i in by_fan & lit_set))
         for i in walls:
             for w in edges:
                 paired = w in near_wedges[near_off[i]:near_off[i + 1]] \
-                    or (i in seen and i in lit_set and w in on_seen_lit)
+                    or (i in by_fan and i in lit_set and w in on_seen_lit)
                 if label == "DW":
                     steps = (("wall_not_seen_by_receiver", i in seen),
                              ("edge_not_lit", w in lit_wedge))

@@ -570,12 +570,13 @@ def test_walls_whose_foot_is_hidden_are_seen_over_the_skyline(steps):
     """A receiver 1.5 m up looks east at three blocks, each wider in azimuth from it than the
     next (half-widths 10, 30, 100 m): 6 m high at x = 20–30, 25 m at 60–80, 121 m at
     300–320 m. Each shows the receiver its west wall alone (the only face whose outward normal
-    faces it). A fan of two rings, 0° and 40°: the 0° ring meets the first wall, the 40° ring
-    clears every roof (1.5 + x·tan 40° > the height at each block's front x). A sightline
-    just over the first roof's front edge meets the second wall at z = 1.5 + 3·4.55 = 15.2 m
-    < 25 m, one just over the second's meets the tower at 1.5 + 5·23.55 = 119.3 m < 121 m:
-    each ray over the skyline per azimuth (``steps``) adds the next wall."""
-    from stages.lte import WallQuads, walls_seen_from_points
+    faces it). A fan of two rings, 0° and 40°, sees the first wall only: the 0° ring meets it,
+    the 40° ring clears every roof (1.5 + x·tan 40° > the height at each block's front x). A
+    sightline just over the first roof's front edge meets the second wall at
+    z = 1.5 + 3·4.55 = 15.2 m < 25 m, one just over the second's meets the tower at
+    1.5 + 5·23.55 = 119.3 m < 121 m: each step over the skyline adds the next wall, and the
+    walls already seen are left out."""
+    from stages.lte import WallQuads, walls_seen_from_points, walls_seen_over_skyline
 
     x0, half, height = (20.0, 60.0, 300.0), (10.0, 30.0, 100.0), (6.0, 25.0, 121.0)
     blocks = [shapely.box(x, -h, x + 20, h) for x, h in zip(x0, half, strict=True)]
@@ -584,6 +585,12 @@ def test_walls_whose_foot_is_hidden_are_seen_over_the_skyline(steps):
     west = [int(np.flatnonzero(np.isclose(quads.n[:, 0], -1.0)
                                & np.isclose(quads.p[:, 0], x))[0]) for x in x0]
     assert (1.5 + np.array(x0) * np.tan(np.radians(40.0)) > np.array(height)).all()
-    offsets, seen = walls_seen_from_points(scene, quads, np.array([[0.0, 0.0, 1.5]]),
-                                           elevations_deg=(0.0, 40.0), skyline_steps=steps)
-    np.testing.assert_array_equal(seen, sorted(west[:steps + 1]))
+    rx = np.array([[0.0, 0.0, 1.5]])
+    seen = walls_seen_from_points(scene, quads, rx, elevations_deg=(0.0, 40.0))
+    np.testing.assert_array_equal(seen[1], west[:1])
+    offsets, over = walls_seen_over_skyline(scene, quads, rx, seen, steps=steps)
+    np.testing.assert_array_equal(offsets, [0, steps])
+    np.testing.assert_array_equal(over, sorted(west[1:steps + 1]))
+    known = (np.array([0, 1]), np.array([west[1]]))  # as if the fan had seen the second
+    np.testing.assert_array_equal(walls_seen_over_skyline(scene, quads, rx, known, steps)[1],
+                                  west[2:steps + 1])

@@ -63,6 +63,7 @@ from stages.lte.walls import (
     triangles_lit_from,
     walls_lit_from,
     walls_seen_from_points,
+    walls_seen_over_skyline,
 )
 
 __all__ = [
@@ -78,4 +79,5 @@ __all__ = [
     "tracking_error_ts", "transition_function", "triangles_lit_from", "utd_coefficients",
     "utd_terms", "walls_lit_from",
     "walls_seen_from_points",
+    "walls_seen_over_skyline",
 ]

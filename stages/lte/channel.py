@@ -33,7 +33,13 @@ from stages.lte.ground import Ground
 from stages.lte.paths import PathGroup, Paths
 from stages.lte.polarization import antenna_vector, reflect_field
 from stages.lte.specular import Planes, specular_paths
-from stages.lte.walls import WallQuads, legs_clear, triangles_lit_from, walls_seen_from_points
+from stages.lte.walls import (
+    WallQuads,
+    legs_clear,
+    triangles_lit_from,
+    walls_seen_from_points,
+    walls_seen_over_skyline,
+)
 from stages.materials import fresnel_coefficients, relative_permittivity
 from stages.scene import Scene
 
@@ -156,7 +162,8 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
                       lit: np.ndarray | None = None, diffraction: bool = True,
                       max_diffractions: int = 8, tx_polarization: str = "V",
                       rx_polarization: str = "V",
-                      lit_wedges: np.ndarray | None = None) -> list[Paths]:
+                      lit_wedges: np.ndarray | None = None,
+                      seen_over_skyline=None) -> list[Paths]:
     """Propagation paths from one transmitter [3] to N receivers [N, 3], first arrival first.
 
     Parameters
@@ -177,6 +184,8 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
     tx_polarization, rx_polarization : ``"V"`` or ``"H"`` (isotropic patterns).
     lit_wedges : the wedges the transmitter lights (:func:`lit_from`), with ``lit``; without
         them only the lit walls' own wedges count as lit.
+    seen_over_skyline : the walls each receiver sees over the skyline besides ``seen``
+        (:func:`walls_seen_over_skyline`, computed when not given), for WD and DW.
 
     Returns
     -------
@@ -186,6 +195,8 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
     rx = np.asarray(rx_enu_m, dtype=float).reshape(-1, 3)
     geometry = SceneGeometry(scene) if geometry is None else geometry
     seen = walls_seen_from_points(scene, geometry.quads, rx) if seen is None else seen
+    if seen_over_skyline is None and diffraction and max_reflections >= 1:
+        seen_over_skyline = walls_seen_over_skyline(scene, geometry.quads, rx, seen)
     if lit is None and (max_reflections >= 2 or (diffraction and max_reflections >= 1)):
         lit, lit_wedges = lit_from(scene, geometry, tx, n_rays)
     planes_rx = geometry.ground.plane_under(rx[:, :2])
@@ -194,7 +205,8 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
                             planes_rx)
     if diffraction:
         groups += diffraction_paths(tx, rx, geometry.wedges, seen, max_reflections >= 1,
-                                    planes_rx, geometry.planes, lit, geometry.near, lit_wedges)
+                                    planes_rx, geometry.planes, lit, geometry.near, lit_wedges,
+                                    seen_over_skyline)
     node, length, gain, label, points = [], [], [], [], []
     n_max = 2
     for group in groups:

@@ -434,16 +434,17 @@ def _emit(out, wall_first, k, i, w, qp, dp):  # pragma: no cover (compiled)
 
 
 @numba.njit(cache=True, nogil=True)
-def _wall_edge_kernel(tx, rx, offsets, seen, lit, lit_wedge, near_off, near_wedges,
-                      near_walls_off, near_walls, nrm, off, p, q, z0, z1, q_off, q_wedges, a, b,
-                      e, length, n0, nn):  # pragma: no cover (compiled)
+def _wall_edge_kernel(tx, rx, offsets, seen, far_offsets, far, lit, lit_wedge, near_off,
+                      near_wedges, near_walls_off, near_walls, nrm, off, p, q, z0, z1, q_off,
+                      q_wedges, a, b, e, length, n0, nn):  # pragma: no cover (compiled)
     """One wall bounce and one diffraction: WD (tx → wall → edge → rx, tx imaged in the wall)
     and DW (tx → edge → wall → rx, rx imaged in the wall). Candidate (wall, edge) pairs of
-    receiver k: the wall and the edge's wall both seen by the receiver and lit by the
-    transmitter; or, for pairs in the near relation (``near_*`` CSRs, wall → wedges and
+    receiver k: the wall and the edge's wall both seen by the receiver (``seen`` CSR) and lit
+    by the transmitter; or, for pairs in the near relation (``near_*`` CSRs, wall → wedges and
     wedge → walls), the physical need of each order: DW's edge lit (``lit_wedge``: on a lit
     wall or a lit roof) and its wall seen, WD's wall lit and its edge on a wall the receiver
-    sees. Returns (wall first, node, wall, wedge, Q [3] on the wall, D [3] on the edge)."""
+    sees — here the walls it sees over the skyline (``far`` CSR) count as seen too. Returns
+    (wall first, node, wall, wedge, Q [3] on the wall, D [3] on the edge)."""
     n_walls = len(q_off) - 1
     wedge_stamp = np.full(len(length), -1, np.int64)
     wall_stamp = np.full(n_walls, -1, np.int64)
@@ -465,35 +466,40 @@ def _wall_edge_kernel(tx, rx, offsets, seen, lit, lit_wedge, near_off, near_wedg
     tag = -1
     for k in range(rx.shape[0]):
         lo, hi = offsets[k], offsets[k + 1]
-        for idx in range(lo, hi):  # DW: wall i seen; edges lit near it, or seen-and-lit
-            i = seen[idx]
-            d_m = _side(nrm, off, i, rx[k])
-            if d_m <= 0.0:
-                continue
-            for c in range(3):
-                img[c] = rx[k, c] - 2.0 * d_m * nrm[i, c]
-            tag += 1
-            m = 0
-            for ndx in range(near_off[i], near_off[i + 1]):
-                if lit_wedge[near_wedges[ndx]]:
-                    m = _push(near_wedges[ndx], wedge_stamp, tag, cand, m)
-            for jdx in range(lo, hi if lit[i] else lo):
-                quad = seen[jdx]
-                for ldx in range(q_off[quad], q_off[quad + 1] if lit[quad] else q_off[quad]):
-                    m = _push(q_wedges[ldx], wedge_stamp, tag, cand, m)
-            for w in cand[:m]:
-                kept, qp, dp = _wall_edge_solve(i, w, False, tx, rx[k], img, d_m, nrm, off, p,
-                                                q, z0, z1, a, b, e, length, n0, nn)
-                if kept:
-                    _emit(out, False, k, i, w, qp, dp)
+        # DW: wall i seen; edges lit near it, or (a wall of the fan) seen-and-lit
+        for ids, i_lo, i_hi, by_fan in ((seen, lo, hi, True),
+                                        (far, far_offsets[k], far_offsets[k + 1], False)):
+            for idx in range(i_lo, i_hi):
+                i = ids[idx]
+                d_m = _side(nrm, off, i, rx[k])
+                if d_m <= 0.0:
+                    continue
+                for c in range(3):
+                    img[c] = rx[k, c] - 2.0 * d_m * nrm[i, c]
+                tag += 1
+                m = 0
+                for ndx in range(near_off[i], near_off[i + 1]):
+                    if lit_wedge[near_wedges[ndx]]:
+                        m = _push(near_wedges[ndx], wedge_stamp, tag, cand, m)
+                for jdx in range(lo, hi if by_fan and lit[i] else lo):
+                    quad = seen[jdx]
+                    for ldx in range(q_off[quad], q_off[quad + 1] if lit[quad] else q_off[quad]):
+                        m = _push(q_wedges[ldx], wedge_stamp, tag, cand, m)
+                for w in cand[:m]:
+                    kept, qp, dp = _wall_edge_solve(i, w, False, tx, rx[k], img, d_m, nrm, off,
+                                                    p, q, z0, z1, a, b, e, length, n0, nn)
+                    if kept:
+                        _emit(out, False, k, i, w, qp, dp)
         tag += 1
         edge_tag = tag
         # WD: edge w on a seen wall; lit walls near it, or seen and lit. The edges of lit seen
-        # walls go first, so that an edge shared with an unlit wall keeps the seen-and-lit pairs
-        for lit_pass in (True, False):
-            for idx in range(lo, hi):
-                quad = seen[idx]
-                if lit[quad] != lit_pass:
+        # walls go first, so that an edge shared with an unlit wall keeps the seen-and-lit
+        # pairs; the edges of walls seen over the skyline last, with their near walls alone
+        for ids, i_lo, i_hi, lit_pass in ((seen, lo, hi, 1), (seen, lo, hi, 0),
+                                          (far, far_offsets[k], far_offsets[k + 1], -1)):
+            for idx in range(i_lo, i_hi):
+                quad = ids[idx]
+                if lit_pass >= 0 and lit[quad] != (lit_pass == 1):
                     continue
                 for ldx in range(q_off[quad], q_off[quad + 1]):
                     w = q_wedges[ldx]
@@ -504,7 +510,7 @@ def _wall_edge_kernel(tx, rx, offsets, seen, lit, lit_wedge, near_off, near_wedg
                     m = 0
                     for ndx in range(near_walls_off[w], near_walls_off[w + 1]):
                         m = _push(near_walls[ndx], wall_stamp, tag, cand, m)
-                    for jdx in range(lo, hi if lit_pass else lo):
+                    for jdx in range(lo, hi if lit_pass == 1 else lo):
                         m = _push(seen[jdx], wall_stamp, tag, cand, m)
                     for i in cand[:m]:
                         if not lit[i] or tx_side[i] <= 0.0:
@@ -610,7 +616,8 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
                       with_ground: bool, ground: tuple[np.ndarray, np.ndarray],
                       planes: Planes | None = None, lit: np.ndarray | None = None,
                       near: tuple | None = None,
-                      lit_wedges: np.ndarray | None = None) -> list[PathGroup]:
+                      lit_wedges: np.ndarray | None = None,
+                      seen_over_skyline: tuple | None = None) -> list[PathGroup]:
     """Candidate first-order diffracted paths (not yet checked for occlusion).
 
     D and, with ``with_ground``, GD (ground bounce before the edge) and DG (after it); ground
@@ -651,6 +658,10 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
     lit_wedges : ndarray of int, optional
         Wedges the transmitter lights besides those of the ``lit`` walls (:func:`lit_from`:
         roof edges lit through their roofs).
+    seen_over_skyline : tuple, optional
+        CSR of the walls each receiver sees over the skyline besides ``seen``
+        (:func:`walls_seen_over_skyline`): seen walls for WD and DW pairs in the ``near``
+        relation (not for the seen-and-lit rule, which pairs every seen wall with every other).
 
     Returns
     -------
@@ -700,8 +711,10 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
         near = near_walls_and_wedges(planes, wedges, WALL_EDGE_RADIUS_M) if near is None else near
         # of the near pairs only DW's lit edges and WD's lit walls are ever tried
         near = (*_csr_subset(*near[:2], lit_wedge), *_csr_subset(*near[2:], lit_mask))
-        f, k, i, w, qp, d = _wall_edge_kernel(tx, rx, offsets, seen_ids, lit_mask, lit_wedge,
-                                              *near, *walls, wedges.quad_offsets,
+        far = (np.zeros(len(rx) + 1, np.int64), np.zeros(0, np.int64)) \
+            if seen_over_skyline is None else seen_over_skyline
+        f, k, i, w, qp, d = _wall_edge_kernel(tx, rx, offsets, seen_ids, *far, lit_mask,
+                                              lit_wedge, *near, *walls, wedges.quad_offsets,
                                               wedges.quad_wedges, wedges.a_m, wedges.b_m,
                                               wedges.e, wedges.length_m, wedges.n0, wedges.nn)
         f, k, i, w = (np.array(x, np.int64) for x in (f, k, i, w))

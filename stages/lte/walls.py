@@ -111,22 +111,15 @@ def _first_hit_quads(scene: Scene, quads: WallQuads, origins: np.ndarray,
 
 def walls_seen_from_points(scene: Scene, quads: WallQuads, points_m: np.ndarray,
                            n_azimuths: int = 720,
-                           elevations_deg=(0.0, 5.0, 12.0, 22.0, 35.0, 55.0),
-                           skyline_steps: int = 2):
-    """Walls each point sees, from a fan of rays around it and, per azimuth, rays over the
-    skyline.
-
-    The fan's lowest ring meets the nearest building at each azimuth; a ray then aims just over
-    the top of the wall it hit (:data:`SKYLINE_MARGIN_M` above the wall's top, over the hit
-    point) and meets what stands behind, up to ``skyline_steps`` times. These rays find the far
-    walls whose foot is hidden, whose visible strip lies just above the skyline and between two
-    rings.
+                           elevations_deg=(0.0, 5.0, 12.0, 22.0, 35.0, 55.0)):
+    """Walls each point sees, from a fan of rays around it.
 
     Default fan: 720 azimuths (0.5° apart) on 6 rings. Measured (bench/lte_vs_sionna.py
     patches against Sionna RT at 10⁷ samples per source, 2026-12-21): the share of Sionna's
     paths the channel forms at any power 99.1 / 99.1 / 96.9 % at 360 azimuths, 99.1 / 99.5 /
     98.2 % at 720, 99.1 / 99.8 / 98.3 % at 720 on 12 rings 0–55° (twice the rays again),
-    99.4 / 99.8 / 98.6 % on 12 rings packed under 8° (far walls whose foot is hidden).
+    99.4 / 99.8 / 98.6 % on 12 rings packed under 8° (far walls whose foot is hidden: see
+    :func:`walls_seen_over_skyline`).
 
     Parameters
     ----------
@@ -139,9 +132,56 @@ def walls_seen_from_points(scene: Scene, quads: WallQuads, points_m: np.ndarray,
     n_azimuths : int
         Rays per elevation ring.
     elevations_deg : sequence of float
-        Ring elevations, degrees; the first is the ring the skyline rays start from.
-    skyline_steps : int
-        Rays over the skyline per azimuth (0: the fan alone).
+        Ring elevations, degrees.
+
+    Returns
+    -------
+    (offsets, ids) : tuple of ndarray of int
+        CSR: offsets [N + 1], quad ids.
+    """
+    e, a = np.meshgrid(np.asarray(elevations_deg, dtype=float),
+                       (np.arange(n_azimuths) + 0.5) * 360.0 / n_azimuths, indexing="ij")
+    fan = unit_from_azel(a.ravel(), e.ravel())  # elevation-major
+    m = len(fan)
+    q = _first_hit_quads(scene, quads, np.repeat(points_m, m, 0), np.tile(fan, (len(points_m), 1)))
+    return _distinct_per_row(q.reshape(len(points_m), m))
+
+
+def walls_seen_over_skyline(scene: Scene, quads: WallQuads, points_m: np.ndarray,
+                            seen: tuple[np.ndarray, np.ndarray] | None = None, steps: int = 2,
+                            n_azimuths: int = 720, elevation_deg: float = 0.0):
+    """Walls each point sees over the skyline: far walls whose foot is hidden.
+
+    From each point, a ray per azimuth at ``elevation_deg`` meets the nearest building; a ray
+    then aims just over the top of the wall it hit (:data:`SKYLINE_MARGIN_M` above the wall's
+    top, over the hit point) and meets what stands behind, ``steps`` times. A far wall shows
+    only above the buildings before it, often in a strip between two rings of
+    :func:`walls_seen_from_points`' fan.
+
+    Measured (bench/lte_vs_sionna.py patches against the union of 4 seeds × 10⁷ Sionna RT
+    samples per source, 2026-12-22): the share of Sionna's paths the channel forms at any
+    power 99.1 / 99.3 / 97.4 % with the fan alone, 99.4 / 99.8 / 98.2 % with these walls in
+    every candidate rule (1 or 2 steps; the lost paths on walls the fan misses 14 → 1). On the
+    demo's 1,607 nodes: 69.6 walls per node from the fan, 12.0 / 14.4 / 14.6 more at 1 / 2 / 3
+    steps.
+
+    Parameters
+    ----------
+    scene : Scene
+        The city mesh.
+    quads : WallQuads
+        Its walls.
+    points_m : ndarray [N, 3]
+        Viewpoints, ENU m.
+    seen : tuple, optional
+        CSR (offsets [N + 1], quad ids) of walls already known to be seen (e.g.
+        :func:`walls_seen_from_points`), left out of the result.
+    steps : int
+        Rays over the skyline per azimuth.
+    n_azimuths : int
+        Azimuths.
+    elevation_deg : float
+        Elevation of the first ray, degrees.
 
     Returns
     -------
@@ -149,33 +189,38 @@ def walls_seen_from_points(scene: Scene, quads: WallQuads, points_m: np.ndarray,
         CSR: offsets [N + 1], quad ids.
     """
     points_m = np.asarray(points_m, dtype=float)
-    e, a = np.meshgrid(np.asarray(elevations_deg, dtype=float),
-                       (np.arange(n_azimuths) + 0.5) * 360.0 / n_azimuths, indexing="ij")
-    fan = unit_from_azel(a.ravel(), e.ravel())  # elevation-major: the first ring comes first
-    m = len(fan)
-    origins, directions = np.repeat(points_m, m, 0), np.tile(fan, (len(points_m), 1))
-    tri, t_m = _first_hits(scene, origins, directions)
+    n = len(points_m)
+    fan = unit_from_azel((np.arange(n_azimuths) + 0.5) * 360.0 / n_azimuths,
+                         np.full(n_azimuths, float(elevation_deg)))
+    o, d = np.repeat(points_m, n_azimuths, 0), np.tile(fan, (n, 1))
+    ray = np.arange(len(o))  # which of the n × n_azimuths rays each still going is
     quad_of = np.append(quads.of_triangle, -1)
-    q = quad_of[tri].reshape(len(points_m), m)
-    ring = np.s_[:, :n_azimuths]  # [N, A] views of the first ring's rays
-    o, d = origins.reshape(len(points_m), m, 3)[ring], directions.reshape(len(points_m), m, 3)[ring]
-    hit_q, hit_t = q[ring], t_m.reshape(len(points_m), m)[ring]
-    over = []
-    for _ in range(skyline_steps):
+    tri, hit_t = _first_hits(scene, o, d)
+    hit_q, over = quad_of[tri], []
+    for _ in range(steps):
         on = hit_q >= 0
-        if not on.any():
-            break
-        target = o[on] + d[on] * hit_t[on, None]
+        ray, o = ray[on], o[on]
+        target = o + d[on] * hit_t[on, None]
         target[:, 2] = quads.z1[hit_q[on]] + SKYLINE_MARGIN_M
-        d = np.zeros_like(o)
-        d[on] = target - o[on]
-        d[on] /= np.linalg.norm(d[on], axis=1, keepdims=True)
-        hit_q = np.full(on.shape, -1, dtype=np.int64)
-        tri, t_on = _first_hits(scene, o[on], d[on])
-        hit_q[on], hit_t = quad_of[tri], np.zeros(on.shape)
-        hit_t[on] = t_on
-        over.append(hit_q)
-    q = np.sort(np.concatenate([q, *over], axis=1), axis=1)  # per row: its walls, sorted
+        d = target - o
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        tri, hit_t = _first_hits(scene, o, d)
+        hit_q = quad_of[tri]
+        step_q = np.full(n * n_azimuths, -1, dtype=np.int64)
+        step_q[ray] = hit_q
+        over.append(step_q.reshape(n, n_azimuths))
+    q = np.concatenate(over, axis=1) if over else np.full((n, 0), -1, np.int64)
+    if seen is not None:  # drop the walls already seen: one key per (row, wall)
+        width = len(quads) + 1
+        known = np.repeat(np.arange(n), np.diff(seen[0])) * width + seen[1]
+        key = np.arange(n)[:, None] * width + q
+        q = np.where(np.isin(key, known), -1, q)
+    return _distinct_per_row(q)
+
+
+def _distinct_per_row(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """CSR (offsets [N + 1], sorted distinct ids ≥ 0 per row) of an id array [N, M]."""
+    q = np.sort(q, axis=1)
     first = np.ones(q.shape, bool)
     first[:, 1:] = q[:, 1:] != q[:, :-1]
     keep = first & (q >= 0)
