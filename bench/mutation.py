@@ -503,13 +503,15 @@ EQUIVALENT_IN = {
          "a flat ground taken as terrain: its two triangles are the plane z = 0 over the whole "
          "scene, what the flat shortcuts return (only slower)")],
     "walls.walls_seen_from_points": [
-        (re.compile(r'n_azimuths, \)$|np\.sort\(q\.reshape\(len\(points_m\), m\), \)', re.M),
+        (re.compile(r'n_azimuths, \)$', re.M),
          "meshgrid's other indexing enumerates the same elevation × azimuth pairs (the seen set "
-         "is a set); np.sort's default axis is the last, 1"),
+         "is a set)"),
         (re.compile(r"n_azimuths: int = 721|np\.arange\(n_azimuths\) (- 0\.5|\+ 1\.5)\)|"
                     r"361\.0 / n_azimuths"),
          "the receivers' fan shifted or one azimuth denser: a sampling of directions, which no "
          "truth pins ray by ray (the validation bench measures what the fan misses)")],
+    "walls._distinct_per_row": [
+        (re.compile(r"np\.sort\(q, \)"), "np.sort's default axis is the last, 1")],
     "walls.subset_rows": [
         (re.compile(r"for p in parts\], (dtype=None|)\)"),
          "np.array of ints is int64 (an empty one float64, cast by the .astype(np.int64) of "
