@@ -455,6 +455,8 @@ def _wall_edge_kernel(tx, rx, offsets, seen, far_offsets, far, lit, lit_wedge, n
         for c in range(3):
             tx_img[i, c] = tx[c] - 2.0 * tx_side[i] * nrm[i, c]
     cand = np.empty(len(length) + n_walls, np.int64)  # one wall's or one edge's partners
+    seen_lit_wedges = np.empty(len(length), np.int64)  # receiver k's: on its seen, lit walls
+    seen_lit_walls = np.empty(n_walls, np.int64)  # ... its seen, lit walls in front of tx
     out = ([True], [0], [0], [0], [(0.0, 0.0, 0.0)], [(0.0, 0.0, 0.0)])  # typed, then emptied
     out[0].pop()
     out[1].pop()
@@ -466,6 +468,18 @@ def _wall_edge_kernel(tx, rx, offsets, seen, far_offsets, far, lit, lit_wedge, n
     tag = -1
     for k in range(rx.shape[0]):
         lo, hi = offsets[k], offsets[k + 1]
+        tag += 1
+        n_sl_wedges = n_sl_walls = 0
+        for jdx in range(lo, hi):  # the seen-and-lit rule's partners, gathered once
+            quad = seen[jdx]
+            if not lit[quad]:
+                continue
+            if tx_side[quad] > 0.0:
+                seen_lit_walls[n_sl_walls] = quad
+                n_sl_walls += 1
+            for ldx in range(q_off[quad], q_off[quad + 1]):
+                n_sl_wedges = _push(q_wedges[ldx], wedge_stamp, tag, seen_lit_wedges,
+                                    n_sl_wedges)
         # DW: wall i seen; edges lit near it, or (a wall of the fan) seen-and-lit
         for ids, i_lo, i_hi, by_fan in ((seen, lo, hi, True),
                                         (far, far_offsets[k], far_offsets[k + 1], False)):
@@ -481,10 +495,8 @@ def _wall_edge_kernel(tx, rx, offsets, seen, far_offsets, far, lit, lit_wedge, n
                 for ndx in range(near_off[i], near_off[i + 1]):
                     if lit_wedge[near_wedges[ndx]]:
                         m = _push(near_wedges[ndx], wedge_stamp, tag, cand, m)
-                for jdx in range(lo, hi if by_fan and lit[i] else lo):
-                    quad = seen[jdx]
-                    for ldx in range(q_off[quad], q_off[quad + 1] if lit[quad] else q_off[quad]):
-                        m = _push(q_wedges[ldx], wedge_stamp, tag, cand, m)
+                for ldx in range(n_sl_wedges if by_fan and lit[i] else 0):
+                    m = _push(seen_lit_wedges[ldx], wedge_stamp, tag, cand, m)
                 for w in cand[:m]:
                     kept, qp, dp = _wall_edge_solve(i, w, False, tx, rx[k], img, d_m, nrm, off,
                                                     p, q, z0, z1, a, b, e, length, n0, nn)
@@ -510,8 +522,8 @@ def _wall_edge_kernel(tx, rx, offsets, seen, far_offsets, far, lit, lit_wedge, n
                     m = 0
                     for ndx in range(near_walls_off[w], near_walls_off[w + 1]):
                         m = _push(near_walls[ndx], wall_stamp, tag, cand, m)
-                    for jdx in range(lo, hi if lit_pass == 1 else lo):
-                        m = _push(seen[jdx], wall_stamp, tag, cand, m)
+                    for jdx in range(n_sl_walls if lit_pass == 1 else 0):
+                        m = _push(seen_lit_walls[jdx], wall_stamp, tag, cand, m)
                     for i in cand[:m]:
                         if not lit[i] or tx_side[i] <= 0.0:
                             continue

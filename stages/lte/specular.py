@@ -99,33 +99,44 @@ def _single_kernel(tx, rx, offsets, seen, ground, g_nrm, g_off, nrm, off, p, q, 
 def _double_kernel(tx, rx, offsets, seen, lit, ground, g_nrm, g_off, nrm, off, p, q, z0,
                    z1):  # pragma: no cover (compiled)
     """Two bounces tx → plane i (lit walls and the ground) → plane j (seen walls and the
-    ground) → rx, the ground being receiver k's ground plane: (node, i, j, Q1 [3], Q2 [3])."""
+    ground) → rx, the ground being receiver k's ground plane: (node, i, j, Q1 [3], Q2 [3]).
+    The transmitter's side of each lit wall and its image there are the same for every
+    receiver: computed once, the walls it stands behind dropped."""
     out_k = []
     out_i = []
     out_j = []
     out_q1 = []
     out_q2 = []
-    t1 = np.empty(3)
     t2 = np.empty(3)
     q2 = np.empty(3)
-    n_lit = lit.shape[0]
+    front = np.empty(lit.shape[0] + 1, np.int64)  # the lit walls tx stands in front of, + ground
+    side = np.empty(lit.shape[0] + 1)
+    image = np.empty((lit.shape[0] + 1, 3))
+    n_front = 0
+    for i in lit:
+        d_tx = _side(nrm, off, i, tx)
+        if d_tx > 0.0:
+            front[n_front], side[n_front] = i, d_tx
+            for c in range(3):
+                image[n_front, c] = tx[c] - 2.0 * d_tx * nrm[i, c]
+            n_front += 1
     for k in range(rx.shape[0]):
         nrm[ground] = g_nrm[k]
         off[ground] = g_off[k]
+        front[n_front] = ground  # the last slot: receiver k's ground plane
+        side[n_front] = _side(nrm, off, ground, tx)
+        for c in range(3):
+            image[n_front, c] = tx[c] - 2.0 * side[n_front] * nrm[ground, c]
         for jdx in range(offsets[k], offsets[k + 1] + 1):
             j = seen[jdx] if jdx < offsets[k + 1] else ground
             d_rx = _side(nrm, off, j, rx[k])
             if d_rx <= 0.0:
                 continue
-            for idx in range(n_lit + 1):
-                i = lit[idx] if idx < n_lit else ground
-                if i == j:
+            for idx in range(n_front + 1):
+                i, d_tx = front[idx], side[idx]
+                if i == j or d_tx <= 0.0:
                     continue
-                d_tx = _side(nrm, off, i, tx)
-                if d_tx <= 0.0:
-                    continue
-                for c in range(3):
-                    t1[c] = tx[c] - 2.0 * d_tx * nrm[i, c]
+                t1 = image[idx]
                 d_t1 = _side(nrm, off, j, t1)
                 if d_t1 <= 0.0:
                     continue
