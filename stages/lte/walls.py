@@ -160,10 +160,11 @@ def walls_seen_over_skyline(scene: Scene, quads: WallQuads, points_m: np.ndarray
 
     Measured (bench/lte_vs_sionna.py patches against the union of 4 seeds × 10⁷ Sionna RT
     samples per source, 2026-12-22): the share of Sionna's paths the channel forms at any
-    power 99.1 / 99.3 / 97.4 % with the fan alone, 99.4 / 99.8 / 98.2 % with these walls in
-    every candidate rule (1 or 2 steps; the lost paths on walls the fan misses 14 → 1). On the
-    demo's 1,607 nodes: 69.6 walls per node from the fan, 12.0 / 14.4 / 14.6 more at 1 / 2 / 3
-    steps.
+    power 99.1 / 99.3 / 97.4 % with the fan alone, 99.4 / 99.8 / 98.1 % with these walls as
+    seen walls of the WD/DW pairs in sight (98.2 % on Helsinki 75 % in every candidate rule, at
+    1.3× the lte stage; 1 or 2 steps alike; the lost paths on walls the fan misses 14 → 1). On
+    the demo's 1,607 nodes: 69.6 walls per node from the fan, 12.0 / 14.4 / 14.6 more at 1 / 2
+    / 3 steps.
 
     Parameters
     ----------
