@@ -46,6 +46,7 @@ from stages.lte import (
     walls_seen_from_points,
     walls_seen_over_skyline,
 )
+from stages.lte.polarization import _unit
 from stages.lte.reference import wedge_scattered_field
 from stages.scene import scene_from_footprints
 
@@ -363,10 +364,6 @@ def sionna_arrangement(phi, phi_prime, sin_beta0, n, distance_l_m, wavenumber: f
     lit_0, lit_n = np.sin(phi_p) > 0, np.sin(n * np.pi - phi_p) > 0
     return tuple(-np.where(lit_0, r0, 1.0) * (t1 - t3) - np.where(lit_n, rn, 1.0) * (t2 - t4)
                  for r0, rn in ((r0_soft, rn_soft), (r0_hard, rn_hard)))
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
 def sionna_diffracted_field(field, k_in, k_out, wedges, idx, s_prime_m, s_m, wavenumber: float,

@@ -564,7 +564,6 @@ def test_what_a_mast_beside_a_box_lights(tx):
     assert roof.sum() == 4 and corner.sum() == 2
 
 
-
 @pytest.mark.parametrize("steps", [0, 1, 2])
 def test_walls_whose_foot_is_hidden_are_seen_over_the_skyline(steps):
     """A receiver 1.5 m up looks east at three blocks, each wider in azimuth from it than the
