@@ -310,7 +310,7 @@ def diffract_field(field: np.ndarray, k_in: np.ndarray, k_out: np.ndarray, wedge
 
 # --------------------------------------------------------------------------- diffracted paths
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _edge_point(src, dst, w, a, e, length, n0, nn):  # pragma: no cover (compiled)
     """Diffraction point on wedge ``w`` of the unfolded path ``src`` → edge → ``dst``:
     (kept, x, y, z), kept when it lies inside the edge and both ends are outside the wedge
@@ -324,22 +324,19 @@ def _edge_point(src, dst, w, a, e, length, n0, nn):  # pragma: no cover (compile
         rt += (src[c] - a[w, c] - at * e[w, c]) ** 2
         rr += (dst[c] - a[w, c] - ar * e[w, c]) ** 2
     rt, rr = np.sqrt(rt), np.sqrt(rr)
-    if rt + rr <= 0.0:
-        return False, 0.0, 0.0, 0.0
-    s = at + (ar - at) * rt / (rt + rr)
-    if s <= 1e-6 or s >= length[w] - 1e-6:
-        return False, 0.0, 0.0, 0.0
+    s = at + (ar - at) * rt / max(rt + rr, 1e-300)  # branch-free: it runs per candidate
     dx, dy, dz = a[w, 0] + s * e[w, 0], a[w, 1] + s * e[w, 1], a[w, 2] + s * e[w, 2]
-    return (_outside(src, dx, dy, dz, w, n0, nn) and _outside(dst, dx, dy, dz, w, n0, nn)), \
-        dx, dy, dz
+    kept = ((rt + rr > 0.0) & (s > 1e-6) & (s < length[w] - 1e-6)
+            & _outside(src, dx, dy, dz, w, n0, nn) & _outside(dst, dx, dy, dz, w, n0, nn))
+    return kept, dx, dy, dz
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _outside(x, dx, dy, dz, w, n0, nn):  # pragma: no cover (compiled)
     """Point ``x`` strictly in front of face 0 or face n of wedge ``w`` seen from (dx, dy, dz)."""
     f0 = (x[0] - dx) * n0[w, 0] + (x[1] - dy) * n0[w, 1] + (x[2] - dz) * n0[w, 2]
     fn = (x[0] - dx) * nn[w, 0] + (x[1] - dy) * nn[w, 1] + (x[2] - dz) * nn[w, 2]
-    return f0 > 0.0 or fn > 0.0
+    return (f0 > 0.0) | (fn > 0.0)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -369,37 +366,37 @@ def _edge_kernel(src, rx, offsets, seen, q_off, q_wedges, a, e, length, n0,
     return out_k, out_w, out_d
 
 
-@numba.njit(cache=True, nogil=True)
-def _may_cross_wall(img, d_m, i, w, nrm, off, p, q, z0, z1, a, b):  # pragma: no cover
-    """False when no line from ``img`` (an image d_m behind wall i) to a point of edge w can
-    cross the finite wall: the edge lies behind the wall, or, with both ends in front, the
-    crossings of the lines to its two ends (between which every other crossing lies) fall to
-    one side of the wall's base segment or above or below its height range."""
-    d_a, d_b = _side(nrm, off, i, a[w]), _side(nrm, off, i, b[w])
-    if max(d_a, d_b) <= 1e-6:
-        return False
-    if min(d_a, d_b) <= 1e-6:
-        return True  # one end behind the wall: no bound from the ends
+@numba.njit(cache=True, nogil=True, inline="always")
+def _may_cross_wall(gx, gy, gz, d_m, i, w, nrm, off, p, q, z0, z1, a, b):  # pragma: no cover
+    """False when no line from (gx, gy, gz) (an image d_m behind wall i) to a point of edge w
+    can cross the finite wall: the edge lies behind the wall, or, with both ends in front,
+    the crossings of the lines to its two ends (between which every other crossing lies) fall
+    to one side of the wall's base segment or above or below its height range (with 1e-9 to
+    spare: the exact test follows). Branch-free: it runs on every candidate pair."""
+    d_a = nrm[i, 0] * a[w, 0] + nrm[i, 1] * a[w, 1] + nrm[i, 2] * a[w, 2] - off[i]
+    d_b = nrm[i, 0] * b[w, 0] + nrm[i, 1] * b[w, 1] + nrm[i, 2] * b[w, 2] - off[i]
     ux, uy = q[i, 0] - p[i, 0], q[i, 1] - p[i, 1]
-    s_lo = z_lo = np.inf
-    s_hi = z_hi = -np.inf
-    for end, d_x in ((a[w], d_a), (b[w], d_b)):
-        t = d_m / (d_m + d_x)  # img → end meets the wall plane
-        cx, cy = img[0] + t * (end[0] - img[0]), img[1] + t * (end[1] - img[1])
-        cz = img[2] + t * (end[2] - img[2])
-        sp = ((cx - p[i, 0]) * ux + (cy - p[i, 1]) * uy) / (ux * ux + uy * uy)
-        s_lo, s_hi, z_lo, z_hi = min(s_lo, sp), max(s_hi, sp), min(z_lo, cz), max(z_hi, cz)
-    return s_hi >= 0.0 and s_lo <= 1.0 and z_hi >= z0[i] and z_lo <= z1[i]
+    inv = 1.0 / (ux * ux + uy * uy)
+    # the image → each end meets the wall plane (used only when both ends are in front)
+    t_a, t_b = d_m / (d_m + max(d_a, 1e-6)), d_m / (d_m + max(d_b, 1e-6))
+    s_a = ((gx + t_a * (a[w, 0] - gx) - p[i, 0]) * ux
+           + (gy + t_a * (a[w, 1] - gy) - p[i, 1]) * uy) * inv
+    s_b = ((gx + t_b * (b[w, 0] - gx) - p[i, 0]) * ux
+           + (gy + t_b * (b[w, 1] - gy) - p[i, 1]) * uy) * inv
+    z_a, z_b = gz + t_a * (a[w, 2] - gz), gz + t_b * (b[w, 2] - gz)
+    bounded = ((max(s_a, s_b) >= -1e-9) & (min(s_a, s_b) <= 1.0 + 1e-9)
+               & (max(z_a, z_b) >= z0[i] - 1e-9) & (min(z_a, z_b) <= z1[i] + 1e-9))
+    # one end behind the wall: no bound from the ends
+    return (max(d_a, d_b) > 1e-6) & ((min(d_a, d_b) <= 1e-6) | bounded)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _wall_edge_solve(i, w, wall_first, src_k, rx_k, img, d_m, nrm, off, p, q, z0, z1, a, b, e,
                      length, n0, nn):  # pragma: no cover (compiled)
     """The WD (``wall_first``: ``img`` the transmitter's image in wall i) or DW (``img`` the
-    receiver's) path through wedge w: (kept, Q [3] on the wall, D [3] on the edge)."""
+    receiver's) path through wedge w, a pair :func:`_may_cross_wall` kept: (kept, Q [3] on the
+    wall, D [3] on the edge)."""
     none = (0.0, 0.0, 0.0)
-    if not _may_cross_wall(img, d_m, i, w, nrm, off, p, q, z0, z1, a, b):
-        return False, none, none
     kept, dx, dy, dz = _edge_point(img if wall_first else src_k, rx_k if wall_first else img,
                                    w, a, e, length, n0, nn)
     if not kept:
@@ -455,6 +452,7 @@ def _wall_edge_kernel(tx, rx, offsets, seen, far_offsets, far, lit, lit_wedge, n
         for c in range(3):
             tx_img[i, c] = tx[c] - 2.0 * tx_side[i] * nrm[i, c]
     cand = np.empty(len(length) + n_walls, np.int64)  # one wall's or one edge's partners
+    hit = np.empty(len(length) + n_walls, np.bool_)  # ... that pass _may_cross_wall
     seen_lit_wedges = np.empty(len(length), np.int64)  # receiver k's: on its seen, lit walls
     seen_lit_walls = np.empty(n_walls, np.int64)  # ... its seen, lit walls in front of tx
     out = ([True], [0], [0], [0], [(0.0, 0.0, 0.0)], [(0.0, 0.0, 0.0)])  # typed, then emptied
@@ -497,11 +495,17 @@ def _wall_edge_kernel(tx, rx, offsets, seen, far_offsets, far, lit, lit_wedge, n
                         m = _push(near_wedges[ndx], wedge_stamp, tag, cand, m)
                 for ldx in range(n_sl_wedges if by_fan and lit[i] else 0):
                     m = _push(seen_lit_wedges[ldx], wedge_stamp, tag, cand, m)
-                for w in cand[:m]:
-                    kept, qp, dp = _wall_edge_solve(i, w, False, tx, rx[k], img, d_m, nrm, off,
-                                                    p, q, z0, z1, a, b, e, length, n0, nn)
+                for c in range(m):  # the cheap bound first, then the exact solution
+                    hit[c] = _may_cross_wall(img[0], img[1], img[2], d_m, i, cand[c], nrm, off,
+                                             p, q, z0, z1, a, b)
+                for c in range(m):
+                    if not hit[c]:
+                        continue
+                    kept, qp, dp = _wall_edge_solve(i, cand[c], False, tx, rx[k], img, d_m,
+                                                    nrm, off, p, q, z0, z1, a, b, e, length,
+                                                    n0, nn)
                     if kept:
-                        _emit(out, False, k, i, w, qp, dp)
+                        _emit(out, False, k, i, cand[c], qp, dp)
         tag += 1
         edge_tag = tag
         # WD: edge w on a seen wall; lit walls near it, or seen and lit. The edges of lit seen
@@ -524,9 +528,15 @@ def _wall_edge_kernel(tx, rx, offsets, seen, far_offsets, far, lit, lit_wedge, n
                         m = _push(near_walls[ndx], wall_stamp, tag, cand, m)
                     for jdx in range(n_sl_walls if lit_pass == 1 else 0):
                         m = _push(seen_lit_walls[jdx], wall_stamp, tag, cand, m)
-                    for i in cand[:m]:
-                        if not lit[i] or tx_side[i] <= 0.0:
+                    for c in range(m):
+                        i = cand[c]
+                        hit[c] = lit[i] & (tx_side[i] > 0.0) & _may_cross_wall(
+                            tx_img[i, 0], tx_img[i, 1], tx_img[i, 2], tx_side[i], i, w, nrm,
+                            off, p, q, z0, z1, a, b)
+                    for c in range(m):
+                        if not hit[c]:
                             continue
+                        i = cand[c]
                         kept, qp, dp = _wall_edge_solve(i, w, True, tx, rx[k], tx_img[i],
                                                         tx_side[i], nrm, off, p, q, z0, z1, a,
                                                         b, e, length, n0, nn)
