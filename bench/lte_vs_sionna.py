@@ -43,8 +43,7 @@ from stages.lte import (
     propagation_paths,
     utd_coefficients,
     utd_terms,
-    walls_seen_from_points,
-    walls_seen_over_skyline,
+    walls_seen,
 )
 from stages.lte.polarization import _unit
 from stages.lte.reference import wedge_scattered_field
@@ -181,11 +180,10 @@ def _wall_edge_rules(scene, geometry: SceneGeometry, tx, rx):
     project's wall (plane within 1 cm, inside the quad) and wedge (edge segment within 1 cm),
     then the candidate rules of :func:`stages.lte.diffraction.diffraction_paths` checked in
     turn (last wall seen by the receiver, by its fan or over the skyline; first interaction
-    lit; the pair in sight, or both on seen and lit walls of the fan). Returns
+    lit; the pair in sight, or both on seen and lit walls). Returns
     ``classify(rx index, label, points [2, 3]) -> reason``."""
     quads, wedges = geometry.quads, geometry.wedges
-    seen_off, seen_ids = fan = walls_seen_from_points(scene, quads, rx)
-    over_off, over_ids = walls_seen_over_skyline(scene, quads, rx, fan)
+    seen_off, seen_ids = walls_seen(scene, quads, rx)
     lit_walls, lit_wedges = lit_from(scene, geometry, tx, 200_000)
     of_wall = [wedges.quad_wedges[wedges.quad_offsets[i]:wedges.quad_offsets[i + 1]]
                for i in range(len(quads))]
@@ -209,14 +207,13 @@ def _wall_edge_rules(scene, geometry: SceneGeometry, tx, rx):
         walls, edges = wall_at(wall_pt), wedge_at(edge_pt)
         if not len(walls) or not len(edges):
             return "vertex_not_on_a_project_wall_or_edge"
-        by_fan = set(seen_ids[seen_off[r]:seen_off[r + 1]].tolist())
-        seen = by_fan | set(over_ids[over_off[r]:over_off[r + 1]].tolist())
+        seen = set(seen_ids[seen_off[r]:seen_off[r + 1]].tolist())
         on_seen = set().union(*(of_wall[i].tolist() for i in seen))
-        on_seen_lit = set().union(*(of_wall[i].tolist() for i in by_fan & lit_set))
+        on_seen_lit = set().union(*(of_wall[i].tolist() for i in seen & lit_set))
         for i in walls:
             for w in edges:
                 paired = w in near_wedges[near_off[i]:near_off[i + 1]] \
-                    or (i in by_fan and i in lit_set and w in on_seen_lit)
+                    or (i in seen and i in lit_set and w in on_seen_lit)
                 if label == "DW":
                     steps = (("wall_not_seen_by_receiver", i in seen),
                              ("edge_not_lit", w in lit_wedge))

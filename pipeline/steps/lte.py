@@ -30,8 +30,7 @@ def trace_rows(scene, geometry: lte_mod.SceneGeometry, rx: np.ndarray, tx_enu: n
     every base station in range, with the ``[lte]`` settings ``lte``; ``lit_of(j)`` gives
     station j's lit walls and wedges (:func:`stages.lte.lit_from`) when the caller caches
     them."""
-    seen = lte_mod.walls_seen_from_points(scene, geometry.quads, rx)
-    over = lte_mod.walls_seen_over_skyline(scene, geometry.quads, rx, seen)
+    seen = lte_mod.walls_seen(scene, geometry.quads, rx)
     traced = lte_mod.strongest_stations(rx, tx_enu, tx_power_dbm, lte["max_range_m"],
                                         lte["max_stations_per_node"])
     paths_by_bs = []
@@ -47,8 +46,7 @@ def trace_rows(scene, geometry: lte_mod.SceneGeometry, rx: np.ndarray, tx_enu: n
             scene, tx_enu[j], rx[rows], frequency_hz[j], lte["max_reflections"],
             lte["path_loss_threshold_db"], lte["rays"], geometry,
             lte_mod.subset_rows(*seen, rows), lit, lte["diffraction"], lte["max_diffractions"],
-            lte["tx_polarization"], lte["rx_polarization"], lit_wedges,
-            lte_mod.subset_rows(*over, rows))
+            lte["tx_polarization"], lte["rx_polarization"], lit_wedges)
         for r, path in zip(rows, found, strict=True):
             paths[r] = path
     table = lte_mod.channel_table(paths_by_bs, rx, tx_enu, tx_power_dbm, MAX_PATHS)

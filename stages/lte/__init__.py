@@ -62,6 +62,7 @@ from stages.lte.walls import (
     subset_rows,
     triangles_lit_from,
     walls_lit_from,
+    walls_seen,
     walls_seen_from_points,
     walls_seen_over_skyline,
 )
@@ -78,6 +79,7 @@ __all__ = [
     "place_in_frame", "subset_rows", "taut_string",
     "tracking_error_ts", "transition_function", "triangles_lit_from", "utd_coefficients",
     "utd_terms", "walls_lit_from",
+    "walls_seen",
     "walls_seen_from_points",
     "walls_seen_over_skyline",
 ]

@@ -37,8 +37,7 @@ from stages.lte.walls import (
     WallQuads,
     legs_clear,
     triangles_lit_from,
-    walls_seen_from_points,
-    walls_seen_over_skyline,
+    walls_seen,
 )
 from stages.materials import fresnel_coefficients, relative_permittivity
 from stages.scene import Scene
@@ -162,8 +161,7 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
                       lit: np.ndarray | None = None, diffraction: bool = True,
                       max_diffractions: int = 8, tx_polarization: str = "V",
                       rx_polarization: str = "V",
-                      lit_wedges: np.ndarray | None = None,
-                      seen_over_skyline=None) -> list[Paths]:
+                      lit_wedges: np.ndarray | None = None) -> list[Paths]:
     """Propagation paths from one transmitter [3] to N receivers [N, 3], first arrival first.
 
     Parameters
@@ -175,8 +173,8 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
     threshold_db : paths with power gain |gain|² under this (dB) are dropped.
     n_rays : rays the transmitter shoots to find the walls it lights.
     geometry, seen, lit : :class:`SceneGeometry`, the receivers' seen walls
-        (:func:`walls_seen_from_points`) and the transmitter's lit walls (:func:`lit_from`),
-        when the caller reuses them.
+        (:func:`walls_seen`: the fan's and those over the skyline) and the transmitter's lit
+        walls (:func:`lit_from`), when the caller reuses them.
     diffraction : first-order edge diffraction (D; GD, DG, WD and DW when ``max_reflections``
         ≥ 1 — one bounce with the diffraction stays within the two-interaction depth) and
         over-rooftop multiple diffraction.
@@ -184,8 +182,6 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
     tx_polarization, rx_polarization : ``"V"`` or ``"H"`` (isotropic patterns).
     lit_wedges : the wedges the transmitter lights (:func:`lit_from`), with ``lit``; without
         them only the lit walls' own wedges count as lit.
-    seen_over_skyline : the walls each receiver sees over the skyline besides ``seen``
-        (:func:`walls_seen_over_skyline`, computed when not given), for WD and DW.
 
     Returns
     -------
@@ -194,9 +190,7 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
     tx = np.asarray(tx_enu_m, dtype=float)
     rx = np.asarray(rx_enu_m, dtype=float).reshape(-1, 3)
     geometry = SceneGeometry(scene) if geometry is None else geometry
-    seen = walls_seen_from_points(scene, geometry.quads, rx) if seen is None else seen
-    if seen_over_skyline is None and diffraction and max_reflections >= 1:
-        seen_over_skyline = walls_seen_over_skyline(scene, geometry.quads, rx, seen)
+    seen = walls_seen(scene, geometry.quads, rx) if seen is None else seen
     if lit is None and (max_reflections >= 2 or (diffraction and max_reflections >= 1)):
         lit, lit_wedges = lit_from(scene, geometry, tx, n_rays)
     planes_rx = geometry.ground.plane_under(rx[:, :2])
@@ -205,8 +199,7 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
                             planes_rx)
     if diffraction:
         groups += diffraction_paths(tx, rx, geometry.wedges, seen, max_reflections >= 1,
-                                    planes_rx, geometry.planes, lit, geometry.near, lit_wedges,
-                                    seen_over_skyline)
+                                    planes_rx, geometry.planes, lit, geometry.near, lit_wedges)
     node, length, gain, label, points = [], [], [], [], []
     n_max = 2
     for group in groups:

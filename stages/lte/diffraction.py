@@ -431,7 +431,7 @@ def _emit(out, wall_first, k, i, w, qp, dp):  # pragma: no cover (compiled)
 
 
 @numba.njit(cache=True, nogil=True)
-def _wall_edge_kernel(tx, rx, offsets, seen, far_offsets, far, lit, lit_wedge, near_off,
+def _wall_edge_kernel(tx, rx, offsets, seen, lit, lit_wedge, near_off,
                       near_wedges, near_walls_off, near_walls, nrm, off, p, q, z0, z1, q_off,
                       q_wedges, a, b, e, length, n0, nn):  # pragma: no cover (compiled)
     """One wall bounce and one diffraction: WD (tx → wall → edge → rx, tx imaged in the wall)
@@ -440,8 +440,7 @@ def _wall_edge_kernel(tx, rx, offsets, seen, far_offsets, far, lit, lit_wedge, n
     by the transmitter; or, for pairs in the near relation (``near_*`` CSRs, wall → wedges and
     wedge → walls), the physical need of each order: DW's edge lit (``lit_wedge``: on a lit
     wall or a lit roof) and its wall seen, WD's wall lit and its edge on a wall the receiver
-    sees — here the walls it sees over the skyline (``far`` CSR) count as seen too. Returns
-    (wall first, node, wall, wedge, Q [3] on the wall, D [3] on the edge)."""
+    sees. Returns (wall first, node, wall, wedge, Q [3] on the wall, D [3] on the edge)."""
     n_walls = len(q_off) - 1
     wedge_stamp = np.full(len(length), -1, np.int64)
     wall_stamp = np.full(n_walls, -1, np.int64)
@@ -478,44 +477,38 @@ def _wall_edge_kernel(tx, rx, offsets, seen, far_offsets, far, lit, lit_wedge, n
             for ldx in range(q_off[quad], q_off[quad + 1]):
                 n_sl_wedges = _push(q_wedges[ldx], wedge_stamp, tag, seen_lit_wedges,
                                     n_sl_wedges)
-        # DW: wall i seen; edges lit near it, or (a wall of the fan) seen-and-lit
-        for ids, i_lo, i_hi, by_fan in ((seen, lo, hi, True),
-                                        (far, far_offsets[k], far_offsets[k + 1], False)):
-            for idx in range(i_lo, i_hi):
-                i = ids[idx]
-                d_m = _side(nrm, off, i, rx[k])
-                if d_m <= 0.0:
+        for idx in range(lo, hi):  # DW: wall i seen; edges lit near it, or seen-and-lit
+            i = seen[idx]
+            d_m = _side(nrm, off, i, rx[k])
+            if d_m <= 0.0:
+                continue
+            for c in range(3):
+                img[c] = rx[k, c] - 2.0 * d_m * nrm[i, c]
+            tag += 1
+            m = 0
+            for ndx in range(near_off[i], near_off[i + 1]):
+                if lit_wedge[near_wedges[ndx]]:
+                    m = _push(near_wedges[ndx], wedge_stamp, tag, cand, m)
+            for ldx in range(n_sl_wedges if lit[i] else 0):
+                m = _push(seen_lit_wedges[ldx], wedge_stamp, tag, cand, m)
+            for c in range(m):  # the cheap bound first, then the exact solution
+                hit[c] = _may_cross_wall(img[0], img[1], img[2], d_m, i, cand[c], nrm, off, p,
+                                         q, z0, z1, a, b)
+            for c in range(m):
+                if not hit[c]:
                     continue
-                for c in range(3):
-                    img[c] = rx[k, c] - 2.0 * d_m * nrm[i, c]
-                tag += 1
-                m = 0
-                for ndx in range(near_off[i], near_off[i + 1]):
-                    if lit_wedge[near_wedges[ndx]]:
-                        m = _push(near_wedges[ndx], wedge_stamp, tag, cand, m)
-                for ldx in range(n_sl_wedges if by_fan and lit[i] else 0):
-                    m = _push(seen_lit_wedges[ldx], wedge_stamp, tag, cand, m)
-                for c in range(m):  # the cheap bound first, then the exact solution
-                    hit[c] = _may_cross_wall(img[0], img[1], img[2], d_m, i, cand[c], nrm, off,
-                                             p, q, z0, z1, a, b)
-                for c in range(m):
-                    if not hit[c]:
-                        continue
-                    kept, qp, dp = _wall_edge_solve(i, cand[c], False, tx, rx[k], img, d_m,
-                                                    nrm, off, p, q, z0, z1, a, b, e, length,
-                                                    n0, nn)
-                    if kept:
-                        _emit(out, False, k, i, cand[c], qp, dp)
+                kept, qp, dp = _wall_edge_solve(i, cand[c], False, tx, rx[k], img, d_m, nrm,
+                                                off, p, q, z0, z1, a, b, e, length, n0, nn)
+                if kept:
+                    _emit(out, False, k, i, cand[c], qp, dp)
         tag += 1
         edge_tag = tag
         # WD: edge w on a seen wall; lit walls near it, or seen and lit. The edges of lit seen
-        # walls go first, so that an edge shared with an unlit wall keeps the seen-and-lit
-        # pairs; the edges of walls seen over the skyline last, with their near walls alone
-        for ids, i_lo, i_hi, lit_pass in ((seen, lo, hi, 1), (seen, lo, hi, 0),
-                                          (far, far_offsets[k], far_offsets[k + 1], -1)):
-            for idx in range(i_lo, i_hi):
-                quad = ids[idx]
-                if lit_pass >= 0 and lit[quad] != (lit_pass == 1):
+        # walls go first, so that an edge shared with an unlit wall keeps the seen-and-lit pairs
+        for lit_pass in (True, False):
+            for idx in range(lo, hi):
+                quad = seen[idx]
+                if lit[quad] != lit_pass:
                     continue
                 for ldx in range(q_off[quad], q_off[quad + 1]):
                     w = q_wedges[ldx]
@@ -526,7 +519,7 @@ def _wall_edge_kernel(tx, rx, offsets, seen, far_offsets, far, lit, lit_wedge, n
                     m = 0
                     for ndx in range(near_walls_off[w], near_walls_off[w + 1]):
                         m = _push(near_walls[ndx], wall_stamp, tag, cand, m)
-                    for jdx in range(n_sl_walls if lit_pass == 1 else 0):
+                    for jdx in range(n_sl_walls if lit_pass else 0):
                         m = _push(seen_lit_walls[jdx], wall_stamp, tag, cand, m)
                     for c in range(m):
                         i = cand[c]
@@ -638,8 +631,7 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
                       with_ground: bool, ground: tuple[np.ndarray, np.ndarray],
                       planes: Planes | None = None, lit: np.ndarray | None = None,
                       near: tuple | None = None,
-                      lit_wedges: np.ndarray | None = None,
-                      seen_over_skyline: tuple | None = None) -> list[PathGroup]:
+                      lit_wedges: np.ndarray | None = None) -> list[PathGroup]:
     """Candidate first-order diffracted paths (not yet checked for occlusion).
 
     D and, with ``with_ground``, GD (ground bounce before the edge) and DG (after it); ground
@@ -664,7 +656,8 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
         those of the walls the transmitter lights (a distant roof edge over a wall whose foot is
         hidden falls between the rings of the receiver's fan).
     seen : tuple
-        CSR (offsets [N + 1], wall ids) of :func:`walls_seen_from_points`.
+        CSR (offsets [N + 1], wall ids) of the walls each receiver sees
+        (:func:`stages.lte.walls.walls_seen`).
     with_ground : bool
         Add GD and DG (and WD, DW with ``planes``): one bounce with the diffraction.
     ground : (normal [N, 3], offset [N])
@@ -680,10 +673,6 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
     lit_wedges : ndarray of int, optional
         Wedges the transmitter lights besides those of the ``lit`` walls (:func:`lit_from`:
         roof edges lit through their roofs).
-    seen_over_skyline : tuple, optional
-        CSR of the walls each receiver sees over the skyline besides ``seen``
-        (:func:`walls_seen_over_skyline`): seen walls for WD and DW pairs in the ``near``
-        relation (not for the seen-and-lit rule, which pairs every seen wall with every other).
 
     Returns
     -------
@@ -733,9 +722,7 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
         near = near_walls_and_wedges(planes, wedges, WALL_EDGE_RADIUS_M) if near is None else near
         # of the near pairs only DW's lit edges and WD's lit walls are ever tried
         near = (*_csr_subset(*near[:2], lit_wedge), *_csr_subset(*near[2:], lit_mask))
-        far = (np.zeros(len(rx) + 1, np.int64), np.zeros(0, np.int64)) \
-            if seen_over_skyline is None else seen_over_skyline
-        f, k, i, w, qp, d = _wall_edge_kernel(tx, rx, offsets, seen_ids, *far, lit_mask,
+        f, k, i, w, qp, d = _wall_edge_kernel(tx, rx, offsets, seen_ids, lit_mask,
                                               lit_wedge, *near, *walls, wedges.quad_offsets,
                                               wedges.quad_wedges, wedges.a_m, wedges.b_m,
                                               wedges.e, wedges.length_m, wedges.n0, wedges.nn)

@@ -219,6 +219,34 @@ def walls_seen_over_skyline(scene: Scene, quads: WallQuads, points_m: np.ndarray
     return _distinct_per_row(q)
 
 
+def walls_seen(scene: Scene, quads: WallQuads, points_m: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Walls each point sees: those of its fan (:func:`walls_seen_from_points`) and those over
+    the skyline (:func:`walls_seen_over_skyline`), at their defaults; the receivers' seen walls
+    of every candidate rule of the channel.
+
+    Parameters
+    ----------
+    scene : Scene
+        The city mesh.
+    quads : WallQuads
+        Its walls.
+    points_m : ndarray [N, 3]
+        Viewpoints, ENU m.
+
+    Returns
+    -------
+    (offsets, ids) : tuple of ndarray of int
+        CSR: offsets [N + 1], sorted distinct quad ids per row.
+    """
+    fan = walls_seen_from_points(scene, quads, points_m)
+    over = walls_seen_over_skyline(scene, quads, points_m, fan)
+    rows = np.arange(len(points_m))
+    row = np.concatenate([np.repeat(rows, np.diff(fan[0])), np.repeat(rows, np.diff(over[0]))])
+    ids = np.concatenate([fan[1], over[1]])
+    return fan[0] + over[0], ids[np.lexsort((ids, row))]
+
+
 def _distinct_per_row(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """CSR (offsets [N + 1], sorted distinct ids ≥ 0 per row) of an id array [N, M]."""
     q = np.sort(q, axis=1)
