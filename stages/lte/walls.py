@@ -161,8 +161,8 @@ def walls_seen_over_skyline(scene: Scene, quads: WallQuads, points_m: np.ndarray
     Measured (bench/lte_vs_sionna.py patches against the union of 4 seeds × 10⁷ Sionna RT
     samples per source, 2026-12-22): the share of Sionna's paths the channel forms at any
     power 99.1 / 99.3 / 97.4 % with the fan alone, 99.4 / 99.8 / 98.1 % with these walls as
-    seen walls of the WD/DW pairs in sight (98.2 % on Helsinki 75 % in every candidate rule, at
-    1.3× the lte stage; 1 or 2 steps alike; the lost paths on walls the fan misses 14 → 1). On
+    seen walls of the WD/DW pairs in sight, 99.4 / 99.8 / 98.2 % in every candidate rule
+    (:func:`walls_seen`; 1 or 2 steps alike; the lost paths on walls the fan misses 14 → 1). On
     the demo's 1,607 nodes: 69.6 walls per node from the fan, 12.0 / 14.4 / 14.6 more at 1 / 2
     / 3 steps.
 
@@ -223,7 +223,9 @@ def walls_seen(scene: Scene, quads: WallQuads, points_m: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray]:
     """Walls each point sees: those of its fan (:func:`walls_seen_from_points`) and those over
     the skyline (:func:`walls_seen_over_skyline`), at their defaults; the receivers' seen walls
-    of every candidate rule of the channel.
+    of every candidate rule of the channel. On the demo, with the branch-free candidate kernels,
+    they cost 2–4 % of the lte stage's path search over the fan alone, and receive 68.8 %
+    instead of 67.7 % of the node × base-station pairs.
 
     Parameters
     ----------
