@@ -45,6 +45,7 @@ from stages.lte import (
     utd_terms,
     walls_seen,
 )
+from stages.lte.mirrors import mirrored_pairs
 from stages.lte.polarization import _unit
 from stages.lte.reference import wedge_scattered_field
 from stages.scene import scene_from_footprints
@@ -180,7 +181,7 @@ def _wall_edge_rules(scene, geometry: SceneGeometry, tx, rx):
     project's wall (plane within 1 cm, inside the quad) and wedge (edge segment within 1 cm),
     then the candidate rules of :func:`stages.lte.diffraction.diffraction_paths` checked in
     turn (last wall seen by the receiver, by its fan or over the skyline; first interaction
-    lit; the pair in sight, or both on seen and lit walls). Returns
+    lit; the pair in sight or in a mirror, or both on seen and lit walls). Returns
     ``classify(rx index, label, points [2, 3]) -> reason``."""
     quads, wedges = geometry.quads, geometry.wedges
     seen_off, seen_ids = walls_seen(scene, quads, rx)
@@ -190,6 +191,8 @@ def _wall_edge_rules(scene, geometry: SceneGeometry, tx, rx):
     lit_set = set(lit_walls.tolist())
     lit_wedge = set(lit_wedges.tolist()).union(*(of_wall[i].tolist() for i in lit_set))
     near_off, near_wedges = geometry.near[:2]
+    dw_off, dw_wedges, wd_off, wd_walls = mirrored_pairs(scene, quads, wedges, tx, rx,
+                                                         (seen_off, seen_ids), lit_walls)
 
     def wall_at(x):
         s = ((x[:2] - quads.p) * (quads.q - quads.p)).sum(1) / ((quads.q - quads.p) ** 2).sum(1)
@@ -212,7 +215,10 @@ def _wall_edge_rules(scene, geometry: SceneGeometry, tx, rx):
         on_seen_lit = set().union(*(of_wall[i].tolist() for i in seen & lit_set))
         for i in walls:
             for w in edges:
-                paired = w in near_wedges[near_off[i]:near_off[i + 1]] \
+                rows = np.flatnonzero(seen_ids[seen_off[r]:seen_off[r + 1]] == i) + seen_off[r]
+                mirrored = any(w in dw_wedges[dw_off[x]:dw_off[x + 1]] for x in rows) \
+                    if label == "DW" else i in wd_walls[wd_off[w]:wd_off[w + 1]]
+                paired = mirrored or w in near_wedges[near_off[i]:near_off[i + 1]] \
                     or (i in seen and i in lit_set and w in on_seen_lit)
                 if label == "DW":
                     steps = (("wall_not_seen_by_receiver", i in seen),
@@ -220,7 +226,8 @@ def _wall_edge_rules(scene, geometry: SceneGeometry, tx, rx):
                 else:
                     steps = (("wall_not_lit", i in lit_set),
                              ("edge_not_on_a_wall_the_receiver_sees", w in on_seen))
-                for reason, ok in (*steps, ("pair_neither_in_sight_nor_seen_and_lit", paired)):
+                pair = ("pair_neither_in_sight_nor_mirrored_nor_seen_and_lit", paired)
+                for reason, ok in (*steps, pair):
                     if not ok:
                         return reason
         return "candidate_formed_but_not_kept"

@@ -9,6 +9,7 @@ import shapely
 
 from stages.lte import SceneGeometry
 from stages.lte.diffraction import diffraction_paths, near_walls_and_wedges
+from stages.lte.mirrors import edges_seen_in_walls
 from stages.lte.specular import specular_paths
 from stages.scene import scene_from_footprints
 
@@ -157,3 +158,32 @@ def test_wall_and_edge_paths_equal_every_pair_by_fermat(city):
     assert set(sure) <= set(got) and set(got) <= maybe
     for key, d in sure.items():
         np.testing.assert_allclose(got[key], d, atol=1e-3)
+
+
+def test_edges_seen_in_a_walls_mirror():
+    """A receiver 10 m in front of a long wall (x = 0, facing east): in its mirror it sees, as
+    from its image at x = −10 through the wall's window, the west face of a block 20 m east of
+    the wall, and so every wedge on that face — not a block 200 m north, outside the window;
+    a point behind the wall sees nothing in it."""
+    blocks = [shapely.box(-20, -15, 0, 15), shapely.box(20, -30, 30, 30),
+              shapely.box(20, 200, 30, 210)]
+    scene = scene_from_footprints(blocks, [20.0, 10.0, 10.0])
+    geometry = SceneGeometry(scene, wall_edge_view_rays=0)
+    quads, wedges = geometry.quads, geometry.wedges
+
+    def wall(normal_x, x):  # the wall facing normal_x at that x, by the origin
+        mid_y = 0.5 * (quads.p[:, 1] + quads.q[:, 1])
+        return int(np.flatnonzero(np.isclose(quads.n[:, 0], normal_x)
+                                  & np.isclose(quads.offset, normal_x * x)
+                                  & (np.abs(mid_y) < 100))[0])
+
+    mirror, west_face = wall(1.0, 0.0), wall(-1.0, 20.0)
+    offsets, found = edges_seen_in_walls(scene, quads, wedges, np.array([[10.0, 0.0, 1.5]]),
+                                         np.array([mirror]))
+    expect = set(wedges.quad_wedges[wedges.quad_offsets[west_face]:
+                                    wedges.quad_offsets[west_face + 1]].tolist())
+    assert offsets.tolist() == [0, len(found)] and set(found.tolist()) == expect
+    assert len(expect) >= 3
+    behind = edges_seen_in_walls(scene, quads, wedges, np.array([[-10.0, 0.0, 1.5]]),
+                                 np.array([mirror]))
+    assert behind[0].tolist() == [0, 0] and len(behind[1]) == 0

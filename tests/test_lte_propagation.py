@@ -472,10 +472,13 @@ def test_near_walls_and_wedges_equals_brute_force():
     assert len(near_walls_and_wedges(planes, wedges, 0.0)[1]) == 0
 
 
-@pytest.mark.parametrize(("radius_m", "view_rays"), [(120.0, 0), (0.0, 1000)])
-def test_near_and_view_rules_add_to_the_seen_and_lit_paths(radius_m, view_rays):
-    """WD/DW with the near rule (walls and edges within a radius) or the view rule (walls an
-    edge sees) keep every path of the seen-and-lit rule alone, and add to them."""
+@pytest.mark.parametrize(("radius_m", "view_rays", "mirror_grid"),
+                         [(120.0, 0, 0), (0.0, 1000, 0), (0.0, 0, 6)])
+def test_near_view_and_mirror_rules_add_to_the_seen_and_lit_paths(radius_m, view_rays,
+                                                                  mirror_grid):
+    """WD/DW with the near rule (walls and edges within a radius), the view rule (walls an
+    edge sees) or the mirror rule (edges seen in a wall's mirror) keep every path of the
+    seen-and-lit rule alone, and add to them."""
     boxes = [shapely.box(-25, -300, -10, 300), shapely.box(10, -300, 25, -20),
              shapely.box(10, 0, 25, 300), shapely.box(-60, -60, -40, -40)]
     scene = scene_from_footprints(boxes, [20.0, 24.0, 30.0, 28.0])
@@ -484,7 +487,8 @@ def test_near_and_view_rules_add_to_the_seen_and_lit_paths(radius_m, view_rays):
     alone, more = (
         [sorted(np.round(p.delay_s[np.isin(p.label, ["WD", "DW"])] * 1e9, 4)) for p in
          propagation_paths(scene, tx, rx, F_HZ, threshold_db=-200, geometry=geometry)]
-        for geometry in (SceneGeometry(scene, 0.0, 0), SceneGeometry(scene, radius_m, view_rays)))
+        for geometry in (SceneGeometry(scene, 0.0, 0, 0),
+                         SceneGeometry(scene, radius_m, view_rays, mirror_grid)))
     for few, many in zip(alone, more, strict=True):
         assert set(few) <= set(many)
     assert sum(map(len, more)) > sum(map(len, alone)) > 0

@@ -31,24 +31,26 @@ def trace_rows(scene, geometry: lte_mod.SceneGeometry, rx: np.ndarray, tx_enu: n
     station j's lit walls and wedges (:func:`stages.lte.lit_from`) when the caller caches
     them."""
     seen = lte_mod.walls_seen(scene, geometry.quads, rx)
+    seen_rows = np.repeat(np.arange(len(rx)), np.diff(seen[0]))
+    mirrored = lte_mod.edges_seen_in_walls(scene, geometry.quads, geometry.wedges, rx[seen_rows],
+                                           seen[1], geometry.mirror_grid)  # once per chunk
     traced = lte_mod.strongest_stations(rx, tx_enu, tx_power_dbm, lte["max_range_m"],
                                         lte["max_stations_per_node"])
-    paths_by_bs = []
-    for j in range(len(tx_enu)):
+    used = np.flatnonzero(traced.any(axis=0))
+    lit = {j: lit_of(j) if lit_of is not None else
+           lte_mod.lit_from(scene, geometry, tx_enu[j], lte["rays"]) for j in used}
+    paths_by_bs = [[None] * len(rx) for _ in range(len(tx_enu))]
+    for j in used:
         rows = np.flatnonzero(traced[:, j])
-        paths = [None] * len(rx)
-        paths_by_bs.append(paths)
-        if len(rows) == 0:
-            continue
-        lit, lit_wedges = (lit_of(j) if lit_of is not None else
-                           lte_mod.lit_from(scene, geometry, tx_enu[j], lte["rays"]))
+        positions = np.flatnonzero(np.isin(seen_rows, rows))  # their seen walls, in row order
         found = lte_mod.propagation_paths(
             scene, tx_enu[j], rx[rows], frequency_hz[j], lte["max_reflections"],
             lte["path_loss_threshold_db"], lte["rays"], geometry,
-            lte_mod.subset_rows(*seen, rows), lit, lte["diffraction"], lte["max_diffractions"],
-            lte["tx_polarization"], lte["rx_polarization"], lit_wedges)
+            lte_mod.subset_rows(*seen, rows), lit[j][0], lte["diffraction"],
+            lte["max_diffractions"], lte["tx_polarization"], lte["rx_polarization"], lit[j][1],
+            lte_mod.subset_rows(*mirrored, positions))
         for r, path in zip(rows, found, strict=True):
-            paths[r] = path
+            paths_by_bs[j][r] = path
     table = lte_mod.channel_table(paths_by_bs, rx, tx_enu, tx_power_dbm, MAX_PATHS)
     table["pairs_traced"] = int(traced.sum())
     return table
@@ -56,7 +58,8 @@ def trace_rows(scene, geometry: lte_mod.SceneGeometry, rx: np.ndarray, tx_enu: n
 
 def scene_geometry(scene, lte: dict) -> lte_mod.SceneGeometry:
     """The channel's derived geometry of ``scene`` under the ``[lte]`` settings."""
-    return lte_mod.SceneGeometry(scene, lte["wall_edge_radius_m"], lte["wall_edge_view_rays"])
+    return lte_mod.SceneGeometry(scene, lte["wall_edge_radius_m"], lte["wall_edge_view_rays"],
+                                 lte["mirror_grid"])
 
 
 def _chunk(i0: int, i1: int, zarr_path: str, scene_dir: str, nodes_dir: str,
@@ -67,7 +70,8 @@ def _chunk(i0: int, i1: int, zarr_path: str, scene_dir: str, nodes_dir: str,
 
     scene = worker_cached(("scene", scene_dir), lambda: warm_scene(Path(scene_dir)))
     geometry = worker_cached(("geometry", scene_dir, lte["wall_edge_radius_m"],
-                              lte["wall_edge_view_rays"]), lambda: scene_geometry(scene, lte))
+                              lte["wall_edge_view_rays"], lte["mirror_grid"]),
+                             lambda: scene_geometry(scene, lte))
     rx = worker_cached(("nodes", nodes_dir), lambda: node_positions(Path(nodes_dir)))[i0:i1]
     table = trace_rows(scene, geometry, rx, tx_enu, tx_power_dbm, frequency_hz, lte,
                        lambda j: worker_cached(

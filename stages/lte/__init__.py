@@ -37,6 +37,7 @@ from stages.lte.discriminator import (
     tracking_error_ts,
 )
 from stages.lte.ground import Ground
+from stages.lte.mirrors import edges_seen_in_walls, mirrored_pairs
 from stages.lte.paths import PathGroup, Paths, free_space_gain
 from stages.lte.polarization import antenna_vector, reflect_field
 from stages.lte.rooftop import (
@@ -71,7 +72,8 @@ __all__ = [
     "N_SUBCARRIERS", "T_S_S", "XI", "BaseStationError", "BaseStations", "Ground", "PathGroup",
     "Paths",
     "RoofIndex", "SceneGeometry", "WallQuads", "Wedges", "antenna_vector", "channel_table",
-    "cn0_dbhz", "bullington_loss_db", "discriminator", "discriminator_bias_m", "fibonacci_sphere",
+    "cn0_dbhz", "bullington_loss_db", "discriminator", "discriminator_bias_m",
+    "edges_seen_in_walls", "fibonacci_sphere", "mirrored_pairs",
     "free_space_gain", "fresnel_parameter", "knife_edge_loss_db", "legs_clear", "lit_from",
     "multipath_error_envelope", "path_gain", "propagation_paths", "read_base_stations",
     "strongest_stations",

@@ -30,6 +30,7 @@ from stages.lte.diffraction import (
 )
 from stages.lte.discriminator import discriminator_bias_m
 from stages.lte.ground import Ground
+from stages.lte.mirrors import MIRROR_GRID, mirrored_pairs
 from stages.lte.paths import PathGroup, Paths
 from stages.lte.polarization import antenna_vector, reflect_field
 from stages.lte.specular import Planes, specular_paths
@@ -48,10 +49,13 @@ class SceneGeometry:
     the ground's facets, the roof (and terrain) profile index, and the walls and wedges within
     ``wall_edge_radius_m`` of each other or in sight of each other (``wall_edge_view_rays``
     rays from points along each edge; 0: by distance alone): the WD/DW candidates
-    (:func:`near_walls_and_wedges`, :func:`walls_seen_from_wedges`)."""
+    (:func:`near_walls_and_wedges`, :func:`walls_seen_from_wedges`); and ``mirror_grid``, the
+    window grid of the WD/DW pairs each call finds in wall mirrors
+    (:func:`stages.lte.mirrors.mirrored_pairs`; 0: none)."""
 
     def __init__(self, scene: Scene, wall_edge_radius_m: float = WALL_EDGE_RADIUS_M,
-                 wall_edge_view_rays: int = WALL_EDGE_VIEW_RAYS):
+                 wall_edge_view_rays: int = WALL_EDGE_VIEW_RAYS, mirror_grid: int = MIRROR_GRID):
+        self.mirror_grid = mirror_grid  # the WD / DW pairs seen in mirrors (mirrored_pairs)
         self.ground = Ground(scene)
         self.quads = WallQuads.from_scene(scene)
         self.planes = Planes.from_quads(self.quads)
@@ -161,7 +165,7 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
                       lit: np.ndarray | None = None, diffraction: bool = True,
                       max_diffractions: int = 8, tx_polarization: str = "V",
                       rx_polarization: str = "V",
-                      lit_wedges: np.ndarray | None = None) -> list[Paths]:
+                      lit_wedges: np.ndarray | None = None, mirrored_dw=None) -> list[Paths]:
     """Propagation paths from one transmitter [3] to N receivers [N, 3], first arrival first.
 
     Parameters
@@ -182,6 +186,8 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
     tx_polarization, rx_polarization : ``"V"`` or ``"H"`` (isotropic patterns).
     lit_wedges : the wedges the transmitter lights (:func:`lit_from`), with ``lit``; without
         them only the lit walls' own wedges count as lit.
+    mirrored_dw : the edges seen in the mirror of each seen wall, per position of ``seen``
+        (:func:`stages.lte.mirrors.edges_seen_in_walls`), when the caller reuses them.
 
     Returns
     -------
@@ -198,8 +204,12 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
                             np.zeros(0, np.int64) if lit is None else lit, max_reflections,
                             planes_rx)
     if diffraction:
+        mirrored = None if lit is None or max_reflections < 1 else mirrored_pairs(
+            scene, geometry.quads, geometry.wedges, tx, rx, seen, lit, geometry.mirror_grid,
+            mirrored_dw)
         groups += diffraction_paths(tx, rx, geometry.wedges, seen, max_reflections >= 1,
-                                    planes_rx, geometry.planes, lit, geometry.near, lit_wedges)
+                                    planes_rx, geometry.planes, lit, geometry.near, lit_wedges,
+                                    mirrored)
     node, length, gain, label, points = [], [], [], [], []
     n_max = 2
     for group in groups:

@@ -431,16 +431,20 @@ def _emit(out, wall_first, k, i, w, qp, dp):  # pragma: no cover (compiled)
 
 
 @numba.njit(cache=True, nogil=True)
-def _wall_edge_kernel(tx, rx, offsets, seen, lit, lit_wedge, near_off,
-                      near_wedges, near_walls_off, near_walls, nrm, off, p, q, z0, z1, q_off,
-                      q_wedges, a, b, e, length, n0, nn):  # pragma: no cover (compiled)
+def _wall_edge_kernel(tx, rx, offsets, seen, lit, lit_wedge, near_off, near_wedges,
+                      near_walls_off, near_walls, dw_off, dw_wedges, wd_off, wd_walls, nrm, off,
+                      p, q, z0, z1, q_off, q_wedges, a, b, e, length, n0,
+                      nn):  # pragma: no cover (compiled)
     """One wall bounce and one diffraction: WD (tx → wall → edge → rx, tx imaged in the wall)
     and DW (tx → edge → wall → rx, rx imaged in the wall). Candidate (wall, edge) pairs of
     receiver k: the wall and the edge's wall both seen by the receiver (``seen`` CSR) and lit
     by the transmitter; or, for pairs in the near relation (``near_*`` CSRs, wall → wedges and
     wedge → walls), the physical need of each order: DW's edge lit (``lit_wedge``: on a lit
     wall or a lit roof) and its wall seen, WD's wall lit and its edge on a wall the receiver
-    sees. Returns (wall first, node, wall, wedge, Q [3] on the wall, D [3] on the edge)."""
+    sees; and the same needs for the pairs seen in mirrors (``dw_*``: per position of ``seen``,
+    the edges in that wall's mirror from the receiver; ``wd_*``: per wedge, the walls in whose
+    mirror the transmitter sees it). Returns (wall first, node, wall, wedge, Q [3] on the
+    wall, D [3] on the edge)."""
     n_walls = len(q_off) - 1
     wedge_stamp = np.full(len(length), -1, np.int64)
     wall_stamp = np.full(n_walls, -1, np.int64)
@@ -489,6 +493,9 @@ def _wall_edge_kernel(tx, rx, offsets, seen, lit, lit_wedge, near_off,
             for ndx in range(near_off[i], near_off[i + 1]):
                 if lit_wedge[near_wedges[ndx]]:
                     m = _push(near_wedges[ndx], wedge_stamp, tag, cand, m)
+            for ndx in range(dw_off[idx], dw_off[idx + 1]):
+                if lit_wedge[dw_wedges[ndx]]:
+                    m = _push(dw_wedges[ndx], wedge_stamp, tag, cand, m)
             for ldx in range(n_sl_wedges if lit[i] else 0):
                 m = _push(seen_lit_wedges[ldx], wedge_stamp, tag, cand, m)
             for c in range(m):  # the cheap bound first, then the exact solution
@@ -519,6 +526,8 @@ def _wall_edge_kernel(tx, rx, offsets, seen, lit, lit_wedge, near_off,
                     m = 0
                     for ndx in range(near_walls_off[w], near_walls_off[w + 1]):
                         m = _push(near_walls[ndx], wall_stamp, tag, cand, m)
+                    for ndx in range(wd_off[w], wd_off[w + 1]):
+                        m = _push(wd_walls[ndx], wall_stamp, tag, cand, m)
                     for jdx in range(n_sl_walls if lit_pass else 0):
                         m = _push(seen_lit_walls[jdx], wall_stamp, tag, cand, m)
                     for c in range(m):
@@ -631,7 +640,8 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
                       with_ground: bool, ground: tuple[np.ndarray, np.ndarray],
                       planes: Planes | None = None, lit: np.ndarray | None = None,
                       near: tuple | None = None,
-                      lit_wedges: np.ndarray | None = None) -> list[PathGroup]:
+                      lit_wedges: np.ndarray | None = None,
+                      mirrored: tuple | None = None) -> list[PathGroup]:
     """Candidate first-order diffracted paths (not yet checked for occlusion).
 
     D and, with ``with_ground``, GD (ground bounce before the edge) and DG (after it); ground
@@ -673,6 +683,9 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
     lit_wedges : ndarray of int, optional
         Wedges the transmitter lights besides those of the ``lit`` walls (:func:`lit_from`:
         roof edges lit through their roofs).
+    mirrored : tuple, optional
+        The WD / DW pairs seen in mirrors (:func:`stages.lte.mirrors.mirrored_pairs`), with the
+        same needs as the ``near`` pairs; default: none.
 
     Returns
     -------
@@ -722,8 +735,12 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
         near = near_walls_and_wedges(planes, wedges, WALL_EDGE_RADIUS_M) if near is None else near
         # of the near pairs only DW's lit edges and WD's lit walls are ever tried
         near = (*_csr_subset(*near[:2], lit_wedge), *_csr_subset(*near[2:], lit_mask))
+        if mirrored is None:
+            mirrored = (np.zeros(len(seen_ids) + 1, np.int64), np.zeros(0, np.int64),
+                        np.zeros(len(wedges) + 1, np.int64), np.zeros(0, np.int64))
         f, k, i, w, qp, d = _wall_edge_kernel(tx, rx, offsets, seen_ids, lit_mask,
-                                              lit_wedge, *near, *walls, wedges.quad_offsets,
+                                              lit_wedge, *near, *mirrored, *walls,
+                                              wedges.quad_offsets,
                                               wedges.quad_wedges, wedges.a_m, wedges.b_m,
                                               wedges.e, wedges.length_m, wedges.n0, wedges.nn)
         f, k, i, w = (np.array(x, np.int64) for x in (f, k, i, w))

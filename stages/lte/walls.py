@@ -333,7 +333,8 @@ def subset_rows(offsets: np.ndarray, ids: np.ndarray, rows: np.ndarray):
     -------
     (offsets, ids) : tuple of ndarray of int
     """
-    parts = [ids[offsets[r]:offsets[r + 1]] for r in rows]
-    lengths = np.array([len(p) for p in parts], dtype=np.int64)
-    return (np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
-            np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, np.int64))
+    rows = np.asarray(rows, dtype=np.int64)
+    count = np.diff(offsets)[rows]
+    first = np.repeat(offsets[rows] - np.cumsum(count) + count, count)  # each id's row start
+    return (np.concatenate([[0], np.cumsum(count)]).astype(np.int64),
+            np.asarray(ids)[first + np.arange(count.sum())].astype(np.int64))

@@ -1,0 +1,146 @@
+"""Edges seen in a wall's mirror: (wall, edge) candidates of one bounce and one diffraction,
+found from the end that sees the bounce.
+
+A DW path tx → D → Q → rx reaches the receiver by a bounce at Q on wall i: from the receiver's
+image behind wall i, the edge shows through the wall's patch as through a window (the unfolded
+path is straight from the image to D through Q). A WD path tx → Q → D → rx does the same from
+the transmitter's image in a lit wall. Rays from the image through a grid of points on the
+patch meet the faces beyond it; the wedges of what they hit pair with the wall (a wall hit
+brings every wedge on that wall, a roof hit the wedges of that roof triangle). Unlike the
+edges' own view rays (:func:`stages.lte.diffraction.walls_seen_from_wedges`, a fixed angular
+step from the edge), the grid spans the window whatever its distance.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from stages.lte.diffraction import Wedges
+from stages.lte.walls import WallQuads, _first_hits, subset_rows
+from stages.scene import Scene
+
+MIRROR_GRID = 6  # rays per side of a wall's window: 36 per (end, wall)
+_START_M = 1e-3  # rays start this far in front of the wall
+_BATCH_RAYS = 2_000_000
+
+
+def _triangle_wedges(wedges: Wedges, n_triangles: int) -> tuple[np.ndarray, np.ndarray]:
+    """CSR triangle → the wedges with it as a face (none for hand-built wedges)."""
+    if wedges.faces is None or len(wedges) == 0:
+        return np.zeros(n_triangles + 1, np.int64), np.zeros(0, np.int64)
+    tri = wedges.faces.ravel()
+    order = np.argsort(tri, kind="stable")
+    return (np.searchsorted(tri[order], np.arange(n_triangles + 1)).astype(np.int64),
+            (order // 2).astype(np.int64))
+
+
+def edges_seen_in_walls(scene: Scene, quads: WallQuads, wedges: Wedges, points_m: np.ndarray,
+                        walls: np.ndarray, n_grid: int = MIRROR_GRID
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """The wedges whose edge shows in a wall's mirror from a point, per (point, wall).
+
+    Parameters
+    ----------
+    scene : Scene
+        The city mesh.
+    quads : WallQuads
+        Its walls.
+    wedges : Wedges
+        Its wedges.
+    points_m : ndarray [M, 3]
+        The ends (a receiver, or the transmitter), ENU m, one per wall asked about.
+    walls : ndarray of int [M]
+        The wall each point looks at (one it sees, or one the transmitter lights); a point
+        behind its wall finds nothing.
+    n_grid : int
+        Rays per side of the window: n_grid² per (point, wall), through the centres of an
+        n_grid × n_grid grid over the wall's patch.
+
+    Returns
+    -------
+    (offsets, ids) : tuple of ndarray of int
+        CSR: offsets [M + 1], the distinct wedge ids of each (point, wall), sorted.
+    """
+    points_m = np.asarray(points_m, dtype=float).reshape(-1, 3)
+    walls = np.asarray(walls, dtype=np.int64)
+    n_rows = len(walls)
+    side = np.einsum("ij,ij->i", points_m[:, :2], quads.n[walls]) - quads.offset[walls]
+    rows = np.flatnonzero(side > 0)
+    if n_grid <= 0 or len(rows) == 0 or len(wedges) == 0:
+        return np.zeros(n_rows + 1, np.int64), np.zeros(0, np.int64)
+    image = points_m[rows].copy()
+    image[:, :2] -= 2 * side[rows, None] * quads.n[walls[rows]]
+    u, v = np.meshgrid((np.arange(n_grid) + 0.5) / n_grid, (np.arange(n_grid) + 0.5) / n_grid)
+    u, v = u.ravel(), v.ravel()  # [G] along the base, up the wall
+    tri_off, tri_wedges = _triangle_wedges(wedges, len(scene.triangles))
+    n_tri = len(scene.triangles)
+    found = []
+    step = max(1, _BATCH_RAYS // len(u))
+    for lo in range(0, len(rows), step):
+        r, img = rows[lo:lo + step], image[lo:lo + step]
+        w = walls[r]
+        base = quads.p[w][:, None] + u[None, :, None] * (quads.q - quads.p)[w][:, None]
+        height = quads.z0[w][:, None] + v[None] * (quads.z1 - quads.z0)[w][:, None]
+        window = np.concatenate([base, height[..., None]], axis=2).reshape(-1, 3)  # [m·G, 3]
+        d = window - np.repeat(img, len(u), 0)
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        tri, _ = _first_hits(scene, window + _START_M * d, d)
+        hit = tri >= 0
+        key = np.unique(np.repeat(r, len(u))[hit] * n_tri + tri[hit])  # distinct (row, face)
+        ray_row, tri = key // n_tri, key % n_tri
+        quad = quads.of_triangle[tri]
+        on_wall = quad >= 0  # a wall brings every wedge on it, another face its own
+        off_q, from_walls = subset_rows(wedges.quad_offsets, wedges.quad_wedges, quad[on_wall])
+        off_t, from_faces = subset_rows(tri_off, tri_wedges, tri[~on_wall])
+        pair_row = np.concatenate([np.repeat(ray_row[on_wall], np.diff(off_q)),
+                                   np.repeat(ray_row[~on_wall], np.diff(off_t))])
+        found.append(np.unique(pair_row * len(wedges) + np.concatenate([from_walls,
+                                                                         from_faces])))
+    key = np.unique(np.concatenate(found))
+    return (np.searchsorted(key // len(wedges), np.arange(n_rows + 1)).astype(np.int64),
+            key % len(wedges))
+
+
+def mirrored_pairs(scene: Scene, quads: WallQuads, wedges: Wedges, tx_m: np.ndarray,
+                   rx_m: np.ndarray, seen, lit: np.ndarray, n_grid: int = MIRROR_GRID,
+                   dw: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, ...]:
+    """The WD / DW candidates seen in mirrors (:func:`edges_seen_in_walls`): for DW, per wall
+    each receiver sees, the wedges in its mirror from that receiver; for WD, per wedge, the lit
+    walls in whose mirror the transmitter sees it.
+
+    Parameters
+    ----------
+    scene, quads, wedges
+        As :func:`edges_seen_in_walls`.
+    tx_m : ndarray [3]
+        Transmitter, ENU m.
+    rx_m : ndarray [N, 3]
+        Receivers.
+    seen : tuple
+        CSR (offsets [N + 1], wall ids) of the walls each receiver sees.
+    lit : ndarray of int
+        Walls the transmitter lights.
+    n_grid : int
+        As :func:`edges_seen_in_walls`.
+    dw : tuple, optional
+        The DW part (:func:`edges_seen_in_walls` over the positions of ``seen``), when the
+        caller reuses it for several transmitters: it does not depend on them.
+
+    Returns
+    -------
+    (dw_offsets, dw_wedges, wd_offsets, wd_walls) : tuple of ndarray of int
+        CSRs: over the positions of ``seen`` (offsets [len(seen ids) + 1]), and over the
+        wedges (offsets [E + 1]).
+    """
+    if dw is None:
+        rx_m = np.asarray(rx_m, dtype=float).reshape(-1, 3)
+        rows = np.repeat(np.arange(len(rx_m)), np.diff(seen[0]))
+        dw = edges_seen_in_walls(scene, quads, wedges, rx_m[rows], seen[1], n_grid)
+    lit = np.asarray(lit, dtype=np.int64)
+    wd_off, wd_wedges = edges_seen_in_walls(
+        scene, quads, wedges, np.broadcast_to(np.asarray(tx_m, float), (len(lit), 3)), lit,
+        n_grid)
+    wall = np.repeat(lit, np.diff(wd_off))
+    order = np.lexsort((wall, wd_wedges))
+    return (*dw, np.searchsorted(wd_wedges[order], np.arange(len(wedges) + 1)).astype(np.int64),
+            wall[order])
