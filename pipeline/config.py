@@ -177,11 +177,11 @@ class LteSection:
                                      "this close in plan are tried too (0: off; the view rule "
                                      "finds what 60 m found; "
                                      "stages.lte.diffraction.WALL_EDGE_RADIUS_M)")
-    mirror_grid: int = _opt(6, 0, 64, doc="WD/DW paths: the edges each end sees in a wall's "
+    mirror_grid: int = _opt(8, 0, 64, doc="WD/DW paths: the edges each end sees in a wall's "
                             "mirror (rays from its image through a grid of this many points "
                             "per side of the wall) are tried too (0: off); Sionna RT's paths "
-                            "formed on Helsinki 75 % 98.2 % without, 99.0 % at 4, 99.6 % at 6 "
-                            "and 8 (stages.lte.mirrors.MIRROR_GRID)")
+                            "formed on Helsinki 75 %: 98.2 % without, 98.8 / 99.2 / 99.6 / "
+                            "99.6 % at 4 / 6 / 8 / 12 (stages.lte.mirrors.MIRROR_GRID)")
     tx_polarization: str = _opt("V", choices=("V", "H"), doc="eNodeB antennas are mostly "
                                 "vertical or ±45° slant; V as the seed's ray tracing")
     rx_polarization: str = _opt("V", choices=("V", "H"), doc="vehicle monopole: vertical")

@@ -19,7 +19,10 @@ from stages.lte.diffraction import Wedges
 from stages.lte.walls import WallQuads, _first_hits, subset_rows
 from stages.scene import Scene
 
-MIRROR_GRID = 6  # rays per side of a wall's window: 36 per (end, wall)
+# rays per side of a wall's window: 64 per (end, wall). Measured (bench/lte_vs_sionna.py,
+# Helsinki 75 % against the union of 4 × 10⁷ Sionna RT samples, 2026-12-22): Sionna's paths the
+# channel forms 98.2 % without the mirrors, 98.8 / 99.2 / 99.6 / 99.6 % at 4 / 6 / 8 / 12
+MIRROR_GRID = 8
 _START_M = 1e-3  # rays start this far in front of the wall
 _BATCH_RAYS = 2_000_000
 
