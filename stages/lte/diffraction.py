@@ -651,9 +651,12 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
     before or after the edge, solved the same way with the transmitter or the receiver imaged
     in the wall; the bounce must land on the finite wall. Candidates (:func:`_wall_edge_kernel`):
     the wall and the edge's wall both seen by the receiver and lit by the transmitter, and,
-    for pairs less than the ``near`` radius apart, the transmitter lighting the first
-    interaction and the receiver seeing the last (both rules symmetric in the two ends, so
-    that the candidates stay reciprocal).
+    for pairs in the ``near`` relation (close, or in sight of each other) or seen in a wall's
+    mirror from the end that sees the bounce (``mirrored``), the transmitter lighting the
+    first interaction and the receiver seeing the last (the first two rules symmetric in the
+    two ends, so that the candidates stay reciprocal; the mirror rule looks from each end
+    through the wall next to it, for DW from the receiver and for WD from the
+    transmitter).
 
     Parameters
     ----------
