@@ -24,7 +24,7 @@ from stages.scene import Scene
 # channel forms 98.2 % without the mirrors, 98.8 / 99.2 / 99.6 / 99.6 % at 4 / 6 / 8 / 12
 MIRROR_GRID = 8
 _START_M = 1e-3  # rays start this far in front of the wall
-_BATCH_RAYS = 2_000_000
+_BATCH_RAYS = 500_000  # rays per Open3D cast (≈ 12 MB of float32 rays)
 
 
 def _triangle_wedges(wedges: Wedges, n_triangles: int) -> tuple[np.ndarray, np.ndarray]:
