@@ -32,8 +32,10 @@ def trace_rows(scene, geometry: lte_mod.SceneGeometry, rx: np.ndarray, tx_enu: n
     them."""
     seen = lte_mod.walls_seen(scene, geometry.quads, rx)
     seen_rows = np.repeat(np.arange(len(rx)), np.diff(seen[0]))
-    mirrored = lte_mod.edges_seen_in_walls(scene, geometry.quads, geometry.wedges, rx[seen_rows],
-                                           seen[1], geometry.mirror_grid)  # once per chunk
+    mirrored = None  # the DW pairs in the mirrors of the walls each node sees: once per chunk
+    if lte["diffraction"] and lte["max_reflections"] >= 1:
+        mirrored = lte_mod.edges_seen_in_walls(scene, geometry.quads, geometry.wedges,
+                                               rx[seen_rows], seen[1], geometry.mirror_grid)
     traced = lte_mod.strongest_stations(rx, tx_enu, tx_power_dbm, lte["max_range_m"],
                                         lte["max_stations_per_node"])
     used = np.flatnonzero(traced.any(axis=0))
@@ -48,7 +50,7 @@ def trace_rows(scene, geometry: lte_mod.SceneGeometry, rx: np.ndarray, tx_enu: n
             lte["path_loss_threshold_db"], lte["rays"], geometry,
             lte_mod.subset_rows(*seen, rows), lit[j][0], lte["diffraction"],
             lte["max_diffractions"], lte["tx_polarization"], lte["rx_polarization"], lit[j][1],
-            lte_mod.subset_rows(*mirrored, positions))
+            None if mirrored is None else lte_mod.subset_rows(*mirrored, positions))
         for r, path in zip(rows, found, strict=True):
             paths_by_bs[j][r] = path
     table = lte_mod.channel_table(paths_by_bs, rx, tx_enu, tx_power_dbm, MAX_PATHS)
