@@ -45,8 +45,9 @@ def _lte_run(tree: Path, cache: Path, fresh: bool) -> tuple[float, float]:
 def run() -> dict:
     rev = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=ROOT, check=True,
                          capture_output=True, text=True).stdout.strip()
-    with tempfile.TemporaryDirectory() as tmp:
-        base_tree, tmp = Path(tmp) / "baseline", Path(tmp)
+    with tempfile.TemporaryDirectory() as folder:
+        tmp = Path(folder)
+        base_tree = tmp / "baseline"
         subprocess.run(["git", "worktree", "add", "--detach", "-f", str(base_tree), BASELINE],
                        cwd=ROOT, check=True, capture_output=True)
         try:

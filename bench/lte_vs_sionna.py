@@ -506,16 +506,19 @@ def _case(name: str, polys, heights, tx, rx) -> dict:
     t0 = time.perf_counter()  # once per scene, like Sionna's scene loading (not timed)
     geometry = SceneGeometry(scene)
     scene_s = time.perf_counter() - t0
+
+    def trace(threshold_db: float):  # the project's paths above the threshold
+        return propagation_paths(scene, tx, rx, F_HZ, threshold_db=threshold_db,
+                                 geometry=geometry)
+
     t0 = time.perf_counter()
-    ours = propagation_paths(scene, tx, rx, F_HZ, threshold_db=THRESHOLD_DB, geometry=geometry)
+    ours = trace(THRESHOLD_DB)
     ours_s = time.perf_counter() - t0
     theirs = _sionna(scene, tx, rx)
-    weak = propagation_paths(scene, tx, rx, F_HZ, threshold_db=-250.0, geometry=geometry)
+    weak = trace(-250.0)
     with _with_sionna_arrangement():  # the same paths weighted as Sionna weighs them
-        as_sionna = _compare(
-            propagation_paths(scene, tx, rx, F_HZ, threshold_db=THRESHOLD_DB,
-                              geometry=geometry), theirs, len(rx), tx, rx, polys, heights,
-            propagation_paths(scene, tx, rx, F_HZ, threshold_db=-250.0, geometry=geometry))
+        as_sionna = _compare(trace(THRESHOLD_DB), theirs, len(rx), tx, rx, polys, heights,
+                             trace(-250.0))
     classify = _wall_edge_rules(scene, geometry, tx, rx)
     dense = _sionna(scene, tx, rx, DENSE_SAMPLES, seeds=np.array(DENSE_SEEDS))
     dense_keys = ("received_sionna", "sionna_paths", "first_arrival",
@@ -525,9 +528,8 @@ def _case(name: str, polys, heights, tx, rx) -> dict:
     by_runs = [_compare(ours, _first_runs(dense, k), len(rx), tx, rx, polys, heights, weak,
                         classify) for k in (1, len(DENSE_SEEDS))]
     with _with_sionna_arrangement(polarimetric=True):  # the same paths, Sionna's matrix
-        strong_m, weak_m = (propagation_paths(scene, tx, rx, F_HZ, threshold_db=t,
-                                              geometry=geometry) for t in (THRESHOLD_DB, -250.0))
-        as_matrix = _compare(strong_m, dense, len(rx), tx, rx, polys, heights, weak_m)
+        as_matrix = _compare(trace(THRESHOLD_DB), dense, len(rx), tx, rx, polys, heights,
+                             trace(-250.0))
     row = {"case": name, "buildings": len(polys), "triangles": scene.n_triangles,
            **_compare(ours, theirs, len(rx), tx, rx, polys, heights, weak, classify),
            "with_sionna_arrangement": {

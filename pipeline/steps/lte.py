@@ -31,7 +31,7 @@ def trace_rows(scene, geometry: lte_mod.SceneGeometry, rx: np.ndarray, tx_enu: n
     station j's lit walls and wedges (:func:`stages.lte.lit_from`) when the caller caches
     them."""
     seen = lte_mod.walls_seen(scene, geometry.quads, rx)
-    seen_rows = np.repeat(np.arange(len(rx)), np.diff(seen[0]))
+    seen_rows = lte_mod.row_ids(seen[0])
     mirrored = None  # the DW pairs in the mirrors of the walls each node sees: once per chunk
     if lte["diffraction"] and lte["max_reflections"] >= 1:
         mirrored = lte_mod.edges_seen_in_walls(scene, geometry.quads, geometry.wedges,

@@ -29,7 +29,13 @@ from scipy.special import fresnel
 from stages.lte.ground import crossing, mirror
 from stages.lte.paths import PathGroup
 from stages.lte.specular import Planes, _on_plane_patch, _side
-from stages.lte.walls import WallQuads, _first_hit_quads, fibonacci_sphere
+from stages.lte.walls import (
+    WallQuads,
+    _first_hit_quads,
+    fibonacci_sphere,
+    row_ids,
+    subset_rows,
+)
 from stages.scene import FLOOR, GROUND, Scene
 
 VALIDATION_OFFSET_M = 0.02  # diffraction points are tested this far off the edge, outward
@@ -551,8 +557,7 @@ def _csr_subset(offsets: np.ndarray, ids: np.ndarray, keep: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
     """The CSR rows (``offsets`` [R+1], ``ids``) with only the ids where ``keep[id]``."""
     kept = keep[ids]
-    row = np.repeat(np.arange(len(offsets) - 1), np.diff(offsets))
-    counts = np.bincount(row[kept], minlength=len(offsets) - 1)
+    counts = np.bincount(row_ids(offsets)[kept], minlength=len(offsets) - 1)
     return np.concatenate([[0], np.cumsum(counts)]).astype(np.int64), ids[kept]
 
 
@@ -703,9 +708,7 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
     edge_offsets, edge_walls, edge_arrays = offsets, seen_ids, arrays
     if lit is not None:  # the lit wedges as one more "wall" every receiver sees
         lit = np.asarray(lit, np.int64)
-        first, count = wedges.quad_offsets[lit], np.diff(wedges.quad_offsets)[lit]
-        lit_wedges = np.union1d(wedges.quad_wedges[np.repeat(first - np.cumsum(count) + count,
-                                                             count) + np.arange(count.sum())],
+        lit_wedges = np.union1d(subset_rows(wedges.quad_offsets, wedges.quad_wedges, lit)[1],
                                 [] if lit_wedges is None else lit_wedges).astype(np.int64)
         pseudo = len(wedges.quad_offsets) - 1
         edge_walls = np.insert(seen_ids, offsets[1:], pseudo)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from stages.lte.diffraction import Wedges
-from stages.lte.walls import WallQuads, _first_hits, subset_rows
+from stages.lte.walls import WallQuads, _first_hits, row_ids, subset_rows
 from stages.scene import Scene
 
 # rays per side of a wall's window: 64 per (end, wall). Measured (bench/lte_vs_sionna.py,
@@ -137,8 +137,7 @@ def mirrored_pairs(scene: Scene, quads: WallQuads, wedges: Wedges, tx_m: np.ndar
     """
     if dw is None:
         rx_m = np.asarray(rx_m, dtype=float).reshape(-1, 3)
-        rows = np.repeat(np.arange(len(rx_m)), np.diff(seen[0]))
-        dw = edges_seen_in_walls(scene, quads, wedges, rx_m[rows], seen[1], n_grid)
+        dw = edges_seen_in_walls(scene, quads, wedges, rx_m[row_ids(seen[0])], seen[1], n_grid)
     lit = np.asarray(lit, dtype=np.int64)
     wd_off, wd_wedges = edges_seen_in_walls(
         scene, quads, wedges, np.broadcast_to(np.asarray(tx_m, float), (len(lit), 3)), lit,

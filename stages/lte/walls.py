@@ -213,7 +213,7 @@ def walls_seen_over_skyline(scene: Scene, quads: WallQuads, points_m: np.ndarray
     q = np.concatenate(over, axis=1) if over else np.full((n, 0), -1, np.int64)
     if seen is not None:  # drop the walls already seen: one key per (row, wall)
         width = len(quads) + 1
-        known = np.repeat(np.arange(n), np.diff(seen[0])) * width + seen[1]
+        known = row_ids(seen[0]) * width + seen[1]
         key = np.arange(n)[:, None] * width + q
         q = np.where(np.isin(key, known), -1, q)
     return _distinct_per_row(q)
@@ -243,8 +243,7 @@ def walls_seen(scene: Scene, quads: WallQuads, points_m: np.ndarray
     """
     fan = walls_seen_from_points(scene, quads, points_m)
     over = walls_seen_over_skyline(scene, quads, points_m, fan)
-    rows = np.arange(len(points_m))
-    row = np.concatenate([np.repeat(rows, np.diff(fan[0])), np.repeat(rows, np.diff(over[0]))])
+    row = np.concatenate([row_ids(fan[0]), row_ids(over[0])])
     ids = np.concatenate([fan[1], over[1]])
     return fan[0] + over[0], ids[np.lexsort((ids, row))]
 
@@ -317,6 +316,11 @@ def legs_clear(scene: Scene, starts: list[np.ndarray], ends: list[np.ndarray]) -
     hit = scene.raycasting.test_occlusions(o3d.core.Tensor.from_numpy(rays), tnear=0.0,
                                            tfar=1.0).numpy().astype(bool)
     return ~hit.reshape(len(starts), -1).any(axis=0)
+
+
+def row_ids(offsets: np.ndarray) -> np.ndarray:
+    """The row of each id of a CSR structure with ``offsets`` [N + 1]: int [offsets[-1]]."""
+    return np.repeat(np.arange(len(offsets) - 1), np.diff(offsets))
 
 
 def subset_rows(offsets: np.ndarray, ids: np.ndarray, rows: np.ndarray):
