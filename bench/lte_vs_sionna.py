@@ -41,9 +41,9 @@ from stages.lte import (
     SceneGeometry,
     lit_from,
     propagation_paths,
+    seen_from,
     utd_coefficients,
     utd_terms,
-    walls_seen,
 )
 from stages.lte.mirrors import mirrored_pairs
 from stages.lte.polarization import _unit
@@ -180,11 +180,12 @@ def _wall_edge_rules(scene, geometry: SceneGeometry, tx, rx):
     """Why the project forms no candidate for a Sionna WD/DW path: its vertices mapped onto the
     project's wall (plane within 1 cm, inside the quad) and wedge (edge segment within 1 cm),
     then the candidate rules of :func:`stages.lte.diffraction.diffraction_paths` checked in
-    turn (last wall seen by the receiver, by its fan or over the skyline; first interaction
-    lit; the pair in sight or in a mirror, or both on seen and lit walls). Returns
+    turn (last interaction seen by the receiver: a wall by its fan, over the skyline or
+    beside an edge in sight, an edge on such a wall or in sight; first interaction lit; the
+    pair in sight or in a mirror, or both seen and lit). Returns
     ``classify(rx index, label, points [2, 3]) -> reason``."""
     quads, wedges = geometry.quads, geometry.wedges
-    seen_off, seen_ids = walls_seen(scene, quads, rx)
+    (seen_off, seen_ids), (sight_off, sight_ids) = seen_from(scene, geometry, rx)
     lit_walls, lit_wedges = lit_from(scene, geometry, tx, 200_000)
     of_wall = [wedges.quad_wedges[wedges.quad_offsets[i]:wedges.quad_offsets[i + 1]]
                for i in range(len(quads))]
@@ -211,8 +212,9 @@ def _wall_edge_rules(scene, geometry: SceneGeometry, tx, rx):
         if not len(walls) or not len(edges):
             return "vertex_not_on_a_project_wall_or_edge"
         seen = set(seen_ids[seen_off[r]:seen_off[r + 1]].tolist())
-        on_seen = set().union(*(of_wall[i].tolist() for i in seen))
-        on_seen_lit = set().union(*(of_wall[i].tolist() for i in seen & lit_set))
+        sight = set(sight_ids[sight_off[r]:sight_off[r + 1]].tolist())
+        on_seen = sight.union(*(of_wall[i].tolist() for i in seen))
+        on_seen_lit = (sight & lit_wedge).union(*(of_wall[i].tolist() for i in seen & lit_set))
         for i in walls:
             for w in edges:
                 rows = np.flatnonzero(seen_ids[seen_off[r]:seen_off[r + 1]] == i) + seen_off[r]
@@ -225,7 +227,7 @@ def _wall_edge_rules(scene, geometry: SceneGeometry, tx, rx):
                              ("edge_not_lit", w in lit_wedge))
                 else:
                     steps = (("wall_not_lit", i in lit_set),
-                             ("edge_not_on_a_wall_the_receiver_sees", w in on_seen))
+                             ("edge_not_seen_by_receiver", w in on_seen))
                 pair = ("pair_neither_in_sight_nor_mirrored_nor_seen_and_lit", paired)
                 for reason, ok in (*steps, pair):
                     if not ok:

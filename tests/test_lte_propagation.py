@@ -25,6 +25,7 @@ from stages.lte import (
     taut_string,
     utd_coefficients,
     walls_lit_from,
+    walls_seen,
     walls_seen_from_points,
 )
 from stages.lte.channel import _validation_points
@@ -478,15 +479,19 @@ def test_near_view_and_mirror_rules_add_to_the_seen_and_lit_paths(radius_m, view
                                                                   mirror_grid):
     """WD/DW with the near rule (walls and edges within a radius), the view rule (walls an
     edge sees) or the mirror rule (edges seen in a wall's mirror) keep every path of the
-    seen-and-lit rule alone, and add to them."""
+    seen-and-lit rule alone (seen walls from the fan and over the skyline, no edges in sight),
+    and add to them."""
     boxes = [shapely.box(-25, -300, -10, 300), shapely.box(10, -300, 25, -20),
              shapely.box(10, 0, 25, 300), shapely.box(-60, -60, -40, -40)]
     scene = scene_from_footprints(boxes, [20.0, 24.0, 30.0, 28.0])
     tx = np.array([40.0, -10.0, 3.0])  # in the side street: it lights the gap's walls
     rx = np.array([[0.0, y, 1.5] for y in (-120.0, -10.0, 60.0)])
+    no_sight = (np.zeros(len(rx) + 1, np.int64), np.zeros(0, np.int64))
     alone, more = (
         [sorted(np.round(p.delay_s[np.isin(p.label, ["WD", "DW"])] * 1e9, 4)) for p in
-         propagation_paths(scene, tx, rx, F_HZ, threshold_db=-200, geometry=geometry)]
+         propagation_paths(scene, tx, rx, F_HZ, threshold_db=-200, geometry=geometry,
+                           seen=walls_seen(scene, geometry.quads, rx),
+                           edges_in_sight=no_sight)]
         for geometry in (SceneGeometry(scene, 0.0, 0, 0),
                          SceneGeometry(scene, radius_m, view_rays, mirror_grid)))
     for few, many in zip(alone, more, strict=True):
@@ -895,8 +900,9 @@ def test_what_a_roof_edge_sees():
 def test_a_roof_edge_pairs_with_a_wall_it_sees_across_a_wide_street():
     """DW over a roof edge lit through its roof, off a wall 200 m across the street: 100 m
     blocks lie farther apart than the 60 m near radius, and the edge's own wall faces away from
-    the mast, so only the edge's view of the wall pairs them; the path is at the Fermat length
-    through the edge to the receiver's image in the wall (x = 10 m)."""
+    the mast, so only the edge's view of the wall pairs them, or the receiver's aimed sight of
+    the edge (seen and lit, with a seen and lit wall); the path is at the Fermat length through
+    the edge to the receiver's image in the wall (x = 10 m)."""
     scene = scene_from_footprints([shapely.box(-205, -50, -190, 50),
                                    shapely.box(10, -50, 25, 50)], [20.0, 24.0])
     tx, rx = np.array([-280.0, 0.0, 60.0]), np.array([[0.0, 30.0, 1.5]])
@@ -905,15 +911,19 @@ def test_a_roof_edge_pairs_with_a_wall_it_sees_across_a_wide_street():
                            np.linalg.norm(image - [-190, y, 20]), bounds=(-50, 50),
                            method="bounded", options={"xatol": 1e-10})
 
-    def dw_over_the_edge(view_rays):
-        paths = propagation_paths(scene, tx, rx, F_HZ, threshold_db=-200,
-                                  geometry=SceneGeometry(scene, 60.0, view_rays))[0]
+    def dw_over_the_edge(view_rays, sight):
+        geometry = SceneGeometry(scene, 60.0, view_rays)
+        seen = None if sight else walls_seen(scene, geometry.quads, rx)
+        paths = propagation_paths(scene, tx, rx, F_HZ, threshold_db=-200, geometry=geometry,
+                                  seen=seen, edges_in_sight=None if sight else
+                                  (np.zeros(2, np.int64), np.zeros(0, np.int64)))[0]
         return paths, (paths.label == "DW") & np.isclose(paths.points_m[:, 0, 0], -190.0)
 
-    paths, dw = dw_over_the_edge(1000)
-    assert dw.sum() == 1
-    assert paths.delay_s[dw][0] * C_M_S == pytest.approx(best.fun, abs=1e-6)
     edge_point = np.array([-190.0, best.x, 20.0])
     bounce = edge_point + (10.0 + 190.0) / (image[0] + 190.0) * (image - edge_point)
-    np.testing.assert_allclose(paths.points_m[dw][0], [edge_point, bounce], atol=1e-4)
-    assert not dw_over_the_edge(0)[1].any()
+    for view_rays, sight in ((1000, False), (0, True)):
+        paths, dw = dw_over_the_edge(view_rays, sight)
+        assert dw.sum() == 1
+        assert paths.delay_s[dw][0] * C_M_S == pytest.approx(best.fun, abs=1e-6)
+        np.testing.assert_allclose(paths.points_m[dw][0], [edge_point, bounce], atol=1e-4)
+    assert not dw_over_the_edge(0, False)[1].any()

@@ -30,7 +30,7 @@ def trace_rows(scene, geometry: lte_mod.SceneGeometry, rx: np.ndarray, tx_enu: n
     every base station in range, with the ``[lte]`` settings ``lte``; ``lit_of(j)`` gives
     station j's lit walls and wedges (:func:`stages.lte.lit_from`) when the caller caches
     them."""
-    seen = lte_mod.walls_seen(scene, geometry.quads, rx)
+    seen, in_sight = lte_mod.seen_from(scene, geometry, rx)
     seen_rows = lte_mod.row_ids(seen[0])
     mirrored = None  # the DW pairs in the mirrors of the walls each node sees: once per chunk
     if lte["diffraction"] and lte["max_reflections"] >= 1:
@@ -50,7 +50,8 @@ def trace_rows(scene, geometry: lte_mod.SceneGeometry, rx: np.ndarray, tx_enu: n
             lte["path_loss_threshold_db"], lte["rays"], geometry,
             lte_mod.subset_rows(*seen, rows), lit[j][0], lte["diffraction"],
             lte["max_diffractions"], lte["tx_polarization"], lte["rx_polarization"], lit[j][1],
-            None if mirrored is None else lte_mod.subset_rows(*mirrored, positions))
+            None if mirrored is None else lte_mod.subset_rows(*mirrored, positions),
+            lte_mod.subset_rows(*in_sight, rows))
         for r, path in zip(rows, found, strict=True):
             paths_by_bs[j][r] = path
     table = lte_mod.channel_table(paths_by_bs, rx, tx_enu, tx_power_dbm, MAX_PATHS)

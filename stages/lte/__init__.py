@@ -4,6 +4,8 @@ A package split by concern (DESIGN.md §3 "lte"):
 
 - :mod:`~stages.lte.stations` — base-station files (project CSV, OpenCelliD).
 - :mod:`~stages.lte.walls` — wall quads, what each end of a link sees, leg occlusion tests.
+- :mod:`~stages.lte.sight` — edges in sight of a point by rays aimed at them, and the walls
+  beside them.
 - :mod:`~stages.lte.ground` — the ground's facet planes (flat or terrain), images in them.
 - :mod:`~stages.lte.specular` — image-method paths over walls and the ground (G, W, WW, WG, GW).
 - :mod:`~stages.lte.diffraction` — mesh wedges, UTD (Kouyoumjian–Pathak / Luebbers), D, GD, DG,
@@ -22,6 +24,7 @@ from stages.lte.channel import (
     lit_from,
     path_gain,
     propagation_paths,
+    seen_from,
 )
 from stages.lte.diffraction import Wedges, transition_function, utd_coefficients, utd_terms
 from stages.lte.discriminator import (
@@ -48,6 +51,7 @@ from stages.lte.rooftop import (
     rooftop_paths,
     taut_string,
 )
+from stages.lte.sight import EDGE_SIGHT_RADIUS_M, walls_facing, wedges_in_sight
 from stages.lte.stations import (
     BaseStationError,
     BaseStations,
@@ -58,11 +62,13 @@ from stages.lte.stations import (
 )
 from stages.lte.walls import (
     WallQuads,
+    csr_from_pairs,
     fibonacci_sphere,
     legs_clear,
     row_ids,
     subset_rows,
     triangles_lit_from,
+    union_rows,
     walls_lit_from,
     walls_seen,
     walls_seen_from_points,
@@ -83,6 +89,8 @@ __all__ = [
     "tracking_error_ts", "transition_function", "triangles_lit_from", "utd_coefficients",
     "utd_terms", "walls_lit_from",
     "walls_seen",
+    "seen_from", "walls_facing", "wedges_in_sight", "EDGE_SIGHT_RADIUS_M", "union_rows",
+    "csr_from_pairs",
     "walls_seen_from_points",
     "walls_seen_over_skyline",
 ]

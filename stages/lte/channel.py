@@ -6,6 +6,8 @@ bounces on walls and the ground (:mod:`stages.lte.specular`), first-order edge d
 (:mod:`stages.lte.rooftop`) — computes each one's received co-polar amplitude by tracking the
 field vector along the path (:mod:`stages.lte.polarization`; UTD at edges), drops those under
 the threshold, and keeps the rest when every leg is clear (:func:`stages.lte.walls.legs_clear`).
+The candidates pair what the transmitter lights (:func:`lit_from`) with what each receiver
+sees (:func:`seen_from`).
 
 Gain of a path with legs of unfolded length L (specular) = λ/(4π L) · (E_rx · p̂_rx) · e^{−jkL};
 with one diffraction after s' and before s metres, the spreading 1/L becomes
@@ -33,11 +35,13 @@ from stages.lte.ground import Ground
 from stages.lte.mirrors import MIRROR_GRID, mirrored_pairs
 from stages.lte.paths import PathGroup, Paths
 from stages.lte.polarization import antenna_vector, reflect_field
+from stages.lte.sight import EDGE_SIGHT_RADIUS_M, walls_facing, wedges_in_sight
 from stages.lte.specular import Planes, specular_paths
 from stages.lte.walls import (
     WallQuads,
     legs_clear,
     triangles_lit_from,
+    union_rows,
     walls_seen,
 )
 from stages.materials import fresnel_coefficients, relative_permittivity
@@ -68,17 +72,45 @@ class SceneGeometry:
 
 def lit_from(scene: Scene, geometry: SceneGeometry, tx_m: np.ndarray, n_rays: int
              ) -> tuple[np.ndarray, np.ndarray]:
-    """What a transmitter lights, from one cast of ``n_rays`` rays over its sphere
-    (:func:`stages.lte.walls.triangles_lit_from`).
+    """What a transmitter lights: the faces one cast of ``n_rays`` rays over its sphere hits
+    (:func:`stages.lte.walls.triangles_lit_from`), and the edges in its sight by aimed rays
+    (:func:`stages.lte.sight.wedges_in_sight`, every edge of the scene).
+
+    The walls beside those edges that face the transmitter are not added: on the demo they
+    would triple the lit walls (519 → 1,491 for one site) that the two-bounce and wall–edge
+    searches pair, where every Sionna RT path of the validation patches bounces on a wall the
+    sphere finds (2026-12-22).
 
     Returns
     -------
     (walls, wedges) : tuple of ndarray of int
-        The wall quads hit, and the wedges with a lit face: a roof edge is lit through its
-        roof where its own wall faces away from the transmitter.
+        The wall quads hit, and the wedges lit: with a face hit (a roof edge is lit through
+        its roof where its own wall faces away from the transmitter) or in sight.
     """
-    tri = triangles_lit_from(scene, tx_m, n_rays)
-    return geometry.quads.walls_of(tri), geometry.wedges.on_triangles(tri)
+    tx = np.asarray(tx_m, float).reshape(1, 3)
+    tri = triangles_lit_from(scene, tx[0], n_rays)
+    in_sight = wedges_in_sight(scene, geometry.wedges, tx, None)[1]
+    return geometry.quads.walls_of(tri), np.union1d(geometry.wedges.on_triangles(tri), in_sight)
+
+
+def seen_from(scene: Scene, geometry: SceneGeometry, rx_m: np.ndarray
+              ) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """What each receiver sees: the walls of its fan and over the skyline
+    (:func:`stages.lte.walls.walls_seen`) and the walls beside its edges in sight that face it
+    (:func:`stages.lte.sight.walls_facing`); and those edges
+    (:func:`stages.lte.sight.wedges_in_sight`, within
+    :data:`~stages.lte.sight.EDGE_SIGHT_RADIUS_M`).
+
+    Returns
+    -------
+    (walls, edges) : tuple of CSR tuples
+        (offsets [N + 1], sorted distinct quad ids) and (offsets [N + 1], wedge ids).
+    """
+    rx = np.asarray(rx_m, float).reshape(-1, 3)
+    in_sight = wedges_in_sight(scene, geometry.wedges, rx)
+    walls = union_rows(walls_seen(scene, geometry.quads, rx),
+                       walls_facing(geometry.quads, geometry.wedges, rx, in_sight))
+    return walls, in_sight
 
 
 def path_gain(group: PathGroup, frequency_hz: float, wedges: Wedges | None,
@@ -165,7 +197,8 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
                       lit: np.ndarray | None = None, diffraction: bool = True,
                       max_diffractions: int = 8, tx_polarization: str = "V",
                       rx_polarization: str = "V",
-                      lit_wedges: np.ndarray | None = None, mirrored_dw=None) -> list[Paths]:
+                      lit_wedges: np.ndarray | None = None, mirrored_dw=None,
+                      edges_in_sight=None) -> list[Paths]:
     """Propagation paths from one transmitter [3] to N receivers [N, 3], first arrival first.
 
     Parameters
@@ -177,8 +210,8 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
     threshold_db : paths with power gain |gain|² under this (dB) are dropped.
     n_rays : rays the transmitter shoots to find the walls it lights.
     geometry, seen, lit : :class:`SceneGeometry`, the receivers' seen walls
-        (:func:`walls_seen`: the fan's and those over the skyline) and the transmitter's lit
-        walls (:func:`lit_from`), when the caller reuses them.
+        (:func:`seen_from`: the fan's, those over the skyline and those beside edges in sight)
+        and the transmitter's lit walls (:func:`lit_from`), when the caller reuses them.
     diffraction : first-order edge diffraction (D; GD, DG, WD and DW when ``max_reflections``
         ≥ 1 — one bounce with the diffraction stays within the two-interaction depth) and
         over-rooftop multiple diffraction.
@@ -188,6 +221,8 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
         them only the lit walls' own wedges count as lit.
     mirrored_dw : the edges seen in the mirror of each seen wall, per position of ``seen``
         (:func:`stages.lte.mirrors.edges_seen_in_walls`), when the caller reuses them.
+    edges_in_sight : the edges each receiver has in sight (:func:`seen_from`), when the
+        caller reuses them.
 
     Returns
     -------
@@ -196,7 +231,10 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
     tx = np.asarray(tx_enu_m, dtype=float)
     rx = np.asarray(rx_enu_m, dtype=float).reshape(-1, 3)
     geometry = SceneGeometry(scene) if geometry is None else geometry
-    seen = walls_seen(scene, geometry.quads, rx) if seen is None else seen
+    if seen is None:
+        seen, edges_in_sight = seen_from(scene, geometry, rx)
+    elif edges_in_sight is None and diffraction:
+        edges_in_sight = wedges_in_sight(scene, geometry.wedges, rx)
     if lit is None and (max_reflections >= 2 or (diffraction and max_reflections >= 1)):
         lit, lit_wedges = lit_from(scene, geometry, tx, n_rays)
     planes_rx = geometry.ground.plane_under(rx[:, :2])
@@ -209,7 +247,7 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
             mirrored_dw)
         groups += diffraction_paths(tx, rx, geometry.wedges, seen, max_reflections >= 1,
                                     planes_rx, geometry.planes, lit, geometry.near, lit_wedges,
-                                    mirrored)
+                                    mirrored, edges_in_sight, EDGE_SIGHT_RADIUS_M)
     node, length, gain, label, points = [], [], [], [], []
     n_max = 2
     for group in groups:

@@ -156,6 +156,35 @@ class Wedges:
         lights: a roof edge is lit through its roof even where its wall faces away)."""
         return np.flatnonzero(np.isin(self.faces, triangles).any(1))
 
+    @property
+    def walls(self) -> np.ndarray:
+        """The wall quads of each wedge's faces [E, 2], −1 for a face that is no wall (a roof);
+        the inverse of the ``quad_offsets`` / ``quad_wedges`` CSR."""
+        wall, wedge = row_ids(self.quad_offsets), self.quad_wedges
+        order = np.lexsort((wall, wedge))
+        wall, wedge = wall[order], wedge[order]
+        second = np.zeros(len(wedge), np.int64)
+        second[1:] = wedge[1:] == wedge[:-1]
+        out = np.full((len(self), 2), -1, np.int64)
+        out[wedge, second] = wall
+        return out
+
+    def points_along(self, spacing_m: float) -> tuple[np.ndarray, np.ndarray]:
+        """Points along every edge: the centres of ``ceil(length / spacing_m)`` equal pieces
+        (at least one), moved :data:`VALIDATION_OFFSET_M` off the edge along the bisector.
+
+        Returns
+        -------
+        (points_m [S, 3], wedge [S]) : tuple of ndarray, the points edge by edge.
+        """
+        per_edge = np.maximum(1, np.ceil(self.length_m / spacing_m)).astype(np.int64)
+        edge = np.repeat(np.arange(len(self)), per_edge)
+        along = (np.arange(len(edge)) - np.repeat(np.cumsum(per_edge) - per_edge, per_edge)
+                 + 0.5) / per_edge[edge]
+        points = self.a_m[edge] + along[:, None] * (self.b_m - self.a_m)[edge] \
+            + VALIDATION_OFFSET_M * self.bisector(edge)
+        return points, edge
+
     def phi(self, idx: np.ndarray, direction: np.ndarray) -> np.ndarray:
         """Angle φ ∈ [0, 2π) of directions [M, 3] (from the edge) around wedges ``idx`` [M]."""
         x = np.einsum("ij,ij->i", direction, self.t0[idx])
@@ -346,22 +375,31 @@ def _outside(x, dx, dy, dz, w, n0, nn):  # pragma: no cover (compiled)
 
 
 @numba.njit(cache=True, nogil=True)
-def _edge_kernel(src, rx, offsets, seen, q_off, q_wedges, a, e, length, n0,
-                 nn):  # pragma: no cover (compiled)
+def _edge_kernel(src, rx, offsets, seen, q_off, q_wedges, a, e, length, n0, nn, lit_row,
+                 sight_off, sight, mid, radius_m):  # pragma: no cover (compiled)
     """Diffraction points on the wedges of the walls each receiver sees: (node, wedge, D [3]).
 
     ``src`` [N, 3] (a transmitter or its image, per receiver) and ``rx`` [N, 3] (a receiver or
-    its image)."""
+    its image). Of the wedges of row ``lit_row`` (the lit ones), those whose midpoint ``mid``
+    [W, 2] lies within ``radius_m`` of the receiver in plan are tried only when in its sight
+    (``sight`` CSR; ``radius_m`` < 0: all tried)."""
     stamp = np.full(len(length), -1, np.int64)
+    in_sight = np.full(len(length), -1, np.int64)
     out_k = []
     out_w = []
     out_d = []
+    r2 = radius_m * radius_m
     for k in range(rx.shape[0]):
+        for idx in range(sight_off[k], sight_off[k + 1]):
+            in_sight[sight[idx]] = k
         for idx in range(offsets[k], offsets[k + 1]):
             quad = seen[idx]
             for jdx in range(q_off[quad], q_off[quad + 1]):
                 w = q_wedges[jdx]
                 if stamp[w] == k:
+                    continue
+                if quad == lit_row and radius_m >= 0.0 and in_sight[w] != k and \
+                        (mid[w, 0] - rx[k, 0]) ** 2 + (mid[w, 1] - rx[k, 1]) ** 2 <= r2:
                     continue
                 stamp[w] = k
                 kept, dx, dy, dz = _edge_point(src[k], rx[k], w, a, e, length, n0, nn)
@@ -437,20 +475,22 @@ def _emit(out, wall_first, k, i, w, qp, dp):  # pragma: no cover (compiled)
 
 
 @numba.njit(cache=True, nogil=True)
-def _wall_edge_kernel(tx, rx, offsets, seen, lit, lit_wedge, near_off, near_wedges,
-                      near_walls_off, near_walls, dw_off, dw_wedges, wd_off, wd_walls, nrm, off,
-                      p, q, z0, z1, q_off, q_wedges, a, b, e, length, n0,
+def _wall_edge_kernel(tx, rx, offsets, seen, sight_off, sight, lit, lit_wedge, near_off,
+                      near_wedges, near_walls_off, near_walls, dw_off, dw_wedges, wd_off,
+                      wd_walls, nrm, off, p, q, z0, z1, q_off, q_wedges, a, b, e, length, n0,
                       nn):  # pragma: no cover (compiled)
     """One wall bounce and one diffraction: WD (tx → wall → edge → rx, tx imaged in the wall)
-    and DW (tx → edge → wall → rx, rx imaged in the wall). Candidate (wall, edge) pairs of
-    receiver k: the wall and the edge's wall both seen by the receiver (``seen`` CSR) and lit
-    by the transmitter; or, for pairs in the near relation (``near_*`` CSRs, wall → wedges and
-    wedge → walls), the physical need of each order: DW's edge lit (``lit_wedge``: on a lit
-    wall or a lit roof) and its wall seen, WD's wall lit and its edge on a wall the receiver
-    sees; and the same needs for the pairs seen in mirrors (``dw_*``: per position of ``seen``,
-    the edges in that wall's mirror from the receiver; ``wd_*``: per wedge, the walls in whose
-    mirror the transmitter sees it). Returns (wall first, node, wall, wedge, Q [3] on the
-    wall, D [3] on the edge)."""
+    and DW (tx → edge → wall → rx, rx imaged in the wall). The edges receiver k sees: those on
+    the walls it sees (``seen`` CSR) and those in its sight (``sight`` CSR); seen and lit, those
+    on its seen walls that the transmitter lights (``lit``) and those in its sight that the
+    transmitter lights (``lit_wedge``: in sight, on a lit wall or a lit roof). Candidate (wall,
+    edge) pairs of receiver k: the wall seen and lit, the edge seen and lit; or, for pairs in
+    the near relation (``near_*`` CSRs, wall → wedges and wedge → walls), the physical need of
+    each order: DW's edge lit and its wall seen, WD's wall lit and its edge seen; and the same
+    needs for the pairs seen in mirrors (``dw_*``: per position of ``seen``, the edges in that
+    wall's mirror from the receiver; ``wd_*``: per wedge, the walls in whose mirror the
+    transmitter sees it). Returns (wall first, node, wall, wedge, Q [3] on the wall, D [3] on
+    the edge)."""
     n_walls = len(q_off) - 1
     wedge_stamp = np.full(len(length), -1, np.int64)
     wall_stamp = np.full(n_walls, -1, np.int64)
@@ -462,7 +502,7 @@ def _wall_edge_kernel(tx, rx, offsets, seen, lit, lit_wedge, near_off, near_wedg
             tx_img[i, c] = tx[c] - 2.0 * tx_side[i] * nrm[i, c]
     cand = np.empty(len(length) + n_walls, np.int64)  # one wall's or one edge's partners
     hit = np.empty(len(length) + n_walls, np.bool_)  # ... that pass _may_cross_wall
-    seen_lit_wedges = np.empty(len(length), np.int64)  # receiver k's: on its seen, lit walls
+    seen_edges = np.empty(len(length), np.int64)  # receiver k's: seen and lit ones first
     seen_lit_walls = np.empty(n_walls, np.int64)  # ... its seen, lit walls in front of tx
     out = ([True], [0], [0], [0], [(0.0, 0.0, 0.0)], [(0.0, 0.0, 0.0)])  # typed, then emptied
     out[0].pop()
@@ -476,17 +516,22 @@ def _wall_edge_kernel(tx, rx, offsets, seen, lit, lit_wedge, near_off, near_wedg
     for k in range(rx.shape[0]):
         lo, hi = offsets[k], offsets[k + 1]
         tag += 1
-        n_sl_wedges = n_sl_walls = 0
-        for jdx in range(lo, hi):  # the seen-and-lit rule's partners, gathered once
-            quad = seen[jdx]
-            if not lit[quad]:
-                continue
-            if tx_side[quad] > 0.0:
-                seen_lit_walls[n_sl_walls] = quad
-                n_sl_walls += 1
-            for ldx in range(q_off[quad], q_off[quad + 1]):
-                n_sl_wedges = _push(q_wedges[ldx], wedge_stamp, tag, seen_lit_wedges,
-                                    n_sl_wedges)
+        n_sl_walls = n_sl_wedges = n_seen = 0
+        for lit_pass in (True, False):  # the edges receiver k sees, seen-and-lit ones first
+            for jdx in range(lo, hi):
+                quad = seen[jdx]
+                if lit[quad] != lit_pass:
+                    continue
+                if lit_pass and tx_side[quad] > 0.0:
+                    seen_lit_walls[n_sl_walls] = quad
+                    n_sl_walls += 1
+                for ldx in range(q_off[quad], q_off[quad + 1]):
+                    n_seen = _push(q_wedges[ldx], wedge_stamp, tag, seen_edges, n_seen)
+            for jdx in range(sight_off[k], sight_off[k + 1]):
+                if lit_wedge[sight[jdx]] == lit_pass:
+                    n_seen = _push(sight[jdx], wedge_stamp, tag, seen_edges, n_seen)
+            if lit_pass:
+                n_sl_wedges = n_seen
         for idx in range(lo, hi):  # DW: wall i seen; edges lit near it, or seen-and-lit
             i = seen[idx]
             d_m = _side(nrm, off, i, rx[k])
@@ -503,7 +548,7 @@ def _wall_edge_kernel(tx, rx, offsets, seen, lit, lit_wedge, near_off, near_wedg
                 if lit_wedge[dw_wedges[ndx]]:
                     m = _push(dw_wedges[ndx], wedge_stamp, tag, cand, m)
             for ldx in range(n_sl_wedges if lit[i] else 0):
-                m = _push(seen_lit_wedges[ldx], wedge_stamp, tag, cand, m)
+                m = _push(seen_edges[ldx], wedge_stamp, tag, cand, m)
             for c in range(m):  # the cheap bound first, then the exact solution
                 hit[c] = _may_cross_wall(img[0], img[1], img[2], d_m, i, cand[c], nrm, off, p,
                                          q, z0, z1, a, b)
@@ -514,42 +559,30 @@ def _wall_edge_kernel(tx, rx, offsets, seen, lit, lit_wedge, near_off, near_wedg
                                                 off, p, q, z0, z1, a, b, e, length, n0, nn)
                 if kept:
                     _emit(out, False, k, i, cand[c], qp, dp)
-        tag += 1
-        edge_tag = tag
-        # WD: edge w on a seen wall; lit walls near it, or seen and lit. The edges of lit seen
-        # walls go first, so that an edge shared with an unlit wall keeps the seen-and-lit pairs
-        for lit_pass in (True, False):
-            for idx in range(lo, hi):
-                quad = seen[idx]
-                if lit[quad] != lit_pass:
+        for edx in range(n_seen):  # WD: edge w seen; lit walls near it, or seen and lit
+            w = seen_edges[edx]
+            tag += 1
+            m = 0
+            for ndx in range(near_walls_off[w], near_walls_off[w + 1]):
+                m = _push(near_walls[ndx], wall_stamp, tag, cand, m)
+            for ndx in range(wd_off[w], wd_off[w + 1]):
+                m = _push(wd_walls[ndx], wall_stamp, tag, cand, m)
+            for jdx in range(n_sl_walls if edx < n_sl_wedges else 0):
+                m = _push(seen_lit_walls[jdx], wall_stamp, tag, cand, m)
+            for c in range(m):
+                i = cand[c]
+                hit[c] = lit[i] & (tx_side[i] > 0.0) & _may_cross_wall(
+                    tx_img[i, 0], tx_img[i, 1], tx_img[i, 2], tx_side[i], i, w, nrm, off, p, q,
+                    z0, z1, a, b)
+            for c in range(m):
+                if not hit[c]:
                     continue
-                for ldx in range(q_off[quad], q_off[quad + 1]):
-                    w = q_wedges[ldx]
-                    if wedge_stamp[w] == edge_tag:
-                        continue
-                    wedge_stamp[w] = edge_tag
-                    tag += 1
-                    m = 0
-                    for ndx in range(near_walls_off[w], near_walls_off[w + 1]):
-                        m = _push(near_walls[ndx], wall_stamp, tag, cand, m)
-                    for ndx in range(wd_off[w], wd_off[w + 1]):
-                        m = _push(wd_walls[ndx], wall_stamp, tag, cand, m)
-                    for jdx in range(n_sl_walls if lit_pass else 0):
-                        m = _push(seen_lit_walls[jdx], wall_stamp, tag, cand, m)
-                    for c in range(m):
-                        i = cand[c]
-                        hit[c] = lit[i] & (tx_side[i] > 0.0) & _may_cross_wall(
-                            tx_img[i, 0], tx_img[i, 1], tx_img[i, 2], tx_side[i], i, w, nrm,
-                            off, p, q, z0, z1, a, b)
-                    for c in range(m):
-                        if not hit[c]:
-                            continue
-                        i = cand[c]
-                        kept, qp, dp = _wall_edge_solve(i, w, True, tx, rx[k], tx_img[i],
-                                                        tx_side[i], nrm, off, p, q, z0, z1, a,
-                                                        b, e, length, n0, nn)
-                        if kept:
-                            _emit(out, True, k, i, w, qp, dp)
+                i = cand[c]
+                kept, qp, dp = _wall_edge_solve(i, w, True, tx, rx[k], tx_img[i], tx_side[i],
+                                                nrm, off, p, q, z0, z1, a, b, e, length, n0,
+                                                nn)
+                if kept:
+                    _emit(out, True, k, i, w, qp, dp)
     return out
 
 
@@ -590,12 +623,7 @@ def walls_seen_from_wedges(scene: Scene, quads: WallQuads, wedges: Wedges,
     """
     if n_rays <= 0 or len(wedges) == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    per_edge = np.maximum(1, np.ceil(wedges.length_m / spacing_m)).astype(np.int64)
-    edge = np.repeat(np.arange(len(wedges)), per_edge)
-    along = (np.arange(len(edge)) - np.repeat(np.cumsum(per_edge) - per_edge, per_edge) + 0.5
-             ) / per_edge[edge]
-    points = wedges.a_m[edge] + along[:, None] * (wedges.b_m - wedges.a_m)[edge] \
-        + VALIDATION_OFFSET_M * wedges.bisector(edge)
+    points, edge = wedges.points_along(spacing_m)
     fan = fibonacci_sphere(n_rays)
     found = []
     step = max(1, _VIEW_BATCH_RAYS // n_rays)
@@ -646,7 +674,9 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
                       planes: Planes | None = None, lit: np.ndarray | None = None,
                       near: tuple | None = None,
                       lit_wedges: np.ndarray | None = None,
-                      mirrored: tuple | None = None) -> list[PathGroup]:
+                      mirrored: tuple | None = None,
+                      in_sight: tuple | None = None,
+                      sight_radius_m: float = 0.0) -> list[PathGroup]:
     """Candidate first-order diffracted paths (not yet checked for occlusion).
 
     D and, with ``with_ground``, GD (ground bounce before the edge) and DG (after it); ground
@@ -655,13 +685,18 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
     exact for the unfolded path. With ``planes`` and ``lit`` as well, WD and DW: a wall bounce
     before or after the edge, solved the same way with the transmitter or the receiver imaged
     in the wall; the bounce must land on the finite wall. Candidates (:func:`_wall_edge_kernel`):
-    the wall and the edge's wall both seen by the receiver and lit by the transmitter, and,
-    for pairs in the ``near`` relation (close, or in sight of each other) or seen in a wall's
-    mirror from the end that sees the bounce (``mirrored``), the transmitter lighting the
-    first interaction and the receiver seeing the last (the first two rules symmetric in the
-    two ends, so that the candidates stay reciprocal; the mirror rule looks from each end
-    through the wall next to it, for DW from the receiver and for WD from the
-    transmitter).
+    the wall and the edge both seen by the receiver and lit by the transmitter (an edge seen:
+    on a seen wall or in sight, ``in_sight``), and, for pairs in the ``near`` relation (close,
+    or in sight of each other) or seen in a wall's mirror from the end that sees the bounce
+    (``mirrored``), the transmitter lighting the first interaction and the receiver seeing
+    the last (the first two rules symmetric in the two ends, so that the candidates stay
+    reciprocal; the mirror rule looks from each end through the wall next to it, for DW from
+    the receiver and for WD from the transmitter). D, GD and DG try the wedges of the
+    receiver's seen walls and the lit wedges, those of the lit within ``sight_radius_m`` only
+    when in the receiver's sight: the last leg of D and GD leaves the edge for the receiver,
+    and DG's leg to the ground bounce runs under the receiver's sightline to the edge along
+    the same plan line, so on a 2.5-D city (solid under every roof) it is blocked wherever
+    that sightline is.
 
     Parameters
     ----------
@@ -694,6 +729,14 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
     mirrored : tuple, optional
         The WD / DW pairs seen in mirrors (:func:`stages.lte.mirrors.mirrored_pairs`), with the
         same needs as the ``near`` pairs; default: none.
+    in_sight : tuple, optional
+        CSR (offsets [N + 1], wedge ids) of the edges each receiver has in sight
+        (:func:`stages.lte.sight.wedges_in_sight`): seen edges of WD, and, lit too, edges of
+        the seen-and-lit rule; default: none (the edges on its seen walls only).
+    sight_radius_m : float
+        The radius ``in_sight`` was aimed within: of the lit wedges, D, GD and DG try those
+        this close to the receiver (their midpoint, in plan) only when in its sight; 0: all
+        lit wedges are tried.
 
     Returns
     -------
@@ -718,10 +761,16 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
     cases = [("D", tx_n, rx)]
     if with_ground:
         cases += [("GD", mirror(tx_n, g_n, g_c), rx), ("DG", tx_n, mirror(rx, g_n, g_c))]
+    if in_sight is None:
+        in_sight = (np.zeros(len(rx) + 1, np.int64), np.zeros(0, np.int64))
+    mid = np.ascontiguousarray(0.5 * (wedges.a_m + wedges.b_m)[:, :2])
     groups = []
+    radius = sight_radius_m if sight_radius_m > 0 else -1.0
     for label, src, dst in cases:
         k, w, d = _edge_kernel(np.ascontiguousarray(src), np.ascontiguousarray(dst),
-                               edge_offsets, edge_walls, *edge_arrays)
+                               edge_offsets, edge_walls, *edge_arrays,
+                               len(wedges.quad_offsets) - 1 if lit is not None else -1,
+                               *in_sight, mid, radius)
         k, w = np.array(k, np.int64), np.array(w, np.int64)
         d = np.array(d, float).reshape(-1, 3)
         if label == "D":
@@ -744,7 +793,7 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
         if mirrored is None:
             mirrored = (np.zeros(len(seen_ids) + 1, np.int64), np.zeros(0, np.int64),
                         np.zeros(len(wedges) + 1, np.int64), np.zeros(0, np.int64))
-        f, k, i, w, qp, d = _wall_edge_kernel(tx, rx, offsets, seen_ids, lit_mask,
+        f, k, i, w, qp, d = _wall_edge_kernel(tx, rx, offsets, seen_ids, *in_sight, lit_mask,
                                               lit_wedge, *near, *mirrored, *walls,
                                               wedges.quad_offsets,
                                               wedges.quad_wedges, wedges.a_m, wedges.b_m,

@@ -222,8 +222,9 @@ def walls_seen_over_skyline(scene: Scene, quads: WallQuads, points_m: np.ndarray
 def walls_seen(scene: Scene, quads: WallQuads, points_m: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray]:
     """Walls each point sees: those of its fan (:func:`walls_seen_from_points`) and those over
-    the skyline (:func:`walls_seen_over_skyline`), at their defaults; the receivers' seen walls
-    of every candidate rule of the channel. On the demo, with the branch-free candidate kernels,
+    the skyline (:func:`walls_seen_over_skyline`), at their defaults; with the walls beside
+    the edges in sight (:func:`stages.lte.channel.seen_from`), the receivers' seen walls of
+    every candidate rule of the channel. On the demo, with the branch-free candidate kernels,
     they cost 2–4 % of the lte stage's path search over the fan alone, and receive 68.8 %
     instead of 67.7 % of the node × base-station pairs.
 
@@ -242,10 +243,25 @@ def walls_seen(scene: Scene, quads: WallQuads, points_m: np.ndarray
         CSR: offsets [N + 1], sorted distinct quad ids per row.
     """
     fan = walls_seen_from_points(scene, quads, points_m)
-    over = walls_seen_over_skyline(scene, quads, points_m, fan)
-    row = np.concatenate([row_ids(fan[0]), row_ids(over[0])])
-    ids = np.concatenate([fan[1], over[1]])
-    return fan[0] + over[0], ids[np.lexsort((ids, row))]
+    return union_rows(fan, walls_seen_over_skyline(scene, quads, points_m, fan))
+
+
+def csr_from_pairs(rows: np.ndarray, ids: np.ndarray, n_rows: int
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """CSR (offsets [n_rows + 1], sorted distinct ids ≥ 0 per row) of (row, id) pairs."""
+    rows, ids = np.asarray(rows, np.int64), np.asarray(ids, np.int64)
+    order = np.lexsort((ids, rows))
+    rows, ids = rows[order], ids[order]
+    keep = ids >= 0
+    keep[1:] &= (rows[1:] != rows[:-1]) | (ids[1:] != ids[:-1])
+    return np.searchsorted(rows[keep], np.arange(n_rows + 1)).astype(np.int64), ids[keep]
+
+
+def union_rows(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Row by row union of two CSR structures with the same rows: sorted distinct ids."""
+    return csr_from_pairs(np.concatenate([row_ids(a[0]), row_ids(b[0])]),
+                          np.concatenate([a[1], b[1]]), len(a[0]) - 1)
 
 
 def _distinct_per_row(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -306,9 +322,9 @@ def legs_clear(scene: Scene, starts: list[np.ndarray], ends: list[np.ndarray]) -
 
     if not starts or len(starts[0]) == 0:
         return np.zeros(len(starts[0]) if starts else 0, dtype=bool)
-    a, b = np.concatenate(starts), np.concatenate(ends)
-    vec = b - a
-    length = np.linalg.norm(vec, axis=1, keepdims=True)
+    a = np.concatenate(starts) if len(starts) > 1 else np.asarray(starts[0], float)
+    vec = (np.concatenate(ends) if len(ends) > 1 else np.asarray(ends[0], float)) - a
+    length = np.sqrt(np.einsum("ij,ij->i", vec, vec))[:, None]
     unit = vec / np.maximum(length, 1e-9)
     rays = np.empty((len(a), 6), dtype=np.float32)
     rays[:, :3] = scene.local(a + EPS_LEG_M * unit)

@@ -1,0 +1,114 @@
+"""Edges in sight of a point, by rays aimed at them.
+
+A receiver's fan (:func:`stages.lte.walls.walls_seen_from_points`) and a transmitter's sphere
+of rays (:func:`stages.lte.walls.triangles_lit_from`) sample directions and find the faces
+they hit; an edge counts as seen or lit through a face. An edge is a line, though: its faces
+can both be missed (met edge-on, hidden but for a strip at the edge, or small and far) while
+the edge itself is in clear sight. Here each edge is tested directly, by aiming at points
+along it (:meth:`stages.lte.diffraction.Wedges.points_along`, just off the edge in its
+exterior) with segments tested for occlusion exactly like a diffracted path's legs
+(:func:`stages.lte.walls.legs_clear`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from stages.lte.diffraction import Wedges
+from stages.lte.walls import WallQuads, csr_from_pairs, legs_clear, row_ids
+from stages.scene import Scene
+
+# aim points along each edge: the centres of equal pieces at most this long. Measured
+# (2026-12-22): on the bench/lte_vs_sionna.py patches every edge of a Sionna RT path that the
+# receivers' fans and the transmitter's sphere missed is in sight at 2, 4 and 8 m; on the
+# demo's first 401 nodes the channel keeps 10,892 / 10,884 / 10,863 paths at 2 / 4 / 8 m, and
+# 4 m costs half the rays of 2 m (the demo's median edge is 10.5 m)
+EDGE_SIGHT_SPACING_M = 4.0
+# receivers aim at the edges whose midpoint lies within this plan distance: the validated
+# patches' extent (300 m; the farthest diffraction point of a Sionna path found only by aiming
+# is 197 m from its receiver)
+EDGE_SIGHT_RADIUS_M = 300.0
+_BATCH_RAYS = 2_000_000  # segments per occlusion call (≈ 48 MB of float32 rays)
+
+
+def wedges_in_sight(scene: Scene, wedges: Wedges, points_m: np.ndarray,
+                    radius_m: float | None = EDGE_SIGHT_RADIUS_M,
+                    spacing_m: float = EDGE_SIGHT_SPACING_M) -> tuple[np.ndarray, np.ndarray]:
+    """Edges each viewpoint has in clear sight: from the edge's exterior (in front of either
+    face), an unobstructed segment to one of its aim points (:meth:`Wedges.points_along`).
+
+    Parameters
+    ----------
+    scene : Scene
+        The city mesh.
+    wedges : Wedges
+        Its edges.
+    points_m : ndarray [N, 3]
+        Viewpoints, ENU m.
+    radius_m : float or None
+        Only edges whose midpoint lies within this plan distance (None: all, e.g. for one
+        transmitter).
+    spacing_m : float
+        Longest piece of edge per aim point, m.
+
+    Returns
+    -------
+    (offsets, ids) : tuple of ndarray of int
+        CSR: offsets [N + 1], sorted distinct wedge ids per viewpoint.
+    """
+    points_m = np.asarray(points_m, dtype=float).reshape(-1, 3)
+    n = len(points_m)
+    if radius_m is None:
+        row, w = np.repeat(np.arange(n), len(wedges)), np.tile(np.arange(len(wedges)), n)
+    else:
+        mid = 0.5 * (wedges.a_m + wedges.b_m)[:, :2]
+        near = cKDTree(mid).query_ball_point(points_m[:, :2], radius_m)
+        row = np.repeat(np.arange(n), [len(x) for x in near])
+        w = np.concatenate([np.asarray(x, np.int64) for x in near] + [np.zeros(0, np.int64)])
+    rel = points_m[row] - wedges.a_m[w]  # in the exterior: in front of a face (convex wedge)
+    outside = (np.einsum("ij,ij->i", rel, wedges.n0[w]) > 0.0) \
+        | (np.einsum("ij,ij->i", rel, wedges.nn[w]) > 0.0)
+    row, w = row[outside], w[outside]
+    aim, aim_wedge = wedges.points_along(spacing_m)
+    first = np.searchsorted(aim_wedge, np.arange(len(wedges) + 1))  # each edge's aim points
+    count = np.diff(first)[w]
+    pair = np.repeat(np.arange(len(w)), count)
+    target = first[w][pair] + np.arange(len(pair)) - np.repeat(np.cumsum(count) - count, count)
+    row, w = row[pair], w[pair]
+    clear = np.zeros(len(row), bool)
+    for lo in range(0, len(row), _BATCH_RAYS):
+        sl = slice(lo, lo + _BATCH_RAYS)
+        clear[sl] = legs_clear(scene, [points_m[row[sl]]], [aim[target[sl]]])
+    return csr_from_pairs(row[clear], w[clear], n)
+
+
+def walls_facing(quads: WallQuads, wedges: Wedges, points_m: np.ndarray,
+                 in_sight: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The walls of each viewpoint's edges in sight (:func:`wedges_in_sight`) whose front faces
+    it: seen beside the edge, however narrow (a wall a fraction of a metre wide falls between
+    two rays of a fan).
+
+    Parameters
+    ----------
+    quads : WallQuads
+        The scene's walls.
+    wedges : Wedges
+        Its edges.
+    points_m : ndarray [N, 3]
+        Viewpoints, ENU m.
+    in_sight : tuple
+        CSR (offsets [N + 1], wedge ids) of the edges each viewpoint has in sight.
+
+    Returns
+    -------
+    (offsets, ids) : tuple of ndarray of int
+        CSR: offsets [N + 1], sorted distinct quad ids per viewpoint.
+    """
+    points_m = np.asarray(points_m, dtype=float).reshape(-1, 3)
+    row = np.repeat(row_ids(in_sight[0]), 2)
+    quad = wedges.walls[in_sight[1]].ravel()
+    quad, row = quad[quad >= 0], row[quad >= 0]
+    front = (quads.n[quad] * points_m[row, :2]).sum(1) > quads.offset[quad]
+    return csr_from_pairs(row[front], quad[front], len(points_m))
+

@@ -1,0 +1,111 @@
+"""Edges in sight by aimed rays (stages.lte.sight) against what boxes show analytically: from
+outside a convex solid, an edge is in sight exactly when one of its two faces fronts the
+viewpoint, and a solid that fills the view behind it hides everything behind."""
+
+import numpy as np
+import pytest
+import shapely
+
+from stages.lte import (
+    SceneGeometry,
+    lit_from,
+    seen_from,
+    triangles_lit_from,
+    walls_facing,
+    walls_seen_from_points,
+    wedges_in_sight,
+)
+from stages.scene import GROUND, scene_from_footprints
+
+
+def _city(boxes, heights):
+    scene = scene_from_footprints(boxes, heights)
+    return scene, SceneGeometry(scene, wall_edge_view_rays=0, mirror_grid=0)
+
+
+def _fronting(wedges, point, among=None):
+    """Wedges with a face whose outward normal points to ``point`` (of ``among``)."""
+    faces = np.stack([wedges.n0, wedges.nn], 1)  # [E, 2, 3]
+    front = ((faces * (point - wedges.a_m)[:, None, :]).sum(2) > 1e-9).any(1)
+    if among is not None:
+        front &= among
+    return set(np.flatnonzero(front).tolist())
+
+
+@pytest.mark.parametrize(("viewpoint", "n_expected"), [([-30.0, -40.0, 1.5], 5),
+                                                       ([10.0, -40.0, 1.5], 3),
+                                                       ([50.0, 50.0, 30.0], 7)])
+def test_an_edge_of_a_box_is_in_sight_where_one_of_its_faces_fronts_the_viewpoint(
+        viewpoint, n_expected):
+    """A 20 × 10 × 15 m block. Off its corner at street level two walls front the viewpoint:
+    three vertical edges and their two roof edges. Straight ahead, one wall: its two corners
+    and its roof edge. Above the roof, off the far corner: the roof's four edges and the three
+    vertical edges of the two fronting walls."""
+    scene, geometry = _city([shapely.box(0, 0, 20, 10)], [15.0])
+    point = np.array([viewpoint])
+    offsets, ids = wedges_in_sight(scene, geometry.wedges, point, None)
+    expect = _fronting(geometry.wedges, point[0])
+    assert len(expect) == n_expected
+    assert set(ids.tolist()) == expect
+    np.testing.assert_array_equal(offsets, [0, n_expected])
+
+
+def test_a_block_in_front_hides_the_edges_behind_it_and_the_radius_bounds_the_search():
+    """A viewpoint south of a 100 m wide, 40 m high slab sees only the slab's south side: a
+    15 m block behind it is hidden whole. Beside the slab, the block's fronting edges are in
+    sight, and a search radius short of the block's edges drops them."""
+    boxes = [shapely.box(-50, 0, 50, 5), shapely.box(0, 20, 20, 30)]
+    scene, geometry = _city(boxes, [40.0, 15.0])
+    w = geometry.wedges
+    block = w.a_m[:, 1] >= 20.0 - 1e-9  # the edges of the block behind
+    behind = np.array([[10.0, -10.0, 1.5]])
+    ids = wedges_in_sight(scene, w, behind, None)[1]
+    assert not block[ids].any()
+    assert set(ids.tolist()) == _fronting(w, behind[0], ~block)
+    beside = np.array([[80.0, 25.0, 1.5]])
+    ids = wedges_in_sight(scene, w, beside, None)[1]
+    assert set(np.flatnonzero(block).tolist()) & set(ids.tolist()) \
+        == _fronting(w, beside[0], block) != set()
+    assert not block[wedges_in_sight(scene, w, beside, 50.0)[1]].any()  # block ≥ 60 m away
+
+
+def test_a_sliver_of_wall_between_two_fan_rays_is_seen_beside_its_edge():
+    """A block with one corner cut by a 0.3 m chamfer facing a receiver 40 m away: the
+    chamfer spans 0.43° of azimuth, less than the 4° between the rays of a 90-ray fan and
+    between two of them, so the fan misses it; its two edges with the block's walls are in
+    sight and it fronts the receiver, so :func:`walls_facing` finds it, and the channel's seen
+    walls (:func:`seen_from`) hold it."""
+    c = 0.3 / np.sqrt(2)
+    block = shapely.Polygon([(0, 0), (20 - c, 0), (20, c), (20, 10), (0, 10)])
+    scene, geometry = _city([block], [15.0])
+    quads = geometry.quads
+    chamfer = int(np.flatnonzero(np.isclose(np.linalg.norm(quads.q - quads.p, axis=1),
+                                            0.3))[0])
+    rx = np.array([[20.0 + 40 / np.sqrt(2), -40 / np.sqrt(2), 1.5]])
+    end_az = np.degrees(np.arctan2(*(np.array([quads.p[chamfer], quads.q[chamfer]])
+                                     - rx[0, :2]).T[::-1]))
+    az = np.mod(90.0 - end_az, 360.0)  # compass azimuths of the chamfer's two ends
+    fan_az = (np.arange(90) + 0.5) * 4.0
+    assert not ((fan_az > az.min()) & (fan_az < az.max())).any() and np.ptp(az) < 0.5
+    fan = walls_seen_from_points(scene, quads, rx, n_azimuths=90)[1]
+    assert chamfer not in fan
+    in_sight = wedges_in_sight(scene, geometry.wedges, rx)
+    facing = walls_facing(quads, geometry.wedges, rx, in_sight)[1]
+    assert chamfer in facing
+    assert set(facing.tolist()) == {i for i in range(len(quads))
+                                    if quads.n[i] @ rx[0, :2] > quads.offset[i]}
+    assert chamfer in seen_from(scene, geometry, rx)[0][1]
+
+
+def test_a_transmitter_lights_the_edges_in_its_sight_however_few_its_rays():
+    """With 20 rays over its sphere a transmitter hits no face of a block 300 m away (the
+    ground only), so it lights no wall of it; yet :func:`lit_from` lights every edge of it
+    that a face turns to the transmitter: the roof's four and the west wall's two corners."""
+    scene, geometry = _city([shapely.box(300, 0, 310, 10)], [12.0])
+    tx = np.array([0.0, 5.0, 30.0])
+    assert (scene.kind[triangles_lit_from(scene, tx, 20)] == GROUND).all()
+    walls, wedges = lit_from(scene, geometry, tx, 20)
+    assert len(walls) == 0
+    expect = _fronting(geometry.wedges, tx)
+    assert len(expect) == 6
+    assert set(wedges.tolist()) == expect
