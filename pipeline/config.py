@@ -182,6 +182,16 @@ class LteSection:
                             "per side of the wall) are tried too (0: off); Sionna RT's paths "
                             "formed on Helsinki 75 %: 98.2 % without, 98.8 / 99.2 / 99.6 / "
                             "99.6 % at 4 / 6 / 8 / 12 (stages.lte.mirrors.MIRROR_GRID)")
+    edge_sight_radius_m: float = _opt(300.0, 0.0, 100_000.0, doc="edges by aimed rays: each "
+                                      "node aims at the edges within this plan distance and "
+                                      "each base station at every edge; an edge in sight "
+                                      "counts as seen or lit (0: off); Sionna RT's paths "
+                                      "formed on the patches 99.4 / 99.8 / 99.6 % without, all "
+                                      "with (stages.lte.sight.EDGE_SIGHT_RADIUS_M)")
+    edge_sight_spacing_m: float = _opt(4.0, 0.25, 100.0, doc="the longest piece of edge per "
+                                       "aimed ray; the demo keeps 10,892 / 10,884 / 10,863 "
+                                       "paths on its first 401 nodes at 2 / 4 / 8 m "
+                                       "(stages.lte.sight.EDGE_SIGHT_SPACING_M)")
     tx_polarization: str = _opt("V", choices=("V", "H"), doc="eNodeB antennas are mostly "
                                 "vertical or ±45° slant; V as the seed's ray tracing")
     rx_polarization: str = _opt("V", choices=("V", "H"), doc="vehicle monopole: vertical")

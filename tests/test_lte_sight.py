@@ -109,3 +109,8 @@ def test_a_transmitter_lights_the_edges_in_its_sight_however_few_its_rays():
     expect = _fronting(geometry.wedges, tx)
     assert len(expect) == 6
     assert set(wedges.tolist()) == expect
+    off = SceneGeometry(scene, wall_edge_view_rays=0, mirror_grid=0, edge_sight_radius_m=0.0)
+    assert len(lit_from(scene, off, tx, 20)[1]) == 0  # no aimed rays: nothing lit
+    rx = np.array([[250.0, 5.0, 1.5]])
+    assert len(seen_from(scene, geometry, rx)[1][1]) > 0
+    assert len(seen_from(scene, off, rx)[1][1]) == 0

@@ -62,7 +62,8 @@ def trace_rows(scene, geometry: lte_mod.SceneGeometry, rx: np.ndarray, tx_enu: n
 def scene_geometry(scene, lte: dict) -> lte_mod.SceneGeometry:
     """The channel's derived geometry of ``scene`` under the ``[lte]`` settings."""
     return lte_mod.SceneGeometry(scene, lte["wall_edge_radius_m"], lte["wall_edge_view_rays"],
-                                 lte["mirror_grid"])
+                                 lte["mirror_grid"], lte["edge_sight_radius_m"],
+                                 lte["edge_sight_spacing_m"])
 
 
 def _chunk(i0: int, i1: int, zarr_path: str, scene_dir: str, nodes_dir: str,
@@ -73,12 +74,14 @@ def _chunk(i0: int, i1: int, zarr_path: str, scene_dir: str, nodes_dir: str,
 
     scene = worker_cached(("scene", scene_dir), lambda: warm_scene(Path(scene_dir)))
     geometry = worker_cached(("geometry", scene_dir, lte["wall_edge_radius_m"],
-                              lte["wall_edge_view_rays"], lte["mirror_grid"]),
+                              lte["wall_edge_view_rays"], lte["mirror_grid"],
+                              lte["edge_sight_radius_m"], lte["edge_sight_spacing_m"]),
                              lambda: scene_geometry(scene, lte))
     rx = worker_cached(("nodes", nodes_dir), lambda: node_positions(Path(nodes_dir)))[i0:i1]
     table = trace_rows(scene, geometry, rx, tx_enu, tx_power_dbm, frequency_hz, lte,
                        lambda j: worker_cached(
-                           ("lit", scene_dir, tuple(tx_enu[j]), lte["rays"]),
+                           ("lit", scene_dir, tuple(tx_enu[j]), lte["rays"],
+                            lte["edge_sight_radius_m"], lte["edge_sight_spacing_m"]),
                            lambda: lte_mod.lit_from(scene, geometry, tx_enu[j], lte["rays"])))
     traced = table.pop("pairs_traced")
     root = zarr.open_group(zarr_path, mode="r+")

@@ -35,7 +35,12 @@ from stages.lte.ground import Ground
 from stages.lte.mirrors import MIRROR_GRID, mirrored_pairs
 from stages.lte.paths import PathGroup, Paths
 from stages.lte.polarization import antenna_vector, reflect_field
-from stages.lte.sight import EDGE_SIGHT_RADIUS_M, walls_facing, wedges_in_sight
+from stages.lte.sight import (
+    EDGE_SIGHT_RADIUS_M,
+    EDGE_SIGHT_SPACING_M,
+    walls_facing,
+    wedges_in_sight,
+)
 from stages.lte.specular import Planes, specular_paths
 from stages.lte.walls import (
     WallQuads,
@@ -55,11 +60,18 @@ class SceneGeometry:
     rays from points along each edge; 0: by distance alone): the WD/DW candidates
     (:func:`near_walls_and_wedges`, :func:`walls_seen_from_wedges`); and ``mirror_grid``, the
     window grid of the WD/DW pairs each call finds in wall mirrors
-    (:func:`stages.lte.mirrors.mirrored_pairs`; 0: none)."""
+    (:func:`stages.lte.mirrors.mirrored_pairs`; 0: none); ``edge_sight_radius_m`` and
+    ``edge_sight_spacing_m``, the aimed rays of :func:`seen_from` and :func:`lit_from` (the
+    receivers aim at the edges within the radius, the transmitters at every edge; 0: no aimed
+    rays)."""
 
     def __init__(self, scene: Scene, wall_edge_radius_m: float = WALL_EDGE_RADIUS_M,
-                 wall_edge_view_rays: int = WALL_EDGE_VIEW_RAYS, mirror_grid: int = MIRROR_GRID):
+                 wall_edge_view_rays: int = WALL_EDGE_VIEW_RAYS, mirror_grid: int = MIRROR_GRID,
+                 edge_sight_radius_m: float = EDGE_SIGHT_RADIUS_M,
+                 edge_sight_spacing_m: float = EDGE_SIGHT_SPACING_M):
         self.mirror_grid = mirror_grid  # the WD / DW pairs seen in mirrors (mirrored_pairs)
+        self.edge_sight_radius_m = edge_sight_radius_m  # the aimed rays (seen_from, lit_from)
+        self.edge_sight_spacing_m = edge_sight_spacing_m
         self.ground = Ground(scene)
         self.quads = WallQuads.from_scene(scene)
         self.planes = Planes.from_quads(self.quads)
@@ -74,7 +86,8 @@ def lit_from(scene: Scene, geometry: SceneGeometry, tx_m: np.ndarray, n_rays: in
              ) -> tuple[np.ndarray, np.ndarray]:
     """What a transmitter lights: the faces one cast of ``n_rays`` rays over its sphere hits
     (:func:`stages.lte.walls.triangles_lit_from`), and the edges in its sight by aimed rays
-    (:func:`stages.lte.sight.wedges_in_sight`, every edge of the scene).
+    (:func:`stages.lte.sight.wedges_in_sight`, every edge of the scene; none when
+    ``geometry.edge_sight_radius_m`` is 0).
 
     The walls beside those edges that face the transmitter are not added: on the demo they
     would triple the lit walls (519 → 1,491 for one site) that the two-bounce and wall–edge
@@ -89,8 +102,11 @@ def lit_from(scene: Scene, geometry: SceneGeometry, tx_m: np.ndarray, n_rays: in
     """
     tx = np.asarray(tx_m, float).reshape(1, 3)
     tri = triangles_lit_from(scene, tx[0], n_rays)
-    in_sight = wedges_in_sight(scene, geometry.wedges, tx, None)[1]
-    return geometry.quads.walls_of(tri), np.union1d(geometry.wedges.on_triangles(tri), in_sight)
+    lit = geometry.wedges.on_triangles(tri)
+    if geometry.edge_sight_radius_m > 0:
+        lit = np.union1d(lit, wedges_in_sight(scene, geometry.wedges, tx, None,
+                                              geometry.edge_sight_spacing_m)[1])
+    return geometry.quads.walls_of(tri), lit
 
 
 def seen_from(scene: Scene, geometry: SceneGeometry, rx_m: np.ndarray
@@ -98,8 +114,8 @@ def seen_from(scene: Scene, geometry: SceneGeometry, rx_m: np.ndarray
     """What each receiver sees: the walls of its fan and over the skyline
     (:func:`stages.lte.walls.walls_seen`) and the walls beside its edges in sight that face it
     (:func:`stages.lte.sight.walls_facing`); and those edges
-    (:func:`stages.lte.sight.wedges_in_sight`, within
-    :data:`~stages.lte.sight.EDGE_SIGHT_RADIUS_M`).
+    (:func:`stages.lte.sight.wedges_in_sight`, within ``geometry.edge_sight_radius_m``,
+    default :data:`~stages.lte.sight.EDGE_SIGHT_RADIUS_M`; 0: none).
 
     Returns
     -------
@@ -107,10 +123,13 @@ def seen_from(scene: Scene, geometry: SceneGeometry, rx_m: np.ndarray
         (offsets [N + 1], sorted distinct quad ids) and (offsets [N + 1], wedge ids).
     """
     rx = np.asarray(rx_m, float).reshape(-1, 3)
-    in_sight = wedges_in_sight(scene, geometry.wedges, rx)
-    walls = union_rows(walls_seen(scene, geometry.quads, rx),
-                       walls_facing(geometry.quads, geometry.wedges, rx, in_sight))
-    return walls, in_sight
+    walls = walls_seen(scene, geometry.quads, rx)
+    if geometry.edge_sight_radius_m <= 0:
+        return walls, (np.zeros(len(rx) + 1, np.int64), np.zeros(0, np.int64))
+    in_sight = wedges_in_sight(scene, geometry.wedges, rx, geometry.edge_sight_radius_m,
+                               geometry.edge_sight_spacing_m)
+    return union_rows(walls, walls_facing(geometry.quads, geometry.wedges, rx, in_sight)), \
+        in_sight
 
 
 def path_gain(group: PathGroup, frequency_hz: float, wedges: Wedges | None,
@@ -233,8 +252,10 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
     geometry = SceneGeometry(scene) if geometry is None else geometry
     if seen is None:
         seen, edges_in_sight = seen_from(scene, geometry, rx)
-    elif edges_in_sight is None and diffraction:
-        edges_in_sight = wedges_in_sight(scene, geometry.wedges, rx)
+    elif edges_in_sight is None and diffraction and geometry.edge_sight_radius_m > 0:
+        edges_in_sight = wedges_in_sight(scene, geometry.wedges, rx,
+                                         geometry.edge_sight_radius_m,
+                                         geometry.edge_sight_spacing_m)
     if lit is None and (max_reflections >= 2 or (diffraction and max_reflections >= 1)):
         lit, lit_wedges = lit_from(scene, geometry, tx, n_rays)
     planes_rx = geometry.ground.plane_under(rx[:, :2])
@@ -247,7 +268,7 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
             mirrored_dw)
         groups += diffraction_paths(tx, rx, geometry.wedges, seen, max_reflections >= 1,
                                     planes_rx, geometry.planes, lit, geometry.near, lit_wedges,
-                                    mirrored, edges_in_sight, EDGE_SIGHT_RADIUS_M)
+                                    mirrored, edges_in_sight, geometry.edge_sight_radius_m)
     node, length, gain, label, points = [], [], [], [], []
     n_max = 2
     for group in groups:
