@@ -114,3 +114,42 @@ def test_a_transmitter_lights_the_edges_in_its_sight_however_few_its_rays():
     rx = np.array([[250.0, 5.0, 1.5]])
     assert len(seen_from(scene, geometry, rx)[1][1]) > 0
     assert len(seen_from(scene, off, rx)[1][1]) == 0
+
+
+def test_the_sight_filter_drops_only_diffracted_candidates_that_are_blocked():
+    """D, GD and DG with the lit edges near a receiver tried only when in its sight, against
+    all lit edges tried: every candidate the filter drops has a leg that the occlusion test
+    (the one that validates every path) finds blocked, and some are dropped — on a street
+    grid where most lit roof edges are hidden from most receivers."""
+    from stages.lte.channel import _validation_points
+    from stages.lte.diffraction import diffraction_paths
+    from stages.lte.walls import legs_clear
+
+    xs = ((0, 25), (32, 55), (62, 90), (97, 120))
+    boxes = [shapely.box(x0, y0, x1, y0 + 20) for y0 in (0, 36, 72) for x0, x1 in xs]
+    scene, geometry = _city(boxes, [18.0, 31.0, 12.0, 24.0, 15.0, 40.0, 22.0, 9.0,
+                                    27.0, 14.0, 33.0, 20.0])
+    rng = np.random.default_rng(3)
+    rx = np.column_stack([rng.uniform(0, 120, 20), rng.choice([28.0, 64.0], 20),
+                          np.full(20, 1.5)])
+    tx = np.array([58.5, 28.0, 45.0])
+    seen, in_sight = seen_from(scene, geometry, rx)
+    lit, lit_wedges = lit_from(scene, geometry, tx, 200_000)
+    ground = (np.tile([0.0, 0.0, 1.0], (len(rx), 1)), np.zeros(len(rx)))
+    args = (tx, rx, geometry.wedges, seen, True, ground, geometry.planes, lit, geometry.near,
+            lit_wedges, None, in_sight)
+
+    def paths(radius_m):
+        groups = diffraction_paths(*args, radius_m)
+        return {(g.label[0], int(k), int(w)): g.subset(np.array([m]))
+                for g in groups if len(g) and g.label[0] in ("D", "GD", "DG")
+                for m, (k, w) in enumerate(zip(g.node, g.wedge.max(1), strict=True))}
+
+    every, kept = paths(0.0), paths(300.0)
+    assert set(kept) <= set(every)
+    dropped = [every[key] for key in set(every) - set(kept)]
+    assert len(dropped) > 0
+    for path in dropped:
+        pts = _validation_points(path, geometry.wedges)
+        assert not legs_clear(scene, list(pts[:, :-1].transpose(1, 0, 2)),
+                              list(pts[:, 1:].transpose(1, 0, 2)))[0]

@@ -44,6 +44,7 @@ from stages.lte.sight import (
 from stages.lte.specular import Planes, specular_paths
 from stages.lte.walls import (
     WallQuads,
+    empty_rows,
     legs_clear,
     triangles_lit_from,
     union_rows,
@@ -123,13 +124,18 @@ def seen_from(scene: Scene, geometry: SceneGeometry, rx_m: np.ndarray
         (offsets [N + 1], sorted distinct quad ids) and (offsets [N + 1], wedge ids).
     """
     rx = np.asarray(rx_m, float).reshape(-1, 3)
-    walls = walls_seen(scene, geometry.quads, rx)
+    in_sight = _edges_in_sight(scene, geometry, rx)
+    return union_rows(walls_seen(scene, geometry.quads, rx),
+                      walls_facing(geometry.quads, geometry.wedges, rx, in_sight)), in_sight
+
+
+def _edges_in_sight(scene: Scene, geometry: SceneGeometry, rx: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """The receivers' edges in sight at the geometry's aiming settings (none at radius 0)."""
     if geometry.edge_sight_radius_m <= 0:
-        return walls, (np.zeros(len(rx) + 1, np.int64), np.zeros(0, np.int64))
-    in_sight = wedges_in_sight(scene, geometry.wedges, rx, geometry.edge_sight_radius_m,
-                               geometry.edge_sight_spacing_m)
-    return union_rows(walls, walls_facing(geometry.quads, geometry.wedges, rx, in_sight)), \
-        in_sight
+        return empty_rows(len(rx))
+    return wedges_in_sight(scene, geometry.wedges, rx, geometry.edge_sight_radius_m,
+                           geometry.edge_sight_spacing_m)
 
 
 def path_gain(group: PathGroup, frequency_hz: float, wedges: Wedges | None,
@@ -252,10 +258,8 @@ def propagation_paths(scene: Scene, tx_enu_m: np.ndarray, rx_enu_m: np.ndarray,
     geometry = SceneGeometry(scene) if geometry is None else geometry
     if seen is None:
         seen, edges_in_sight = seen_from(scene, geometry, rx)
-    elif edges_in_sight is None and diffraction and geometry.edge_sight_radius_m > 0:
-        edges_in_sight = wedges_in_sight(scene, geometry.wedges, rx,
-                                         geometry.edge_sight_radius_m,
-                                         geometry.edge_sight_spacing_m)
+    elif edges_in_sight is None and diffraction:
+        edges_in_sight = _edges_in_sight(scene, geometry, rx)
     if lit is None and (max_reflections >= 2 or (diffraction and max_reflections >= 1)):
         lit, lit_wedges = lit_from(scene, geometry, tx, n_rays)
     planes_rx = geometry.ground.plane_under(rx[:, :2])

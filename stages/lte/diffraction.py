@@ -32,6 +32,7 @@ from stages.lte.specular import Planes, _on_plane_patch, _side
 from stages.lte.walls import (
     WallQuads,
     _first_hit_quads,
+    empty_rows,
     fibonacci_sphere,
     row_ids,
     subset_rows,
@@ -749,6 +750,7 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
     arrays = (wedges.quad_offsets, wedges.quad_wedges, wedges.a_m, wedges.e, wedges.length_m,
               wedges.n0, wedges.nn)
     edge_offsets, edge_walls, edge_arrays = offsets, seen_ids, arrays
+    pseudo = -1  # the row of the lit wedges in edge_walls (none without lit)
     if lit is not None:  # the lit wedges as one more "wall" every receiver sees
         lit = np.asarray(lit, np.int64)
         lit_wedges = np.union1d(subset_rows(wedges.quad_offsets, wedges.quad_wedges, lit)[1],
@@ -761,16 +763,14 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
     cases = [("D", tx_n, rx)]
     if with_ground:
         cases += [("GD", mirror(tx_n, g_n, g_c), rx), ("DG", tx_n, mirror(rx, g_n, g_c))]
-    if in_sight is None:
-        in_sight = (np.zeros(len(rx) + 1, np.int64), np.zeros(0, np.int64))
+    in_sight = empty_rows(len(rx)) if in_sight is None else in_sight
     mid = np.ascontiguousarray(0.5 * (wedges.a_m + wedges.b_m)[:, :2])
     groups = []
     radius = sight_radius_m if sight_radius_m > 0 else -1.0
     for label, src, dst in cases:
         k, w, d = _edge_kernel(np.ascontiguousarray(src), np.ascontiguousarray(dst),
-                               edge_offsets, edge_walls, *edge_arrays,
-                               len(wedges.quad_offsets) - 1 if lit is not None else -1,
-                               *in_sight, mid, radius)
+                               edge_offsets, edge_walls, *edge_arrays, pseudo, *in_sight,
+                               mid, radius)
         k, w = np.array(k, np.int64), np.array(w, np.int64)
         d = np.array(d, float).reshape(-1, 3)
         if label == "D":
@@ -791,8 +791,7 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
         # of the near pairs only DW's lit edges and WD's lit walls are ever tried
         near = (*_csr_subset(*near[:2], lit_wedge), *_csr_subset(*near[2:], lit_mask))
         if mirrored is None:
-            mirrored = (np.zeros(len(seen_ids) + 1, np.int64), np.zeros(0, np.int64),
-                        np.zeros(len(wedges) + 1, np.int64), np.zeros(0, np.int64))
+            mirrored = (*empty_rows(len(seen_ids)), *empty_rows(len(wedges)))
         f, k, i, w, qp, d = _wall_edge_kernel(tx, rx, offsets, seen_ids, *in_sight, lit_mask,
                                               lit_wedge, *near, *mirrored, *walls,
                                               wedges.quad_offsets,

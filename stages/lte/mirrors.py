@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from stages.lte.diffraction import Wedges
-from stages.lte.walls import WallQuads, _first_hits, row_ids, subset_rows
+from stages.lte.walls import WallQuads, _first_hits, empty_rows, row_ids, subset_rows
 from stages.scene import Scene
 
 # rays per side of a wall's window: 64 per (end, wall). Measured (bench/lte_vs_sionna.py,
@@ -30,7 +30,7 @@ _BATCH_RAYS = 500_000  # rays per Open3D cast (≈ 12 MB of float32 rays)
 def _triangle_wedges(wedges: Wedges, n_triangles: int) -> tuple[np.ndarray, np.ndarray]:
     """CSR triangle → the wedges with it as a face (none for hand-built wedges)."""
     if wedges.faces is None or len(wedges) == 0:
-        return np.zeros(n_triangles + 1, np.int64), np.zeros(0, np.int64)
+        return empty_rows(n_triangles)
     tri = wedges.faces.ravel()
     order = np.argsort(tri, kind="stable")
     return (np.searchsorted(tri[order], np.arange(n_triangles + 1)).astype(np.int64),
@@ -70,7 +70,7 @@ def edges_seen_in_walls(scene: Scene, quads: WallQuads, wedges: Wedges, points_m
     side = np.einsum("ij,ij->i", points_m[:, :2], quads.n[walls]) - quads.offset[walls]
     rows = np.flatnonzero(side > 0)
     if n_grid <= 0 or len(rows) == 0 or len(wedges) == 0:
-        return np.zeros(n_rows + 1, np.int64), np.zeros(0, np.int64)
+        return empty_rows(n_rows)
     image = points_m[rows].copy()
     image[:, :2] -= 2 * side[rows, None] * quads.n[walls[rows]]
     u, v = np.meshgrid((np.arange(n_grid) + 0.5) / n_grid, (np.arange(n_grid) + 0.5) / n_grid)

@@ -16,7 +16,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from stages.lte.diffraction import Wedges
-from stages.lte.walls import WallQuads, csr_from_pairs, legs_clear, row_ids
+from stages.lte.walls import WallQuads, csr_from_pairs, legs_clear, row_ids, subset_rows
 from stages.scene import Scene
 
 # aim points along each edge: the centres of equal pieces at most this long. Measured
@@ -63,18 +63,17 @@ def wedges_in_sight(scene: Scene, wedges: Wedges, points_m: np.ndarray,
         row, w = np.repeat(np.arange(n), len(wedges)), np.tile(np.arange(len(wedges)), n)
     else:
         mid = 0.5 * (wedges.a_m + wedges.b_m)[:, :2]
-        near = cKDTree(mid).query_ball_point(points_m[:, :2], radius_m)
-        row = np.repeat(np.arange(n), [len(x) for x in near])
-        w = np.concatenate([np.asarray(x, np.int64) for x in near] + [np.zeros(0, np.int64)])
+        near = cKDTree(points_m[:, :2]).sparse_distance_matrix(cKDTree(mid), radius_m,
+                                                                output_type="ndarray")
+        row, w = near["i"].astype(np.int64), near["j"].astype(np.int64)
     rel = points_m[row] - wedges.a_m[w]  # in the exterior: in front of a face (convex wedge)
     outside = (np.einsum("ij,ij->i", rel, wedges.n0[w]) > 0.0) \
         | (np.einsum("ij,ij->i", rel, wedges.nn[w]) > 0.0)
     row, w = row[outside], w[outside]
     aim, aim_wedge = wedges.points_along(spacing_m)
     first = np.searchsorted(aim_wedge, np.arange(len(wedges) + 1))  # each edge's aim points
-    count = np.diff(first)[w]
-    pair = np.repeat(np.arange(len(w)), count)
-    target = first[w][pair] + np.arange(len(pair)) - np.repeat(np.cumsum(count) - count, count)
+    per_pair, target = subset_rows(first, np.arange(len(aim)), w)
+    pair = row_ids(per_pair)
     row, w = row[pair], w[pair]
     clear = np.zeros(len(row), bool)
     for lo in range(0, len(row), _BATCH_RAYS):

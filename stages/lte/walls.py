@@ -334,6 +334,11 @@ def legs_clear(scene: Scene, starts: list[np.ndarray], ends: list[np.ndarray]) -
     return ~hit.reshape(len(starts), -1).any(axis=0)
 
 
+def empty_rows(n_rows: int) -> tuple[np.ndarray, np.ndarray]:
+    """A CSR structure (offsets [n_rows + 1], ids) with every row empty."""
+    return np.zeros(n_rows + 1, np.int64), np.zeros(0, np.int64)
+
+
 def row_ids(offsets: np.ndarray) -> np.ndarray:
     """The row of each id of a CSR structure with ``offsets`` [N + 1]: int [offsets[-1]]."""
     return np.repeat(np.arange(len(offsets) - 1), np.diff(offsets))
