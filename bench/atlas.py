@@ -39,7 +39,7 @@ def run(repeats: int = 3) -> dict:
             cfg, runner, report = timed_stage("atlas", tmp)
             scene, nodes = runner.artifact("scene"), runner.artifact("nodes").enu_m
             grid = atlas_mod.SkyGrid(cfg.atlas.az_step_deg, cfg.atlas.el_step_deg,
-                                     cfg.gps.el_mask_deg)
+                                     cfg.gnss.el_mask_deg)
             raw_s, raw_rays = _raw_open3d_seconds(scene, nodes, grid, cfg.atlas.chunk_nodes)
         s = report.summary
         trials.append({"atlas_seconds": s["seconds"], "pipeline_rays_per_s": s["rays_per_s"],

@@ -107,8 +107,8 @@ source = "city.osm"
 departure_utc = "2020-12-01T16:23:00Z"
 start = [{start[0]:.7f}, {start[1]:.7f}]
 target = [{target[0]:.7f}, {target[1]:.7f}]
-[gps]
-ephemeris = "{ROOT / 'data/ephemeris/gps_tle_20201201.txt'}"
+[gnss]
+ephemeris = "{ROOT / 'data/ephemeris/gnss_tle_20201201.txt'}"
 [lte]
 base_stations = "cells.csv"
 ''')

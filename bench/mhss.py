@@ -68,6 +68,6 @@ def run() -> dict:
         _, _, rep = timed_stage("integrity", tmp, ("atlas", "lte", "sky"))
     out["helsinki_integrity"] = {k: rep.summary[k] for k in (
         "nodes", "epochs", "node_epochs", "seconds", "node_epochs_per_s", "available_fraction",
-        "fault_fraction", "hpl_median_m", "hpl_p95_m", "median_n_gps", "median_n_lte")}
+        "fault_fraction", "hpl_median_m", "hpl_p95_m", "median_n_gnss", "median_n_lte")}
     out["helsinki_integrity"]["stage_seconds_incl_io"] = round(rep.seconds, 2)
     return out

@@ -60,7 +60,7 @@ def run() -> dict:
         src, _ = snap_to_intersection(rn.nodes, city.frame, *cfg.trip.start, 150.0)
         dst, _ = snap_to_intersection(rn.nodes, city.frame, *cfg.trip.target, 150.0)
         samples = arrival_samples(rn.edge_samples, integ.hpl_m, integ.fault,
-                                  cfg.gps.epoch_step_s, 40 / 3.6)
+                                  cfg.gnss.epoch_step_s, 40 / 3.6)
         limit = detour_limit_m(city.graph, k_shortest_paths(city.graph, src, dst, 1)[0], 2.0)
         t0 = time.perf_counter()
         lb = edge_cost_lower_bounds(rn.edge_samples, integ.hpl_m)

@@ -65,6 +65,12 @@ def _utc(value: str) -> None:
     utc_instant(value)
 
 
+def _constellations(value: tuple[str, ...]) -> None:
+    from stages.sky import check_systems
+
+    check_systems(value, "expected")
+
+
 @dataclass(frozen=True)
 class ScenarioSection:
     name: str = _opt("scenario", doc="report folder name: reports/<name>/", check=_safe_name)
@@ -127,18 +133,32 @@ class TripSection:
 
 
 @dataclass(frozen=True)
-class GpsSection:
-    ephemeris: str = _opt("", doc="RINEX nav, TLE or YUMA file, relative to the TOML file")
+class GnssSection:
+    ephemeris: str = _opt("", doc="RINEX 2/3/4 navigation (plain or .gz), TLE or YUMA file, "
+                                  "relative to the TOML file")
+    tle_satno_map: str = _opt("", doc="for a TLE catalogue whose name lines carry no "
+                                      "satellite id: a catalogue-number map in RTKLIB's "
+                                      "TLE_GNSS_SATNO.txt format, relative to the TOML")
+    constellations: tuple[str, ...] = _opt(
+        ("G",), doc="constellations the receiver tracks, any of G (GPS), E (Galileo), C "
+                    "(BeiDou), R (GLONASS), J (QZSS); the seed's receiver: GPS only",
+        check=_constellations)
+    clock: str = _opt("per_constellation", choices=("per_constellation", "common"),
+                      doc="per_constellation: one receiver clock per constellation (inter-"
+                          "system biases unknown); common: one clock (biases known, e.g. "
+                          "from broadcast GGTO). LTE rows share the GPS time scale (seed)")
     epoch_step_s: float = _opt(30.0, 1.0, 3600.0)
     el_mask_deg: float = _opt(5.0, 0.0, 45.0, doc="elevation mask (DESIGN.md §3)")
-    sigma_ura_m: float = _opt(1.0, 0.0, 100.0, doc="user range accuracy (DESIGN.md §3)")
+    sigma_ura_m: float = _opt(1.0, 0.0, 100.0, doc="GPS user range accuracy (DESIGN.md §3); "
+                              "the other constellations' σ_URA/SISA: stages.reception.SIGNALS")
     reception: str = _opt("cn0", choices=("cn0", "geometric"), doc="cn0: a signal is "
                           "tracked at C/N0 ≥ cn0_threshold_dbhz, σ from its C/N0; geometric: "
                           "every geometric reflection, elevation-model σ (the seed)")
     cn0_threshold_dbhz: float = _opt(25.0, 0.0, 60.0, doc="conventional tracking threshold "
                                      "(Kaplan & Hegarty 2006 §5.6 PLL rule of thumb)")
     rx_power_dbw: float = _opt(-158.5, -180.0, -120.0, doc="IS-GPS-200 §3.3.1.6 minimum "
-                               "received L1 C/A power")
+                               "received L1 C/A power; the other signals': "
+                               "stages.reception.SIGNALS")
     antenna_gain_zenith_dbic: float = _opt(3.0, -20.0, 20.0, doc="typical L1 patch")
     antenna_gain_5deg_dbic: float = _opt(-5.5, -30.0, 20.0, doc="RTCA DO-228 minimum at 5°")
     antenna_axial_ratio_db: float = _opt(3.0, 0.01, 40.0, doc="at zenith; usual patch "
@@ -213,6 +233,8 @@ class IntegritySection:
     p_f: float = _opt(2e-4, 1e-12, 0.5, doc="seed Table 1")
     p_fa_hor: float = _opt(9e-8, 1e-15, 0.5, doc="WG-C ADD v3.0 LPV-200 allocation")
     max_faults: int = _opt(3, 0, 3, doc="seed Table 1")
+    p_const: float = _opt(1e-4, 0.0, 0.5, doc="araim-add only: prior of a constellation-"
+                          "wide fault (WG-C ADD v3.0 Appendix D ISM)")
     chunk_nodes: int = _opt(256, 1, 1000000)
 
 
@@ -243,7 +265,7 @@ class Config:
     scene: SceneSection = field(default_factory=SceneSection)
     roads: RoadsSection = field(default_factory=RoadsSection)
     trip: TripSection = field(default_factory=TripSection)
-    gps: GpsSection = field(default_factory=GpsSection)
+    gnss: GnssSection = field(default_factory=GnssSection)
     atlas: AtlasSection = field(default_factory=AtlasSection)
     lte: LteSection = field(default_factory=LteSection)
     integrity: IntegritySection = field(default_factory=IntegritySection)
@@ -262,7 +284,7 @@ class Config:
         return p if p.is_absolute() else (self.base_dir / p)
 
     def input_file(self, dotted: str) -> Path:
-        """The existing file a path setting ("gps.ephemeris") names; ConfigError otherwise."""
+        """The existing file a path setting ("gnss.ephemeris") names; ConfigError otherwise."""
         section, key = dotted.split(".")
         value = getattr(getattr(self, section), key)
         if not value:
@@ -275,8 +297,9 @@ class Config:
 
 SECTIONS = [f.name for f in dataclasses.fields(Config)
             if f.name not in ("base_dir", "path", "overrides")]
+ALIASES = {"gps": "gnss"}  # former section names, still read
 PATH_SETTINGS = ("area.source", "area.buildings", "area.structures", "area.terrain",
-                 "gps.ephemeris",
+                 "gnss.ephemeris", "gnss.tle_satno_map",
                  "lte.base_stations")  # input files
 
 
@@ -294,8 +317,12 @@ def _coerce(value, hint, where: str):
         return _coerce(value, args[0], where)
     if origin is tuple:
         if isinstance(value, str):
-            value = [v for v in value.split(",") if v.strip()]
+            value = [v.strip() for v in value.split(",") if v.strip()]
         args = typing.get_args(hint)
+        if len(args) == 2 and args[1] is Ellipsis:  # a list of any length
+            if not isinstance(value, list | tuple):
+                raise ConfigError(f"{where}: expected a list, got {value!r}")
+            return tuple(_coerce(v, args[0], where) for v in value)
         if not isinstance(value, list | tuple) or len(value) != len(args):
             raise ConfigError(f"{where}: expected {len(args)} numbers, got {value!r}")
         return tuple(_coerce(v, a, where) for v, a in zip(value, args, strict=True))
@@ -347,13 +374,15 @@ def _check_range(value, meta, where: str):
             raise ConfigError(f"{where}: {exc}") from None
 
 
-def _build_section(name: str, values: dict, origin: str):
+def _build_section(name: str, values: dict, origin: str, spelled: str = ""):
+    """The section ``name`` of ``values``; messages name its keys as the file spells them
+    (``spelled``: a former name such as ``gps``)."""
     cls = _section_class(name)
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     kwargs = {}
     for key, value in values.items():
-        where = f"{origin}: {name}.{key}"
+        where = f"{origin}: {spelled or name}.{key}"
         if key not in fields:
             raise ConfigError(f"{where}: unknown key (known: {', '.join(fields)})")
         v = _coerce(value, hints[key], where)
@@ -394,8 +423,18 @@ def load_config(path: str | Path, overrides: list[str] = ()) -> Config:
         raise ConfigError(f"{path}: cannot read the scenario file ({exc})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    spelled = {}
+    for old, new in ALIASES.items():
+        if old in raw:
+            if new in raw:
+                raise ConfigError(f"{path}: [{old}] and [{new}] are the same section ([{old}] "
+                                  f"is its former name); keep one")
+            raw[new], spelled[new] = raw.pop(old), old
     for item in overrides:
         section, key, value = parse_override(item)
+        if section in ALIASES:
+            spelled.setdefault(ALIASES[section], section)
+            section = ALIASES[section]
         raw.setdefault(section, {})
         if not isinstance(raw[section], dict):
             raise ConfigError(f"{path}: {section} is not a section")
@@ -406,7 +445,7 @@ def load_config(path: str | Path, overrides: list[str] = ()) -> Config:
             raise ConfigError(f"{path}: unknown section [{name}] (known: {', '.join(SECTIONS)})")
         if not isinstance(values, dict):
             raise ConfigError(f"{path}: {name} must be a [section] table")
-        sections[name] = _build_section(name, values, str(path))
+        sections[name] = _build_section(name, values, str(path), spelled.get(name, ""))
     trip = sections.get("trip")
     if trip is not None and trip.start is not None and trip.start == trip.target:
         raise ConfigError(f"{path}: trip.start and trip.target are the same point "

@@ -6,12 +6,12 @@ Points come from a CSV with ``lat,lon`` (or a GIS file of points in any CRS) and
 The city and scene stages are built (or reused) as for a route; the atlas of the points is
 computed directly (not cached) and written as ``points_sky.csv`` (per point: LOS,
 reflected-only and blocked shares of the sky above the mask, whether it lies inside a building
-footprint) and one polar sky plot per point. With ``gps.ephemeris`` set, the points also get
-the trip window's integrity, as the road nodes do (GPS from the atlas and the sky stage, LTE
-traced from ``lte.base_stations`` when set, MHSS): per point and epoch in
-``points_epochs.csv`` (HPL, fault, availability, satellites in line of sight / NLOS tracked /
-NLOS dropped / blocked, LTE stations received), summarised per point in ``points_sky.csv`` and
-``points.geojson``.
+footprint) and one polar sky plot per point. With ``gnss.ephemeris`` set, the points also get
+the trip window's integrity with the scenario's receiver (``[gnss]``: its constellations, clock
+and reception), as the road nodes do (GNSS from the atlas and the sky stage, LTE traced from
+``lte.base_stations`` when set, MHSS): per point and epoch in ``points_epochs.csv`` (HPL,
+fault, availability, satellites in line of sight / NLOS tracked / NLOS dropped / blocked, LTE
+stations received), summarised per point in ``points_sky.csv`` and ``points.geojson``.
 """
 
 from __future__ import annotations
@@ -107,13 +107,13 @@ def sky_at_points(runner, points_path: Path, out_dir: Path) -> Path:
     inside = points_in_footprints(enu[:, :2], list(city.buildings.geometry)) >= 0
     a = cfg.atlas
     atlas = atlas_mod.compute(scene.build_bvh(), enu, a.az_step_deg, a.el_step_deg,
-                              cfg.gps.el_mask_deg)
-    grid = atlas_mod.SkyGrid(a.az_step_deg, a.el_step_deg, cfg.gps.el_mask_deg)
+                              cfg.gnss.el_mask_deg)
+    grid = atlas_mod.SkyGrid(a.az_step_deg, a.el_step_deg, cfg.gnss.el_mask_deg)
     shares = {k: np.round(v, 4) for k, v in {**atlas_mod.sky_fractions(atlas),
                                              **atlas_mod.blocking_shares(scene, enu, grid)
                                              }.items()}
     out_dir.mkdir(parents=True, exist_ok=True)
-    if cfg.gps.ephemeris:
+    if cfg.gnss.ephemeris:
         per_epoch = _integrity_at(runner, atlas, enu)
         _write_epochs(out_dir / "points_epochs.csv", names, per_epoch)
         shares.update(_point_summary(per_epoch))
@@ -137,7 +137,7 @@ def sky_at_points(runner, points_path: Path, out_dir: Path) -> Path:
 
 def _integrity_at(runner, atlas, enu: np.ndarray) -> dict:
     """Per point × epoch integrity arrays [P, T] of the trip window (``times_utc`` [T])."""
-    from pipeline.steps.integrity import gps_receiver, integrity_params, measure_and_solve
+    from pipeline.steps.integrity import gnss_receiver, integrity_params, measure_and_solve
     from pipeline.steps.lte import scene_geometry, stations_in_scene, trace_rows
 
     cfg = runner.cfg
@@ -153,15 +153,15 @@ def _integrity_at(runner, atlas, enu: np.ndarray) -> dict:
     else:
         empty = np.zeros((len(enu), 0))
         ranging = mhss_mod.LteRanging(np.zeros((0, 3)), empty.astype(bool), empty, empty)
-    m, r = measure_and_solve(atlas, enu, mhss_mod.SatelliteSky(sky.az_deg, sky.el_deg,
-                                                                sky.usable),
-                             ranging, cfg.gps.sigma_ura_m, gps_receiver(cfg),
-                             integrity_params(cfg))
+    m, r, _ = measure_and_solve(atlas, enu, mhss_mod.SatelliteSky(sky.az_deg, sky.el_deg,
+                                                                   sky.usable, sky.systems),
+                                ranging, gnss_receiver(cfg), integrity_params(cfg),
+                                cfg.gnss.clock)
     above = np.broadcast_to(sky.usable.sum(axis=1), r.hpl_m.shape)
+    los, nlos, dropped = m.n_los.sum(-1), m.n_nlos.sum(-1), m.n_dropped.sum(-1)
     return {"times_utc": sky.times_utc, "hpl_m": r.hpl_m, "fault": r.fault,
-            "available": r.available, "n_gps_los": m.n_gps_los, "n_gps_nlos": m.n_gps_nlos,
-            "n_gps_dropped": m.n_gps_dropped,
-            "n_gps_blocked": above - m.n_gps_los - m.n_gps_nlos - m.n_gps_dropped,
+            "available": r.available, "n_gnss_los": los, "n_gnss_nlos": nlos,
+            "n_gnss_dropped": dropped, "n_gnss_blocked": above - los - nlos - dropped,
             "n_lte": m.n_lte}
 
 
@@ -190,7 +190,7 @@ def _point_summary(e: dict) -> dict:
                "hpl_max_m": np.round(np.nanmax(hpl, axis=1), 2)}
     out["fault_share"] = np.round(e["fault"].mean(axis=1), 4)
     out["available_share"] = np.round(e["available"].mean(axis=1), 4)
-    for c in ("n_gps_los", "n_gps_nlos", "n_gps_dropped", "n_gps_blocked", "n_lte"):
+    for c in ("n_gnss_los", "n_gnss_nlos", "n_gnss_dropped", "n_gnss_blocked", "n_lte"):
         out[f"median_{c}"] = np.median(e[c], axis=1)
     return out
 

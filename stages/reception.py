@@ -1,42 +1,93 @@
-"""GPS L1 C/A reception: C/N0 of direct and wall-reflected signals, tracking, and range σ.
+"""GNSS reception: C/N0 of direct and wall-reflected signals, tracking, and range σ, for GPS
+L1 C/A, Galileo E1 OS, BeiDou B1I, GLONASS L1OF and QZSS L1 C/A.
 
 A wall reflection turns most of a right-hand circularly polarised (RHCP) signal left-handed
 away from grazing incidence (:func:`stages.materials.circular_reflection`); the receiver
 antenna rejects the left-handed part, and a signal under the tracking threshold is not
-tracked at all (DESIGN.md §3 "integrity", ``gps.reception = "cn0"``). Link budget per signal:
+tracked at all (DESIGN.md §3 "integrity", ``gnss.reception = "cn0"``). Link budget per signal:
 
     C/N0 = P_min + 10 log10(|co|² G_R(el) + |cross|² G_L(el)) − (−174 dBm/Hz + NF)
 
-with P_min the IS-GPS-200 minimum received L1 C/A power, G_R / G_L the antenna's RHCP / LHCP
-gains at the arrival elevation (a vertical wall keeps the elevation: the mirrored direction
-has the satellite's), co = 1, cross = 0 for the direct signal. Co- and cross-polar parts are
-added in power: their relative phase at the antenna is unknown.
+with P_min the ICD minimum received power of the signal (:data:`SIGNALS`), G_R / G_L the
+antenna's RHCP / LHCP gains at the arrival elevation (a vertical wall keeps the elevation: the
+mirrored direction has the satellite's), co = 1, cross = 0 for the direct signal. Co- and
+cross-polar parts are added in power: their relative phase at the antenna is unknown.
+
+The atlas holds the reflection losses of concrete at GPS L1 (1575.42 MHz). ITU-R P.2040's
+concrete changes by under 0.001 dB between 1561 MHz (B1I) and 1606 MHz (the top GLONASS
+channel) at every incidence (``tests/test_reception.py``), far below the atlas's 0.05 dB
+storage step: the L1 losses serve every signal here and the atlas is not rebuilt per carrier.
 
 A tracked signal's range σ (:func:`sigma_tracked_m`): the ADD v3.0 / DO-229 σ_URA,
 troposphere and multipath terms of :func:`sigma_gps_m`, with the DO-229 airborne noise term
-replaced by the code-tracking thermal noise at its C/N0 (Kaplan & Hegarty 2006 eq. 5.65).
+replaced by the code-tracking thermal noise at its C/N0 (Kaplan & Hegarty 2006 eq. 5.65) in
+metres of the signal's own chip, divided by √3 for the BOC(1,1) of Galileo E1.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from stages.frames import C_M_S
+from stages.frames import C_M_S, F_L1_HZ
 from stages.tracking import cn0_dbhz, dll_sigma_chips
 
 CA_CHIP_M = C_M_S / 1.023e6  # IS-GPS-200 §3.3.1.1: C/A chipping rate 1.023 Mchip/s
+BOC11_DLL_SIGMA_FACTOR = 1.0 / np.sqrt(3.0)  # BOC(1,1): R(τ) = 1 − 3|τ|/T_c near the peak,
+# three times a BPSK's slope, a third of its narrow-correlator variance (Betz & Kolodziejski,
+# "Generalized theory of code tracking with an early-late discriminator", IEEE TAES 45(4), 2009)
 
 
 @dataclass(frozen=True)
-class GpsReceiver:
-    """Vehicle GPS receiver and antenna; every default with its source.
+class Signal:
+    """One constellation's open signal as the receiver tracks it: ``carrier_hz``,
+    ``rx_power_dbw`` (the ICD's minimum received power into 0 dBic RHCP), ``chip_rate_hz``,
+    ``boc11`` (a BOC(1,1) correlation peak) and ``sigma_ura_m`` (user range accuracy of its
+    broadcast orbit and clock)."""
+
+    name: str
+    carrier_hz: float
+    rx_power_dbw: float
+    chip_rate_hz: float
+    boc11: bool
+    sigma_ura_m: float
+
+    @property
+    def chip_m(self) -> float:
+        """Length of one code chip, m."""
+        return C_M_S / self.chip_rate_hz
+
+
+# σ_URA: never below the constellation's measured global RMS signal-in-space range error
+# (Montenbruck, Steigenberger & Hauschild 2018, Adv. Space Res. 61(12): Galileo 0.2 m, GPS
+# 0.6 m, BeiDou-2 1 m, GLONASS 2 m in 2017); GPS keeps DESIGN.md's 1.0 m, and Galileo, BeiDou
+# and QZSS take GPS's value as the ADD v3.0 Appendix D ISM gives GPS and Galileo one σ_URA.
+SIGNALS: dict[str, Signal] = {
+    # IS-GPS-200 §3.3.1.6: −158.5 dBW; §3.3.1.1: 1.023 Mchip/s BPSK
+    "G": Signal("GPS L1 C/A", F_L1_HZ, -158.5, 1.023e6, False, 1.0),
+    # Galileo OS SIS ICD 2.0 §2.4.1: −157 dBW for E1-B + E1-C; §2.3.3: CBOC, received by an
+    # E1 OS receiver as BOC(1,1) at 1.023 Mchip/s
+    "E": Signal("Galileo E1 OS", F_L1_HZ, -157.0, 1.023e6, True, 1.0),
+    # BDS-SIS-ICD-B1I 3.0 §4.2 (1561.098 MHz), §4.4: −163 dBW; 2.046 Mchip/s BPSK
+    "C": Signal("BeiDou B1I", 1561.098e6, -163.0, 2.046e6, False, 1.0),
+    # GLONASS ICD 5.1 §3.3.1.6: −161 dBW; §3.3.2.2: 0.511 Mchip/s; FDMA carriers
+    # 1602 + k·0.5625 MHz (the centre channel here, k from the records where known)
+    "R": Signal("GLONASS L1OF", 1602.0e6, -161.0, 0.511e6, False, 2.0),
+    # IS-QZSS-PNT §4.1.1: the L1 C/A signal of GPS, −158.5 dBW
+    "J": Signal("QZSS L1 C/A", F_L1_HZ, -158.5, 1.023e6, False, 1.0),
+}
+
+
+@dataclass(frozen=True)
+class GnssReceiver:
+    """Vehicle GNSS receiver and antenna; every default with its source.
 
     ``reception``: ``"cn0"`` (signals under ``cn0_threshold_dbhz`` are not tracked; σ from
     C/N0) or ``"geometric"`` (the seed: every geometric reflection, elevation-model σ).
     ``rx_power_dbw``: IS-GPS-200 §3.3.1.6 minimum received L1 C/A power, −158.5 dBW, specified
-    into a 3 dBi linear antenna (which receives half of a circular wave), i.e. into 0 dBic RHCP.
+    into a 3 dBi linear antenna (which receives half of a circular wave), i.e. into 0 dBic RHCP;
+    the other signals' powers are in ``signals`` (default :data:`SIGNALS`).
     ``gain_zenith_dbic`` and ``gain_5deg_dbic``: RHCP gain at 90° and at 5° elevation; +3 dBic
     is a typical L1 ceramic-patch zenith gain, −5.5 dBic the minimum at 5° of RTCA DO-228
     (airborne GNSS antenna MOPS); between them the patch's cosine-power roll-off
@@ -52,6 +103,8 @@ class GpsReceiver:
     ``dll_bandwidth_hz``, ``dll_spacing_chips``, ``integration_s``: 1 Hz carrier-aided code
     loop, 0.1-chip narrow correlator (Van Dierendonck, Fenton & Ford 1992), 20 ms (one
     navigation bit).
+    ``sigma_ura_m``: GPS's user range accuracy, 1.0 m (DESIGN.md §3); ``signals`` every
+    constellation's signal (:data:`SIGNALS`, whose GPS entry these two fields override).
     """
 
     reception: str = "cn0"
@@ -64,26 +117,38 @@ class GpsReceiver:
     dll_bandwidth_hz: float = 1.0
     dll_spacing_chips: float = 0.1
     integration_s: float = 0.02
+    sigma_ura_m: float = 1.0
+    signals: dict = field(default_factory=lambda: dict(SIGNALS))
 
     def __post_init__(self):
         if self.reception not in ("cn0", "geometric"):
-            raise ValueError(f"gps reception {self.reception!r}: expected 'cn0' or 'geometric'")
+            raise ValueError(f"gnss reception {self.reception!r}: expected 'cn0' or "
+                             "'geometric'")
+
+    def signal(self, system: str) -> Signal:
+        """The tracked signal of a constellation; GPS's power and σ_URA are ``rx_power_dbw``
+        and ``sigma_ura_m``."""
+        sig = self.signals[system]
+        if system == "G":
+            return Signal(sig.name, sig.carrier_hz, self.rx_power_dbw, sig.chip_rate_hz,
+                          sig.boc11, self.sigma_ura_m)
+        return sig
 
 
-DEFAULT_RECEIVER = GpsReceiver()
+DEFAULT_RECEIVER = GnssReceiver()
 
 
-def rhcp_gain_dbic(el_deg, rx: GpsReceiver = DEFAULT_RECEIVER) -> np.ndarray:
+def rhcp_gain_dbic(el_deg, rx: GnssReceiver = DEFAULT_RECEIVER) -> np.ndarray:
     """RHCP antenna gain at an arrival elevation: G_z + 10 q log10(sin el).
 
-    q is fitted through the zenith and 5° gains of ``rx`` (see :class:`GpsReceiver`); the same
+    q is fitted through the zenith and 5° gains of ``rx`` (see :class:`GnssReceiver`); the same
     law continues below 5°.
 
     Parameters
     ----------
     el_deg : array_like
         Arrival elevation, degrees (clipped to [0.1, 90]).
-    rx : GpsReceiver
+    rx : GnssReceiver
         Antenna gains.
 
     Returns
@@ -96,7 +161,7 @@ def rhcp_gain_dbic(el_deg, rx: GpsReceiver = DEFAULT_RECEIVER) -> np.ndarray:
     return rx.gain_zenith_dbic + 10.0 * q * np.log10(sin_el)
 
 
-def lhcp_rejection_db(el_deg, rx: GpsReceiver = DEFAULT_RECEIVER) -> np.ndarray:
+def lhcp_rejection_db(el_deg, rx: GnssReceiver = DEFAULT_RECEIVER) -> np.ndarray:
     """Cross-polar (LHCP) rejection of the antenna at an arrival elevation.
 
     The zenith axial ratio's 20 log10((AR + 1)/(AR − 1)) (Balanis, *Antenna Theory*, §2.12),
@@ -106,7 +171,7 @@ def lhcp_rejection_db(el_deg, rx: GpsReceiver = DEFAULT_RECEIVER) -> np.ndarray:
     ----------
     el_deg : array_like
         Arrival elevation, degrees.
-    rx : GpsReceiver
+    rx : GnssReceiver
         ``axial_ratio_zenith_db``.
 
     Returns
@@ -120,8 +185,8 @@ def lhcp_rejection_db(el_deg, rx: GpsReceiver = DEFAULT_RECEIVER) -> np.ndarray:
 
 
 def signal_cn0_dbhz(el_deg, co_loss_db=0.0, cross_loss_db=np.inf,
-                    rx: GpsReceiver = DEFAULT_RECEIVER) -> np.ndarray:
-    """C/N0 (dB-Hz) of a GPS L1 C/A signal arriving at elevation ``el_deg``.
+                    rx: GnssReceiver = DEFAULT_RECEIVER, rx_power_dbw=None) -> np.ndarray:
+    """C/N0 (dB-Hz) of a GNSS signal arriving at elevation ``el_deg``.
 
     Parameters
     ----------
@@ -130,8 +195,11 @@ def signal_cn0_dbhz(el_deg, co_loss_db=0.0, cross_loss_db=np.inf,
     co_loss_db, cross_loss_db : array_like
         Co-polar (RHCP → RHCP) and cross-polar (RHCP → LHCP) power losses of the path, dB
         (+inf: that part absent). The direct signal: 0 and +inf (the defaults).
-    rx : GpsReceiver
+    rx : GnssReceiver
         Receiver and antenna.
+    rx_power_dbw : array_like, optional
+        The signal's minimum received power (broadcast); default GPS L1 C/A's
+        ``rx.rx_power_dbw``.
 
     Returns
     -------
@@ -144,10 +212,11 @@ def signal_cn0_dbhz(el_deg, co_loss_db=0.0, cross_loss_db=np.inf,
     cross = 10.0 ** ((g_l - np.asarray(cross_loss_db, dtype=float)) / 10.0)
     with np.errstate(divide="ignore"):
         gain_db = 10.0 * np.log10(co + cross)
-    return cn0_dbhz(rx.rx_power_dbw + 30.0 + gain_db, rx.noise_figure_db)
+    power = rx.rx_power_dbw if rx_power_dbw is None else np.asarray(rx_power_dbw, dtype=float)
+    return cn0_dbhz(power + 30.0 + gain_db, rx.noise_figure_db)
 
 
-def sigma_gps_m(el_deg, sigma_ura_m: float = 1.0) -> np.ndarray:
+def sigma_gps_m(el_deg, sigma_ura_m=1.0) -> np.ndarray:
     """GPS range σ of the WG-C ADD v3.0 / RTCA DO-229 airborne L1 model.
 
     σ = √(σ_URA² + σ_tropo² + σ_MP² + σ_noise²), σ_tropo = 0.12·1.001/√(0.002001 + sin² el),
@@ -158,8 +227,8 @@ def sigma_gps_m(el_deg, sigma_ura_m: float = 1.0) -> np.ndarray:
     ----------
     el_deg : array_like
         Satellite elevation, degrees.
-    sigma_ura_m : float
-        User range accuracy, m.
+    sigma_ura_m : array_like
+        User range accuracy, m (broadcast).
 
     Returns
     -------
@@ -171,12 +240,13 @@ def sigma_gps_m(el_deg, sigma_ura_m: float = 1.0) -> np.ndarray:
     return np.sqrt(_sigma_sq_without_noise(el, sigma_ura_m) + noise**2)
 
 
-def sigma_tracked_m(el_deg, cn0_dbhz_, sigma_ura_m: float = 1.0,
-                    rx: GpsReceiver = DEFAULT_RECEIVER) -> np.ndarray:
+def sigma_tracked_m(el_deg, cn0_dbhz_, sigma_ura_m=1.0, rx: GnssReceiver = DEFAULT_RECEIVER,
+                    chip_m=CA_CHIP_M, boc11=False) -> np.ndarray:
     """Range σ of a tracked signal from its C/N0.
 
     σ_URA, σ_tropo and σ_MP of :func:`sigma_gps_m`, with the noise term replaced by the DLL
-    thermal noise at its C/N0 (Kaplan & Hegarty 2006 eq. 5.65, C/A chip 293.05 m).
+    thermal noise at its C/N0 (Kaplan & Hegarty 2006 eq. 5.65) in metres of the signal's chip,
+    times :data:`BOC11_DLL_SIGMA_FACTOR` for a BOC(1,1) signal.
 
     Parameters
     ----------
@@ -184,10 +254,14 @@ def sigma_tracked_m(el_deg, cn0_dbhz_, sigma_ura_m: float = 1.0,
         Elevation, degrees.
     cn0_dbhz_ : array_like
         C/N0, dB-Hz; broadcast with ``el_deg``.
-    sigma_ura_m : float
-        User range accuracy, m.
-    rx : GpsReceiver
+    sigma_ura_m : array_like
+        User range accuracy, m (broadcast).
+    rx : GnssReceiver
         DLL bandwidth, correlator spacing, integration time.
+    chip_m : array_like
+        Code chip length, m (GPS C/A: 293.05 m; broadcast).
+    boc11 : array_like of bool
+        BOC(1,1) signals (broadcast).
 
     Returns
     -------
@@ -195,12 +269,13 @@ def sigma_tracked_m(el_deg, cn0_dbhz_, sigma_ura_m: float = 1.0,
         σ, m.
     """
     el = np.asarray(el_deg, dtype=float)
-    dll_m = CA_CHIP_M * dll_sigma_chips(cn0_dbhz_, rx.dll_bandwidth_hz, rx.integration_s,
-                                        rx.dll_spacing_chips)
+    dll_m = np.asarray(chip_m) * dll_sigma_chips(cn0_dbhz_, rx.dll_bandwidth_hz,
+                                                 rx.integration_s, rx.dll_spacing_chips)
+    dll_m = np.where(boc11, BOC11_DLL_SIGMA_FACTOR * dll_m, dll_m)
     return np.sqrt(_sigma_sq_without_noise(el, sigma_ura_m) + dll_m**2)
 
 
-def _sigma_sq_without_noise(el: np.ndarray, sigma_ura_m: float) -> np.ndarray:
+def _sigma_sq_without_noise(el: np.ndarray, sigma_ura_m) -> np.ndarray:
     """σ_URA² + σ_tropo² + σ_MP² (m²) of the ADD v3.0 / DO-229 model."""
     tropo = 0.12 * 1.001 / np.sqrt(0.002001 + np.sin(np.radians(el)) ** 2)
     mp = 0.13 + 0.53 * np.exp(-el / 10.0)
@@ -208,8 +283,8 @@ def _sigma_sq_without_noise(el: np.ndarray, sigma_ura_m: float) -> np.ndarray:
 
 
 @dataclass
-class GpsSignals:
-    """GPS measurements of K nodes over T epochs and S satellites, all [K, T, S]:
+class GnssSignals:
+    """GNSS measurements of K nodes over T epochs and S satellites, all [K, T, S]:
     ``valid`` (a measurement), ``sigma_m``, ``bias_m`` (NLOS excess, 0 for LOS), ``los``
     (tracked direct signal), ``nlos`` (tracked reflection only), ``dropped`` (a reflection
     exists but its C/N0 is under the threshold), ``cn0_dbhz`` (NaN: no signal)."""
@@ -223,8 +298,8 @@ class GpsSignals:
     cn0_dbhz: np.ndarray
 
 
-def gps_signals(los, excess_m, co_loss_db, cross_loss_db, sat_el_deg, sat_usable,
-                sigma_ura_m: float = 1.0, rx: GpsReceiver = DEFAULT_RECEIVER) -> GpsSignals:
+def gnss_signals(los, excess_m, co_loss_db, cross_loss_db, sat_el_deg, sat_usable, systems,
+                 rx: GnssReceiver = DEFAULT_RECEIVER) -> GnssSignals:
     """Which satellites are measurements, with what σ and bias (DESIGN.md §3 "integrity").
 
     Parameters
@@ -234,29 +309,35 @@ def gps_signals(los, excess_m, co_loss_db, cross_loss_db, sat_el_deg, sat_usable
         path (m, NaN: none) and its co/cross-polar power losses (dB).
     sat_el_deg, sat_usable : ndarray [T, S]
         Satellite elevation and healthy-above-mask flag.
-    sigma_ura_m : float
-        User range accuracy.
-    rx : GpsReceiver
+    systems : array_like of str [S]
+        System letter of each satellite (its signal in ``rx.signals``).
+    rx : GnssReceiver
         ``rx.reception == "geometric"``: every LOS or reflected satellite, σ from elevation
         (the seed); ``"cn0"``: only signals at or above the tracking threshold, σ from C/N0.
 
     Returns
     -------
-    GpsSignals
+    GnssSignals
     """
+    sig = [rx.signal(s) for s in systems]
+    power = np.array([g.rx_power_dbw for g in sig], dtype=float)
+    ura = np.array([g.sigma_ura_m for g in sig], dtype=float)
+    chip = np.array([g.chip_m for g in sig], dtype=float)
+    boc = np.array([g.boc11 for g in sig], dtype=bool)
     el = np.broadcast_to(sat_el_deg[None], los.shape)
     usable = np.broadcast_to(sat_usable[None], los.shape)
     reflected = usable & ~los & np.isfinite(excess_m)
     direct = usable & los
     bias = np.where(los, 0.0, np.nan_to_num(excess_m))
-    cn0 = np.where(direct, signal_cn0_dbhz(el, rx=rx),
-                   np.where(reflected, signal_cn0_dbhz(el, co_loss_db, cross_loss_db, rx),
-                            np.nan))
+    cn0 = np.where(direct, signal_cn0_dbhz(el, rx=rx, rx_power_dbw=power),
+                   np.where(reflected, signal_cn0_dbhz(el, co_loss_db, cross_loss_db, rx,
+                                                       power), np.nan))
     if rx.reception == "geometric":
         valid = direct | reflected
-        return GpsSignals(valid, np.broadcast_to(sigma_gps_m(el, sigma_ura_m), los.shape),
-                          bias, direct, reflected, np.zeros_like(valid), cn0)
+        return GnssSignals(valid, np.broadcast_to(sigma_gps_m(el, ura), los.shape),
+                           bias, direct, reflected, np.zeros_like(valid), cn0)
     tracked = np.nan_to_num(cn0, nan=-np.inf) >= rx.cn0_threshold_dbhz
-    sigma = sigma_tracked_m(el, np.where(tracked, cn0, rx.cn0_threshold_dbhz), sigma_ura_m, rx)
-    return GpsSignals(tracked, sigma, bias, direct & tracked, reflected & tracked,
-                      reflected & ~tracked, cn0)
+    sigma = sigma_tracked_m(el, np.where(tracked, cn0, rx.cn0_threshold_dbhz), ura, rx, chip,
+                            boc)
+    return GnssSignals(tracked, sigma, bias, direct & tracked, reflected & tracked,
+                       reflected & ~tracked, cn0)

@@ -77,16 +77,23 @@ def test_rinex2_record_fields_land_in_their_kepler_columns(tmp_path):
     assert (hi - lo) == np.timedelta64(4 * 3600, "s")
 
 
-def test_rinex3_skips_other_systems_by_their_record_length(tmp_path):
+def test_rinex3_skips_the_systems_not_asked_for_by_their_record_starts(tmp_path):
     glonass = ["R05 2021 04 28 02 15 00" + _d19(1e-5) * 3] + ["    " + _d19(1.0) * 4] * 3
     galileo = _record(3, "E11", RECORD)
-    lines = _header(3) + glonass + galileo + _record(3, "G07", RECORD)
-    eph = load_ephemeris(_write(tmp_path, "mixed.rnx", lines))
+    sbas = ["S20 2021 04 28 02 15 00" + _d19(1e-5) * 3] + ["    " + _d19(1.0) * 4] * 3
+    lines = _header(3) + glonass + galileo + sbas + _record(3, "G07", RECORD)
+    eph = load_ephemeris(_write(tmp_path, "mixed.rnx", lines), constellations=["G"])
     assert eph.ids == ["G07"]
     np.testing.assert_allclose(eph.elements[0], [RECORD[k] for k in ELEMENT_KEYS], rtol=1e-12)
-    # the records start on lines 4 (R, 4 lines) and 8 (E, 8 lines)
-    assert eph.dropped["other_systems"] == ["line 4", "line 8"]
-    assert eph.skipped["other_systems"] == 2
+    # the records start on lines 4 (R, 4 lines), 8 (E, 8 lines) and 16 (S, 4 lines)
+    assert eph.dropped["other_systems"] == ["line 4", "line 8", "line 16"]
+    assert eph.skipped_systems == {"R": 1, "E": 1, "S": 1}
+    assert eph.systems_summary() == "skipped by system: 1 E, 1 R, 1 S (SBAS)"
+    # asked for every system: the GLONASS state (x = 1 km) and the Galileo record (√A of a
+    # GPS orbit) are not physical for their constellations; SBAS is still read past
+    every = load_ephemeris(_write(tmp_path, "mixed.rnx", lines))
+    assert every.ids == ["G07"] and every.dropped["non_physical"] == ["R05", "E11"]
+    assert every.skipped_systems == {"S": 1}
 
 
 def test_dropped_records_are_named_by_reason(tmp_path):
@@ -99,7 +106,8 @@ def test_dropped_records_are_named_by_reason(tmp_path):
     assert eph.dropped["corrupt"] == ["line 4"]
     assert eph.dropped["non_physical"] == ["G04"]
     assert eph.dropped["truncated"] == ["G08"]
-    assert eph.skipped == {"corrupt": 1, "truncated": 1, "non_physical": 1, "other_systems": 0}
+    assert eph.skipped == {"corrupt": 1, "truncated": 1, "non_physical": 1, "other_systems": 0,
+                           "same_satellite_and_time": 0}
 
 
 def test_rinex_that_is_not_navigation_is_refused(tmp_path):
@@ -195,8 +203,9 @@ def _tle_checksum(line: str) -> str:
 def _tle_sets():
     from tests.conftest import ROOT
 
-    lines = (ROOT / "data/ephemeris/gps_tle_20201201.txt").read_text().splitlines()
-    return [lines[k:k + 3] for k in range(0, 12, 3)]  # G01..G04: name, line 1, line 2
+    lines = (ROOT / "data/ephemeris/gnss_tle_20201201.txt").read_text().splitlines()
+    first = next(k for k, ln in enumerate(lines) if ln.startswith("GPS G01 "))
+    return [lines[k:k + 3] for k in range(first, first + 12, 3)]  # G01..G04: name, 1, 2
 
 
 def test_tle_sets_names_duplicates_and_dropped(tmp_path):
@@ -313,9 +322,9 @@ def test_tle_set_order_truncation_and_names_that_belong_to_one_set(tmp_path):
 ])
 def test_text_that_only_resembles_a_tle_set_is_no_ephemeris(tmp_path, lines):
     path = _write(tmp_path, "odd.txt", lines)
-    with pytest.raises(EphemerisError, match=r"^\S*odd\.txt: not a GPS ephemeris \(expected a "
-                                             r"RINEX 2/3 navigation file, a TLE set or a YUMA "
-                                             r"almanac\)$"):
+    with pytest.raises(EphemerisError, match=r"^\S*odd\.txt: not a GNSS ephemeris \(expected a "
+                                             r"RINEX 2/3/4 navigation file \(plain or \.gz\), "
+                                             r"a TLE set or a YUMA almanac\)$"):
         load_ephemeris(path)
 
 
@@ -323,14 +332,14 @@ def test_a_file_of_dropped_records_says_so(tmp_path):
     g1 = _tle_sets()[0]
     path = _write(tmp_path, "bad.tle", [g1[0], g1[1][:68] + str((int(g1[1][68]) + 1) % 10),
                                         g1[2]])
-    with pytest.raises(EphemerisError, match=r"^\S*bad\.tle: no usable GPS record \(skipped: "
+    with pytest.raises(EphemerisError, match=r"^\S*bad\.tle: no usable record \(skipped: "
                                              r"1 bad_checksum \(G01\)\)$"):
         load_ephemeris(path)
     nameless = _write(tmp_path, "nameless.tle", g1[1:])
-    with pytest.raises(EphemerisError, match=r"nameless\.tle: no usable GPS record \(skipped: "
+    with pytest.raises(EphemerisError, match=r"nameless\.tle: no usable record \(skipped: "
                                              r"1 no_prn \(line 1\)\)$"):
         load_ephemeris(nameless)
-    with pytest.raises(EphemerisError, match=r"none\.21n: no usable GPS record \(it holds "
+    with pytest.raises(EphemerisError, match=r"none\.21n: no usable record \(it holds "
                                              r"none\)$"):
         load_ephemeris(_write(tmp_path, "none.21n", _header(2)))
 

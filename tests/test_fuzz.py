@@ -56,7 +56,7 @@ def _fuzz(tmp_path, name: str, data: bytes, n: int, read, allowed, seed: int = 0
 
 
 def test_ephemeris_readers(tmp_path):
-    tle = (ROOT / "data/ephemeris/gps_tle_20201201.txt").read_bytes()
+    tle = (ROOT / "data/ephemeris/gnss_tle_20201201.txt").read_bytes()
     rinex2 = shared_file("gnss/brdc1180.21n").read_bytes()
     rinex3 = shared_file("gnss/BRDC00IGS_R_20201360000_01D_MN.rnx").read_bytes()[:120_000]
     yuma = _yuma_text().encode()

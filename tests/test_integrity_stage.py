@@ -30,9 +30,9 @@ def test_stage_outputs_are_consistent(coarse_cache):
     sky = runner.artifact("sky")
     assert out.hpl_m.shape == (len(runner.artifact("nodes").nodes), len(sky.times_utc))
     # a node-epoch is available iff it has ≥ 5 measurements (and a solvable geometry)
-    n = out.n_gps + out.n_lte
+    n = out.n_gnss + out.n_lte
     assert np.all(out.available <= (n >= 5)) and np.all(np.isinf(out.hpl_m[~out.available]))
-    assert np.all(out.n_gps <= sky.usable.sum(1)[None, :])
+    assert np.all(out.n_gnss <= sky.usable.sum(1)[None, :])
     assert np.all(np.isfinite(out.hpl_m[out.available]))
     assert not out.fault[~out.available].any()
 
@@ -52,7 +52,7 @@ def test_distributed_cluster_gives_identical_results(coarse_cache, tmp_path):
         reports = runner.run("integrity")
         assert reports[-1].status == "ran"
         remote = runner.artifact("integrity")
-    for name in ("hpl_m", "fault", "available", "n_gps", "n_lte", "n_modes"):
+    for name in ("hpl_m", "fault", "available", "n_gnss", "n_lte", "n_modes", "fault_kinds"):
         np.testing.assert_array_equal(getattr(remote, name), getattr(local, name))
 
 

@@ -4,10 +4,13 @@ import numpy as np
 import pytest
 
 from stages.mhss import (
+    KIND_BITS,
     AddAllocation,
     AddErrorModel,
     IntegrityParams,
     araim_baseline_pl,
+    clock_columns,
+    fault_kinds,
     fault_modes,
     geometry_rows,
     solve,
@@ -53,6 +56,78 @@ def test_fast_path_equals_brute_force_on_random_geometries():
     assert sum(res.available) - n_relaxed >= 200  # at least 200 compared at 1e-9
     print(f"MHSS fast vs brute force: {len(cases)} epochs, {n_faulty} faulty, {n_relaxed} "
           "compared at cond·1e-15 > 1e-9")
+
+
+def _multi_clock_epoch(rng, n, systems):
+    """Rows [n, 3 + C] of random directions, each of a random constellation of ``systems``."""
+    kinds = rng.choice(list(systems), n)
+    _, cols = clock_columns(kinds)
+    g = geometry_rows(rng.uniform(0, 360, n), rng.uniform(5, 85, n))[:, :3]
+    sigma = rng.uniform(0.5, 5.0, n)
+    bias = np.where(rng.random(n) < 0.25, rng.uniform(0, 60, n), 0.0)
+    return np.concatenate([g, cols], 1), sigma, bias, rng.random(n) < 0.85, kinds
+
+
+@pytest.mark.parametrize("n_clocks", [2, 3, 4, 5])
+def test_fast_path_equals_brute_force_with_several_clock_columns(n_clocks):
+    """One clock column per constellation (2–5), 5–18 measurements, a constellation often
+    down to one or two satellites: modes that exclude all of one drop its clock column, and
+    an epoch's constellation with no measurement drops it everywhere (tests/mhss_reference)."""
+    rng = np.random.default_rng(100 + n_clocks)
+    compared = dropped = 0
+    for _ in range(70):
+        G, s, b, v, kinds = _multi_clock_epoch(rng, int(rng.integers(5, 19)),
+                                               "GECRJ"[:n_clocks])
+        r = solve(G, s, b, v)
+        hpl, pl, fault, n_modes, ok, cond = mhss_reference(G, s, b, v)
+        assert (r.available, r.n_modes, r.fault) == (ok, n_modes, fault)
+        if ok:
+            # 1e-9, or the float64 limit of the Woodbury update of a near-singular subset
+            rtol = max(1e-9, cond * 1e-14)
+            compared += rtol == 1e-9
+            np.testing.assert_allclose(r.pl_m, pl, rtol=rtol)
+        counts = np.bincount(np.unique(kinds[v], return_inverse=True)[1])
+        dropped += bool((counts <= 3).any())
+    assert compared >= 20 and dropped >= 20  # both regimes are exercised
+    print(f"{n_clocks} clocks: {compared} of 70 epochs compared at 1e-9, {dropped} with a "
+          "constellation of ≤ 3 measurements")
+
+
+def test_a_constellation_wide_offset_moves_only_the_common_clock_solution():
+    """Adding one constant to every Galileo pseudorange (an unknown inter-system bias): with a
+    clock per constellation the WLS position does not move and no mode detects anything; with
+    one common clock the position moves and the offset is detected."""
+    rng = np.random.default_rng(3)
+    kinds = np.array(list("GGGGGGEEEEEC"))
+    g = geometry_rows(rng.uniform(0, 360, 12), rng.uniform(15, 80, 12))[:, :3]
+    offset = np.where(kinds == "E", 30.0, 0.0)
+    sigma = np.ones(12)
+    moved = {}
+    for clock in ("per_constellation", "common"):
+        _, cols = clock_columns(kinds, clock)
+        G = np.concatenate([g, cols], 1)
+        position_shift = (np.linalg.pinv(G) @ offset)[:3]  # S0 Δρ with W = I
+        moved[clock] = np.linalg.norm(position_shift)
+        moved[clock + "_fault"] = bool(solve(G, sigma, offset).fault)
+    assert moved["per_constellation"] < 1e-9 and not moved["per_constellation_fault"]
+    assert moved["common"] > 1.0 and moved["common_fault"]
+
+
+def test_fault_kinds_name_what_the_detection_rests_on():
+    """A 40 m NLOS bias on one Galileo satellite among clean GPS, Galileo and LTE rows: the
+    epoch is faulty and the mode with the largest test ratio excludes that satellite."""
+    rng = np.random.default_rng(5)
+    kinds = np.array(list("GGGGGGGEEEEE") + ["L"] * 2)
+    g = geometry_rows(rng.uniform(0, 360, 14), rng.uniform(15, 80, 14))[:, :3]
+    _, cols = clock_columns(kinds)
+    G = np.concatenate([g, cols], 1)
+    bias = np.zeros(14)
+    bias[9] = 40.0
+    r = solve(G, np.ones(14), bias)
+    assert r.fault and r.fault_ratio > 1 and 9 in r.fault_excluded
+    assert fault_kinds(r, kinds, bias) == KIND_BITS["E"]
+    clean = solve(G, np.ones(14), np.zeros(14))
+    assert not clean.fault and fault_kinds(clean, kinds, np.zeros(14)) == 0
 
 
 def _good_geometry(n=10, seed=1):
@@ -166,10 +241,14 @@ def test_araim_method_through_solve():
     r = solve(G, s, np.zeros(10), params=IntegrityParams(method="araim-add"))
     # p_f = 2e-4 per measurement: P(≥ 2 faults) = 1.8e-6 > P_thres, P(≥ 3) ≈ 1e-9: pairs too
     assert r.available and np.isfinite(r.hpl_m) and r.n_modes == 10 + 45
+    # one constellation: its constellation-wide event (P_const 1e-4) leaves no row, so it is
+    # not monitorable and joins P_nm
     direct = araim_baseline_pl(G[:, :3], np.zeros(10),
-                               AddErrorModel(s**2, s**2, np.full(10, 0.5), np.full(10, 2e-4)),
+                               AddErrorModel(s**2, s**2, np.full(10, 0.5), np.full(10, 2e-4),
+                                             {0: 1e-4}),
                                AddAllocation(0.0, 0.01, 0.0, 9e-8, 8e-8))
     assert r.hpl_m == pytest.approx(direct["hpl"], rel=1e-12)
+    assert direct["p_nm"] > 1e-4  # the constellation's prior is in it
 
 
 def test_batch_of_mixed_measurement_counts_equals_epoch_by_epoch():
@@ -192,7 +271,7 @@ def test_add_pl_equation_closed_forms():
     PL = T + b + σ Q⁻¹(rhs/p); the second also far above the all-in-view scale."""
     from scipy.stats import norm
 
-    from stages.mhss import _solve_pl
+    from stages.mhss.araim import _solve_pl
 
     one = np.ones(1)
     assert _solve_pl(2.0, 0.5, 3 * one, 4 * one, one, 0 * one, 1e-7) == pytest.approx(
@@ -206,7 +285,7 @@ def test_add_pl_equation_closed_forms():
 
 
 def test_fault_count_distribution_by_hand():
-    from stages.mhss import _count_distribution
+    from stages.mhss.araim import _count_distribution
 
     # p = 0.1, 0.2, 0.3: P(0) = .9·.8·.7, P(3) = .1·.2·.3, P(1) and P(2) the mixed products
     np.testing.assert_allclose(_count_distribution(np.array([0.1, 0.2, 0.3])),
@@ -302,7 +381,7 @@ def test_araim_method_batch_fields():
         direct = araim_baseline_pl(
             G[rows, :3], np.zeros(len(rows)),
             AddErrorModel(var, var, np.full(len(rows), params.b_int_m),
-                          np.full(len(rows), params.p_f)),
+                          np.full(len(rows), params.p_f), {0: params.p_const}),
             AddAllocation(p_hmi_vert=0.0, p_hmi_hor=params.p_hmi, p_fa_hor=params.p_fa_hor))
         assert r.available[idx] and r.n_modes[idx] == direct["n_modes"]
         np.testing.assert_allclose(r.pl_m[idx], direct["pl"][:2], rtol=1e-12)

@@ -48,7 +48,7 @@ def test_points_equal_the_atlas_at_road_nodes_and_flag_buildings(tmp_path, capsy
         hpl = np.array([float(r["hpl_m"]) for r in rows])
         assert hpl == pytest.approx(integ.hpl_m[node], rel=2e-3, nan_ok=True)
         assert [r["fault"] == "1" for r in rows] == list(integ.fault[node])
-        assert [int(r["n_gps_los"]) for r in rows] == list(integ.n_gps_los[node])
+        assert [int(r["n_gnss_los"]) for r in rows] == list(integ.n_gnss_los[node])
         assert float(got[k]["fault_share"]) == pytest.approx(integ.fault[node].mean(), abs=1e-4)
     import json
 

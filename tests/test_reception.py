@@ -1,4 +1,5 @@
-"""GPS reception: circular-polarisation reflection, C/N0 link budget, tracking threshold."""
+"""GNSS reception: circular-polarisation reflection, C/N0 link budget, tracking threshold, and
+the signals of every constellation."""
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ from stages.frames import F_L1_HZ
 from stages.materials import circular_reflection, relative_permittivity
 from stages.mhss import LteRanging, SatelliteSky, build_measurements
 from stages.reception import (
-    GpsReceiver,
+    GnssReceiver,
     lhcp_rejection_db,
     rhcp_gain_dbic,
     sigma_gps_m,
@@ -46,7 +47,7 @@ def test_circular_reflection_conserves_the_mean_power():
 
 
 def test_zenith_los_link_budget_by_hand():
-    rx = GpsReceiver()
+    rx = GnssReceiver()
     # −158.5 dBW = −128.5 dBm, +3 dBic zenith gain, noise −174 dBm/Hz + 2 dB NF
     assert signal_cn0_dbhz(90.0) == pytest.approx(-128.5 + 3.0 - (-174.0 + 2.0), abs=1e-9)
     assert rhcp_gain_dbic(5.0) == pytest.approx(rx.gain_5deg_dbic)
@@ -72,18 +73,18 @@ def _measure(atlas, rx, el_deg=89.5):
     sky = SatelliteSky(np.array([[10.5]]), np.array([[el_deg]]), np.array([[True]]))
     none = np.zeros((1, 0))
     lte = LteRanging(np.zeros((0, 3)), none.astype(bool), none, none)
-    return build_measurements(atlas, np.array([0]), np.zeros((1, 3)), sky, lte, 1.0, rx)
+    return build_measurements(atlas, np.array([0]), np.zeros((1, 3)), sky, lte, rx)
 
 
 def test_reflection_just_under_the_threshold_is_dropped_just_over_it_is_tracked():
-    rx = GpsReceiver()
+    rx = GnssReceiver()
     el = 89.5
     los_cn0 = -128.5 + rhcp_gain_dbic(el) + 174.0 - 2.0  # the hand budget at this elevation
     margin = los_cn0 - rx.cn0_threshold_dbhz
     under = _measure(_one_reflection_atlas(margin + 0.05), rx)
     over = _measure(_one_reflection_atlas(margin - 0.05), rx)
-    assert not under.valid[0, 0, 0] and under.n_gps_dropped[0, 0] == 1
-    assert over.valid[0, 0, 0] and over.n_gps_nlos[0, 0] == 1 and over.bias_m[0, 0, 0] == 7.0
+    assert not under.valid[0, 0, 0] and under.n_dropped[0, 0, 0] == 1
+    assert over.valid[0, 0, 0] and over.n_nlos[0, 0, 0] == 1 and over.bias_m[0, 0, 0] == 7.0
     # its σ: the code loop at 25.05 dB-Hz (K&H eq. 5.65 by hand) on top of URA, tropo, MP
     cn0 = 10 ** ((rx.cn0_threshold_dbhz + 0.05) / 10)
     d = rx.dll_spacing_chips
@@ -95,15 +96,15 @@ def test_reflection_just_under_the_threshold_is_dropped_just_over_it_is_tracked(
 
 
 def test_geometric_reception_keeps_every_reflection_with_the_elevation_sigma():
-    rx = GpsReceiver(reception="geometric")
+    rx = GnssReceiver(reception="geometric")
     m = _measure(_one_reflection_atlas(90.0), rx)  # far under any threshold
-    assert m.valid[0, 0, 0] and m.n_gps_dropped[0, 0] == 0
+    assert m.valid[0, 0, 0] and m.n_dropped[0, 0, 0] == 0
     assert m.sigma_m[0, 0, 0] == pytest.approx(sigma_gps_m(89.5))
 
 
 def test_unknown_reception_is_refused():
     with pytest.raises(ValueError, match="reception 'magic'"):
-        GpsReceiver(reception="magic")
+        GnssReceiver(reception="magic")
 
 
 def test_antenna_pattern_and_range_sigma_by_hand():

@@ -14,14 +14,14 @@ from stages.sky import TLE_VALID_DAYS, EphemerisError, load_ephemeris, sky_windo
 from tests.conftest import ROOT, shared_file
 
 HELSINKI = ROOT / "data/scenarios/helsinki.toml"
-TLE = ROOT / "data/ephemeris/gps_tle_20201201.txt"
+TLE = ROOT / "data/ephemeris/gnss_tle_20201201.txt"
 FRAME = EnuFrame(60.17, 24.94)
 
 
 # --------------------------------------------------------------------------- the sky window
 
 def test_window_where_most_orbits_have_expired_is_an_error():
-    eph = load_ephemeris(TLE)
+    eph = load_ephemeris(TLE, ["G"])
     with pytest.raises(EphemerisError, match=r"at 2020-12-07T16:23:00 UTC only 1 satellites "
                                              r"are usable, and 25 of the file have no valid"):
         sky_window(eph, FRAME, "2020-12-07T16:23:00Z", 1800, 30, 5.0)
@@ -34,7 +34,7 @@ def test_window_end_of_a_broadcast_file_is_an_error():
 
 
 def test_satellites_without_orbit_over_part_of_the_window_are_named():
-    eph = load_ephemeris(TLE)
+    eph = load_ephemeris(TLE, ["G"])
     sky = sky_window(eph, FRAME, "2020-12-06T16:23:00Z", 1800, 30, 5.0)
     end = np.datetime64("2020-12-06T16:53:00", "ns")
     expired = sorted(i for i, e in zip(eph.ids, eph.epochs_utc, strict=True)
@@ -82,7 +82,8 @@ def test_tle_bad_checksum_is_dropped_and_named(tmp_path):
     lines = TLE.read_text().splitlines()
     lines[2] = lines[2][:20] + ("1" if lines[2][20] != "1" else "2") + lines[2][21:]
     eph = load_ephemeris(_write(tmp_path, "bad.txt", lines))
-    assert eph.dropped["bad_checksum"] == ["G01"] and "G01" not in eph.ids
+    first = lines[0].split()[1]  # the file's first set (C01: sets are in id order)
+    assert eph.dropped["bad_checksum"] == [first] and first not in eph.ids
 
 
 # --------------------------------------------------------------------------- base stations

@@ -13,7 +13,7 @@ from stages.sky import (
 from tests.conftest import ROOT, shared_file
 from tests.sp3 import read_sp3
 
-DEMO_TLE = ROOT / "data/ephemeris/gps_tle_20201201.txt"
+DEMO_TLE = ROOT / "data/ephemeris/gnss_tle_20201201.txt"
 
 
 def _orbit_errors_m(nav: str, sp3: str) -> np.ndarray:
@@ -34,8 +34,8 @@ def test_rinex2_broadcast_against_precise_orbits():
 
 
 def test_rinex3_mixed_file_against_precise_orbits():
-    eph = load_ephemeris(shared_file("gnss/BRDC00IGS_R_20201360000_01D_MN.rnx"))
-    assert eph.skipped["other_systems"] > 0 and len(eph.toe_gps_s) == 26
+    eph = load_ephemeris(shared_file("gnss/BRDC00IGS_R_20201360000_01D_MN.rnx"), "G")
+    assert eph.skipped_systems["R"] > 0 and len(eph.toe_gps_s) == 26
     err = _orbit_errors_m("gnss/BRDC00IGS_R_20201360000_01D_MN.rnx",
                           "gnss/COD0MGXFIN_20201360000_01D_05M_ORB.SP3")
     assert len(err) > 20
@@ -60,7 +60,7 @@ def test_gmst_published_values():
 
 
 def test_demo_tle_orbits():
-    eph = load_ephemeris(DEMO_TLE)
+    eph = load_ephemeris(DEMO_TLE, ["G"])
     assert len(eph.ids) >= 24 and all(i.startswith("G") for i in eph.ids)
     period_min = np.array([2 * np.pi / s.no_kozai for s in eph.satrecs])  # rad/min
     assert np.all((period_min > 717) & (period_min < 719))
@@ -125,9 +125,9 @@ def test_corrupt_record_is_skipped_and_counted(tmp_path):
 def test_not_an_ephemeris(tmp_path):
     p = tmp_path / "notes.txt"
     p.write_text("hello\nworld\n")
-    with pytest.raises(EphemerisError, match=r"notes.txt: not a GPS ephemeris \(expected a "
-                                             r"RINEX 2/3 navigation file, a TLE set or a YUMA "
-                                             r"almanac\)"):
+    with pytest.raises(EphemerisError, match=r"notes.txt: not a GNSS ephemeris \(expected a "
+                                             r"RINEX 2/3/4 navigation file \(plain or \.gz\), "
+                                             r"a TLE set or a YUMA almanac\)"):
         load_ephemeris(p)
 
 

@@ -10,11 +10,11 @@ from stages.atlas import Atlas, SkyGrid
 from stages.frames import EnuFrame, azel_from_enu
 from stages.lte import cn0_dbhz, sigma_lte_m
 from stages.mhss import LteRanging, SatelliteSky, build_measurements
-from stages.reception import GpsReceiver, sigma_gps_m
+from stages.reception import GnssReceiver, sigma_gps_m
 from stages.sky import load_ephemeris
 from tests.conftest import ROOT
 
-TLE = ROOT / "data/ephemeris/gps_tle_20201201.txt"
+TLE = ROOT / "data/ephemeris/gnss_tle_20201201.txt"
 
 
 def test_measurement_model_on_a_hand_built_atlas():
@@ -36,9 +36,9 @@ def test_measurement_model_on_a_hand_built_atlas():
                        np.array([[True, True, True, False]]))
     lte = LteRanging(np.array([[100.0, 0.0, 1.5]]), np.array([[True]]), np.array([[2.0]]),
                      np.array([[3.0]]))  # due east of the node at its own height
-    for rx in (GpsReceiver(reception="geometric"), GpsReceiver()):
+    for rx in (GnssReceiver(reception="geometric"), GnssReceiver()):
         m = build_measurements(atlas, np.array([0]), np.array([[0.0, 0.0, 1.5]]), sky, lte,
-                               1.0, rx)
+                               rx)
         np.testing.assert_array_equal(m.valid[0, 0], [True, True, False, False, True])
         np.testing.assert_array_equal(m.bias_m[0, 0, :2], [0.0, 12.5])
         assert m.bias_m[0, 0, 4] == 2.0 and m.sigma_m[0, 0, 4] == 3.0
@@ -46,20 +46,20 @@ def test_measurement_model_on_a_hand_built_atlas():
         np.testing.assert_allclose(m.G[0, 0, 0], [-np.cos(el) * np.sin(az),
                                                   -np.cos(el) * np.cos(az), -np.sin(el), 1])
         np.testing.assert_allclose(m.G[0, 0, 4], [-1.0, 0.0, 0.0, 1.0], atol=1e-12)
-        assert (m.n_gps_los[0, 0], m.n_gps_nlos[0, 0], m.n_lte[0, 0]) == (1, 1, 1)
-        assert m.n_gps.shape == m.n_lte.shape == (1, 1) and m.n_gps[0, 0] == 2
+        assert (m.n_los[0, 0, 0], m.n_nlos[0, 0, 0], m.n_lte[0, 0]) == (1, 1, 1)
+        assert m.n_gnss.shape == m.n_lte.shape == (1, 1) and m.n_gnss[0, 0] == 2
+        assert m.systems == ("G",) and m.clock_systems == ("G",)
     assert m.sigma_m[0, 0, 0] < m.sigma_m[0, 0, 1]  # cn0: the reflection is noisier
-    # without σ_URA the config's default (1 m) applies; 2 m would change the GPS σ
-    from pipeline.config import GpsSection
+    # the receiver's GPS σ_URA is the config's default (1 m); 2 m changes the GPS σ
+    from pipeline.config import GnssSection
 
     args = (atlas, np.array([0]), np.array([[0.0, 0.0, 1.5]]), sky, lte)
     np.testing.assert_array_equal(
-        build_measurements(*args, receiver=GpsReceiver()).sigma_m,
-        build_measurements(*args, GpsSection().sigma_ura_m, GpsReceiver()).sigma_m)
-    assert not np.array_equal(build_measurements(*args, 2.0).sigma_m[0, 0, :2],
-                              m.sigma_m[0, 0, :2])
-    assert build_measurements(atlas, np.array([0]), np.array([[0.0, 0.0, 1.5]]), sky, lte, 1.0,
-                              GpsReceiver(reception="geometric")).sigma_m[0, 0, 1] == \
+        build_measurements(*args).sigma_m,
+        build_measurements(*args, GnssReceiver(sigma_ura_m=GnssSection().sigma_ura_m)).sigma_m)
+    assert not np.array_equal(build_measurements(*args, GnssReceiver(sigma_ura_m=2.0))
+                              .sigma_m[0, 0, :2], m.sigma_m[0, 0, :2])
+    assert build_measurements(*args, GnssReceiver(reception="geometric")).sigma_m[0, 0, 1] == \
         pytest.approx(sigma_gps_m(40.5))
 
 
@@ -84,11 +84,16 @@ def test_tle_positions_and_sky_against_skyfield():
             s = str(t)
             when = ts.utc(int(s[:4]), int(s[5:7]), int(s[8:10]), int(s[11:13]), int(s[14:16]))
             ref = sat.at(when).frame_xyz(itrs).m
-            # the project takes UT1 = UTC (UT1 − UTC was −0.18 s: ≈ 350 m at GPS radius)
-            assert np.linalg.norm(xyz[i, j] - ref) < 600.0
+            # the project takes UT1 = UTC (UT1 − UTC was −0.18 s: ≈ 350 m at GPS radius, ≈ 550 m
+            # at GEO radius)
+            assert np.linalg.norm(xyz[i, j] - ref) < 600.0 * max(1.0, np.linalg.norm(ref) /
+                                                                 26.6e6)
             alt, az, _ = (sat - wgs84.latlon(60.17, 24.94)).at(when).altaz()
             got_az, got_el = azel_from_enu(frame.ecef_to_enu(xyz[i, j]))
-            assert abs((got_az - az.degrees + 180) % 360 - 180) < 0.003
+            # on the sky: an azimuth error counts cos(el) of itself (all 126 GNSS satellites,
+            # GEO and IGSO too, where the UT1 − UTC error is largest)
+            d_az = abs((got_az - az.degrees + 180) % 360 - 180)
+            assert d_az * np.cos(np.radians(alt.degrees)) < 0.003
             assert abs(got_el - alt.degrees) < 0.003
 
 

@@ -57,7 +57,7 @@ def _open_group(zpath: Path, grid: atlas_mod.SkyGrid, n_nodes: int, chunk_nodes:
 def build(ctx: Context) -> dict:
     """Ray-cast every node chunk (resuming finished ones); returns rays, fractions, size."""
     a = ctx.cfg.atlas
-    grid = atlas_mod.SkyGrid(a.az_step_deg, a.el_step_deg, ctx.cfg.gps.el_mask_deg)
+    grid = atlas_mod.SkyGrid(a.az_step_deg, a.el_step_deg, ctx.cfg.gnss.el_mask_deg)
     n_nodes = len(load_nodes(ctx.paths["nodes"]).nodes)
     zpath = ctx.out_dir / "atlas.zarr"
     _open_group(zpath, grid, n_nodes, a.chunk_nodes)
@@ -108,7 +108,7 @@ def describe(s: dict) -> str:
             f"{s['chunks_reused']} resumed")
 
 
-STEP = Step("atlas", ("scene", "nodes"), ("atlas", "gps.el_mask_deg"),
+STEP = Step("atlas", ("scene", "nodes"), ("atlas", "gnss.el_mask_deg"),
             step_sources(__name__, "atlas", "materials", "frames", helpers=("parallel",)),
             build, load_atlas, resumable=True, files=("atlas.zarr/zarr.json",),
             describe=describe)

@@ -18,35 +18,41 @@ from stages import lte as lte_mod
 from stages import mhss as mhss_mod
 from stages import reception as reception_mod
 
-COUNTS = ("n_gps", "n_lte", "n_gps_los", "n_gps_nlos", "n_gps_dropped")
+COUNTS = ("n_gnss", "n_lte", "n_gnss_los", "n_gnss_nlos", "n_gnss_dropped")
+BY_SYSTEM = ("n_los_by_system", "n_nlos_by_system", "n_dropped_by_system")
 ARRAYS = {"hpl_m": "float64", "fault": "bool", "available": "bool", "n_modes": "int32",
-          "kmd_clamped": "bool", **dict.fromkeys(COUNTS, "int16")}
-FILLS = {"float64": float("nan"), "bool": False, "int32": 0, "int16": 0}
+          "kmd_clamped": "bool", "fault_kinds": "uint8", "fault_ratio": "float32",
+          **dict.fromkeys(COUNTS, "int16")}
+FILLS = {"float64": float("nan"), "float32": float("nan"), "bool": False, "int32": 0,
+         "int16": 0, "int8": 0, "uint8": 0}
 
 
 def integrity_params(cfg: Config) -> mhss_mod.IntegrityParams:
     """``[integrity]`` as the MHSS parameters."""
     i = cfg.integrity
     return mhss_mod.IntegrityParams(i.b_int_m, i.p_hmi, i.p_f, i.p_fa_hor, i.max_faults,
-                                    i.method)
+                                    i.method, i.p_const)
 
 
-def gps_receiver(cfg: Config) -> reception_mod.GpsReceiver:
-    """``[gps]``'s reception settings as the receiver model."""
-    g = cfg.gps
-    return reception_mod.GpsReceiver(
+def gnss_receiver(cfg: Config) -> reception_mod.GnssReceiver:
+    """``[gnss]``'s reception settings as the receiver model."""
+    g = cfg.gnss
+    return reception_mod.GnssReceiver(
         g.reception, g.rx_power_dbw, g.antenna_gain_zenith_dbic, g.antenna_gain_5deg_dbic,
         g.antenna_axial_ratio_db, g.noise_figure_db, g.cn0_threshold_dbhz, g.dll_bandwidth_hz,
-        g.dll_spacing_chips)
+        g.dll_spacing_chips, sigma_ura_m=g.sigma_ura_m)
 
 
 def measure_and_solve(atlas, enu_m: np.ndarray, sky: mhss_mod.SatelliteSky,
-                      lte: mhss_mod.LteRanging, sigma_ura_m: float,
-                      receiver: reception_mod.GpsReceiver, params: mhss_mod.IntegrityParams):
-    """(Measurements, MHSSResult) of the K receivers ``enu_m`` whose atlas rows are ``atlas``."""
-    m = mhss_mod.build_measurements(atlas, np.arange(len(enu_m)), enu_m, sky, lte, sigma_ura_m,
-                                    receiver)
-    return m, mhss_mod.solve(m.G, m.sigma_m, m.bias_m, m.valid, params)
+                      lte: mhss_mod.LteRanging, receiver: reception_mod.GnssReceiver,
+                      params: mhss_mod.IntegrityParams, clock: str = "per_constellation"):
+    """(Measurements, MHSSResult, fault kinds) of the K receivers ``enu_m`` whose atlas rows
+    are ``atlas``; the kinds are :func:`stages.mhss.fault_kinds`'s bit masks [K, T]."""
+    m = mhss_mod.build_measurements(atlas, np.arange(len(enu_m)), enu_m, sky, lte, receiver,
+                                    clock)
+    r = mhss_mod.solve(m.G, m.sigma_m, m.bias_m, m.valid, params,
+                       system=mhss_mod.event_systems(m.kinds))
+    return m, r, mhss_mod.fault_kinds(r, m.kinds, m.bias_m)
 
 
 def _lte_ranging(lte_dir: str, i0: int, i1: int) -> mhss_mod.LteRanging:
@@ -60,7 +66,7 @@ def _lte_ranging(lte_dir: str, i0: int, i1: int) -> mhss_mod.LteRanging:
 
 def _chunk(i0: int, i1: int, zarr_path: str, atlas_dir: str, lte_dir: str,
            nodes_dir: str, sky: mhss_mod.SatelliteSky, params: mhss_mod.IntegrityParams,
-           sigma_ura_m: float, receiver: reception_mod.GpsReceiver) -> dict:
+           receiver: reception_mod.GnssReceiver, clock: str) -> dict:
     """Nodes i0..i1: measurements, MHSS, write their rows."""
     import zarr
 
@@ -69,12 +75,17 @@ def _chunk(i0: int, i1: int, zarr_path: str, atlas_dir: str, lte_dir: str,
                            full.reflection_loss_db[i0:i1], full.co_loss_db[i0:i1],
                            full.cross_loss_db[i0:i1])  # decoded to numpy
     nodes = worker_cached(("nodes", nodes_dir), lambda: node_positions(Path(nodes_dir)))
-    m, r = measure_and_solve(part, nodes[i0:i1], sky, _lte_ranging(lte_dir, i0, i1),
-                             sigma_ura_m, receiver, params)
+    m, r, kinds = measure_and_solve(part, nodes[i0:i1], sky, _lte_ranging(lte_dir, i0, i1),
+                                    receiver, params, clock)
     root = zarr.open_group(zarr_path, mode="r+")
     for name, arr in (("hpl_m", r.hpl_m), ("fault", r.fault), ("available", r.available),
                       ("n_modes", r.n_modes), ("kmd_clamped", r.kmd_clamped),
-                      *((n, getattr(m, n)) for n in COUNTS)):
+                      ("fault_kinds", kinds), ("fault_ratio", r.fault_ratio),
+                      ("n_gnss", m.n_gnss), ("n_lte", m.n_lte),
+                      ("n_gnss_los", m.n_los.sum(-1)), ("n_gnss_nlos", m.n_nlos.sum(-1)),
+                      ("n_gnss_dropped", m.n_dropped.sum(-1)),
+                      ("n_los_by_system", m.n_los), ("n_nlos_by_system", m.n_nlos),
+                      ("n_dropped_by_system", m.n_dropped)):
         root[name][i0:i1] = arr
     return {"node_epochs": int(r.hpl_m.size)}
 
@@ -84,57 +95,83 @@ def build(ctx: Context) -> dict:
     sky = ctx.upstream("sky")
     n_nodes = len(load_nodes(ctx.paths["nodes"]).nodes)
     t, c = len(sky.times_utc), ctx.cfg.integrity.chunk_nodes
+    systems = list(dict.fromkeys(sorted(sky.systems, key=mhss_mod.SYSTEM_ORDER.index)))
     zpath = ctx.out_dir / "integrity.zarr"
     attrs = {"build": {"nodes": n_nodes, "epochs": t, "chunk": c},
              "times_utc_ns": sky.times_utc.astype(np.int64).tolist(),
-             "params": ctx.cfg.section("integrity")}
-    open_chunked_group(zpath, {k: ((n_nodes, t), (c, t), v, FILLS[v])
-                               for k, v in ARRAYS.items()}, attrs)
+             "params": ctx.cfg.section("integrity"), "systems": systems,
+             "clock": ctx.cfg.gnss.clock, "fault_kind_bits": mhss_mod.KIND_BITS}
+    arrays = {k: ((n_nodes, t), (c, t), v, FILLS[v]) for k, v in ARRAYS.items()}
+    arrays.update({k: ((n_nodes, t, len(systems)), (c, t, len(systems)), "int8", 0)
+                   for k in BY_SYSTEM})
+    open_chunked_group(zpath, arrays, attrs)
     t0 = time.perf_counter()
     ran, resumed, res = run_resumable_chunks(
         ctx.out_dir, "integrity", n_nodes, c, _chunk,
         (str(zpath), str(ctx.paths["atlas"]), str(ctx.paths["lte"]), str(ctx.paths["nodes"]),
-         mhss_mod.SatelliteSky(sky.az_deg, sky.el_deg, sky.usable), integrity_params(ctx.cfg),
-         ctx.cfg.gps.sigma_ura_m, gps_receiver(ctx.cfg)), ctx.scheduler, "integrity")
+         mhss_mod.SatelliteSky(sky.az_deg, sky.el_deg, sky.usable, sky.systems),
+         integrity_params(ctx.cfg), gnss_receiver(ctx.cfg), ctx.cfg.gnss.clock),
+        ctx.scheduler, "integrity")
     seconds = time.perf_counter() - t0
     out = load_integrity(ctx.out_dir)
     return {"nodes": n_nodes, "epochs": t, "node_epochs": n_nodes * t,
             "seconds": round(seconds, 2), "chunks_ran": ran, "chunks_reused": resumed,
             "node_epochs_per_s": round(sum(r["node_epochs"] for r in res) / max(seconds, 1e-9)),
-            "reception": ctx.cfg.gps.reception, **summary(out)}
+            "reception": ctx.cfg.gnss.reception, "clock": ctx.cfg.gnss.clock,
+            **summary(out)}
 
 
 def summary(out: IntegrityArtifact) -> dict:
-    """Availability, faulty share, HPL median/p95, and the measurement counts' medians."""
+    """Availability, faulty share, HPL median/p95, the measurement counts' medians (in all and
+    per constellation), and what the faulty node-epochs' detections rest on."""
     hpl = out.hpl_m[out.available]
-    reflected = int(out.n_gps_nlos.sum() + out.n_gps_dropped.sum())
+    reflected = int(out.n_gnss_nlos.sum() + out.n_gnss_dropped.sum())
+    per_system = {s: {k: float(np.median(getattr(out, f"n_{k}_by_system")[..., i]))
+                      for k in ("los", "nlos", "dropped")}
+                  for i, s in enumerate(out.systems)}
+    faulty = out.fault
+    attribution = {name: (float(((out.fault_kinds[faulty] & bit) > 0).mean())
+                          if faulty.any() else 0.0)
+                   for name, bit in mhss_mod.KIND_BITS.items()
+                   if name == mhss_mod.LTE_KIND or name in out.systems}
     return {"available_fraction": float(out.available.mean()),
-            "fault_fraction": float(out.fault.mean()),
+            "fault_fraction": float(faulty.mean()),
             "hpl_median_m": float(np.median(hpl)) if hpl.size else None,
             "hpl_p95_m": float(np.percentile(hpl, 95)) if hpl.size else None,
             "kmd_clamped_fraction": float(out.kmd_clamped.mean()),
             **{f"median_{n}": float(np.median(getattr(out, n))) for n in COUNTS},
-            "nlos_tracked_fraction": float(out.n_gps_nlos.sum() / reflected) if reflected
+            "systems": list(out.systems), "per_system_median": per_system,
+            "fault_attribution": attribution,
+            "nlos_tracked_fraction": float(out.n_gnss_nlos.sum() / reflected) if reflected
             else None}
 
 
 @dataclass
 class IntegrityArtifact:
     """Per node × epoch: ``hpl_m``, ``fault``, ``available``, ``n_modes``, ``kmd_clamped``,
-    ``n_gps``, ``n_lte``, ``n_gps_los``, ``n_gps_nlos``, ``n_gps_dropped`` [N, T];
-    ``times_utc`` [T]."""
+    ``fault_kinds`` (:data:`stages.mhss.KIND_BITS` of what a detection rests on),
+    ``fault_ratio`` (the largest test statistic over its threshold), ``n_gnss``, ``n_lte``,
+    ``n_gnss_los``, ``n_gnss_nlos``, ``n_gnss_dropped`` [N, T]; per constellation of
+    ``systems``: ``n_los_by_system``, ``n_nlos_by_system``, ``n_dropped_by_system``
+    [N, T, C]; ``times_utc`` [T]."""
 
     times_utc: np.ndarray
+    systems: tuple[str, ...]
     hpl_m: np.ndarray
     fault: np.ndarray
     available: np.ndarray
     n_modes: np.ndarray
     kmd_clamped: np.ndarray
-    n_gps: np.ndarray
+    fault_kinds: np.ndarray
+    fault_ratio: np.ndarray
+    n_gnss: np.ndarray
     n_lte: np.ndarray
-    n_gps_los: np.ndarray
-    n_gps_nlos: np.ndarray
-    n_gps_dropped: np.ndarray
+    n_gnss_los: np.ndarray
+    n_gnss_nlos: np.ndarray
+    n_gnss_dropped: np.ndarray
+    n_los_by_system: np.ndarray
+    n_nlos_by_system: np.ndarray
+    n_dropped_by_system: np.ndarray
 
 
 def load_integrity(d: Path) -> IntegrityArtifact:
@@ -143,7 +180,8 @@ def load_integrity(d: Path) -> IntegrityArtifact:
 
     root = zarr.open_group(d / "integrity.zarr", mode="r")
     return IntegrityArtifact(np.array(root.attrs["times_utc_ns"]).astype("datetime64[ns]"),
-                             *(root[n][:] for n in ARRAYS))
+                             tuple(root.attrs["systems"]),
+                             *(root[n][:] for n in (*ARRAYS, *BY_SYSTEM)))
 
 
 def _metres(x) -> str:
@@ -151,17 +189,22 @@ def _metres(x) -> str:
 
 
 def describe(s: dict) -> str:
-    """The summary line."""
+    """The summary line: availability, faulty share and HPL; the measurements per node-epoch
+    (medians), per constellation LOS / NLOS tracked / NLOS dropped; what detections rest on."""
+    per = ", ".join(f"{k} {v['los']:g}/{v['nlos']:g}/{v['dropped']:g}"
+                    for k, v in s["per_system_median"].items())
+    rests = ", ".join(f"{'LTE' if k == mhss_mod.LTE_KIND else f'NLOS {k}'} {v:.0%}"
+                      for k, v in s["fault_attribution"].items())
     return (f"{s['node_epochs']:,} node-epochs ({s['node_epochs_per_s']:,}/s), available "
             f"{s['available_fraction']:.1%}, faulty {s['fault_fraction']:.1%}, HPL median "
             f"{_metres(s['hpl_median_m'])}, p95 {_metres(s['hpl_p95_m'])} (of available "
-            f"node-epochs); median "
-            f"{s['median_n_gps']:g} GPS + {s['median_n_lte']:g} LTE; GPS per node-epoch "
-            f"(median): {s['median_n_gps_los']:g} LOS, {s['median_n_gps_nlos']:g} NLOS "
-            f"tracked, {s['median_n_gps_dropped']:g} NLOS dropped by C/N0 ({s['reception']})")
+            f"node-epochs); median {s['median_n_gnss']:g} GNSS + {s['median_n_lte']:g} LTE; "
+            f"per constellation (median LOS/NLOS tracked/NLOS dropped by C/N0, "
+            f"{s['reception']}): {per}; faulty node-epochs' detections rest on {rests} "
+            f"(clock: {s['clock'].replace('_', ' ')})")
 
 
-STEP = Step("integrity", ("atlas", "lte", "sky", "nodes"), ("integrity", "gps"),
+STEP = Step("integrity", ("atlas", "lte", "sky", "nodes"), ("integrity", "gnss"),
             step_sources(__name__, "mhss", "reception", "tracking", "frames",
                          helpers=("parallel",)),
             build, load_integrity, resumable=True, files=("integrity.zarr/zarr.json",),

@@ -130,7 +130,7 @@ def build(ctx: Context) -> dict:
                            _extent(ctx.upstream("nodes")), _epoch_map(ctx))
     run = {"scenario": str(cfg.path), "config": {s: cfg.section(s) for s in
                                                  ("scenario", "area", "buildings", "scene",
-                                                  "roads", "trip", "gps", "atlas", "lte",
+                                                  "roads", "trip", "gnss", "atlas", "lte",
                                                   "integrity", "route")},
            "stages": ctx.history, "versions": _versions()}
     (out / "run.json").write_text(json.dumps(report_mod.json_safe(run), indent=1, default=str))

@@ -59,7 +59,7 @@ def build(ctx: Context) -> dict:
     cfg, r = ctx.cfg, ctx.cfg.route
     city, rn, integ = ctx.upstream("city"), ctx.upstream("nodes"), ctx.upstream("integrity")
     (src, src_d), (dst, dst_d) = trip_ends(cfg, city, rn)
-    speed, step_s = cfg.trip.speed_kmh / 3.6, cfg.gps.epoch_step_s
+    speed, step_s = cfg.trip.speed_kmh / 3.6, cfg.gnss.epoch_step_s
     samples = trip_mod.arrival_samples(rn.edge_samples, integ.hpl_m, integ.fault, step_s, speed)
     shortest = route_mod.k_shortest_paths(city.graph, src, dst, r.candidates)
     limit = trip_mod.detour_limit_m(city.graph, shortest[0], r.max_detour)
@@ -133,7 +133,7 @@ def _sweep(ctx: Context, ends: tuple, limit: float) -> dict:
                            duration_s(r.departure_step))
     t0 = time.perf_counter()
     routes = trip_mod.departure_sweep(ctx.upstream("city").graph, *ends, rn.edge_samples,
-                                      integ.hpl_m, integ.fault, cfg.gps.epoch_step_s,
+                                      integ.hpl_m, integ.fault, cfg.gnss.epoch_step_s,
                                       cfg.trip.speed_kmh / 3.6, departures, r.fault_max,
                                       r.hal_m, r.max_labels, limit)
     seconds = time.perf_counter() - t0
@@ -179,7 +179,7 @@ def _num(x, fmt: str) -> str:
     return "— (none)" if x is None else format(x, fmt)
 
 
-STEP = Step("route", ("city", "nodes", "integrity"), ("route", "trip", "gps.epoch_step_s"),
+STEP = Step("route", ("city", "nodes", "integrity"), ("route", "trip", "gnss.epoch_step_s"),
             step_sources(__name__, "route", "trip"), build, load_route,
             files=("route.json", "sweep.json", "sweep.csv"),
             preflight=preflight,
