@@ -6,8 +6,9 @@ from bench.common import write
 
 ALL = ["foundation", "sky", "atlas", "lte", "mhss", "route", "araim", "sweep", "nogil",
        "report", "terrain", "distributed", "lte_vs_p1411", "stations", "rooftop"]
-OPTIONAL = ["mutation", "scale", "lte_budget"]  # by name only: mutmut (make mutation);
-# scale takes ~40 min; lte_budget needs the git history (a worktree of an older commit)
+OPTIONAL = ["mutation", "scale", "lte_budget", "integrity_budget"]  # by name only: mutmut
+# (make mutation); scale takes ~40 min; the budgets need the git history (a worktree of an
+# older commit)
 
 names = sys.argv[1:] or ALL
 for name in names:

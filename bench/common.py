@@ -5,6 +5,9 @@ from __future__ import annotations
 import json
 import os
 import platform
+import re
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -21,13 +24,14 @@ def best_of(fn, repeat: int = 3) -> float:
     return min(times)
 
 
-def timed_stage(stage: str, cache_dir: str, upstream: tuple[str, ...] = ("nodes", "scene")):
+def timed_stage(stage: str, cache_dir: str, upstream: tuple[str, ...] = ("nodes", "scene"),
+                overrides: tuple[str, ...] = ()):
     """(config, runner, report) of one Helsinki stage run after its upstream, so that the
-    report's seconds are the stage's own."""
+    report's seconds are the stage's own; ``overrides`` as ``--set`` items."""
     from pipeline.config import load_config
     from pipeline.runner import Runner
 
-    cfg = load_config("data/scenarios/helsinki.toml")
+    cfg = load_config("data/scenarios/helsinki.toml", list(overrides))
     runner = Runner(cfg, cache_dir, echo=lambda s: None)
     for up in upstream:
         runner.run(up)
@@ -45,3 +49,52 @@ def write(name: str, result: dict) -> Path:
     path = RESULTS / f"{name}.json"
     path.write_text(json.dumps({"benchmark": name, "machine": machine(), **result}, indent=1))
     return path
+
+
+def stage_run(stage: str, tree: Path, cache: Path, fresh: bool, scenario: str,
+              overrides: tuple[str, ...] = ()) -> tuple[float, float]:
+    """One ``python -m pipeline run STAGE`` in the source tree ``tree`` on ``cache`` (the
+    stage's folder removed first when ``fresh``): (stage seconds as the pipeline reports them,
+    peak RSS of the process in GB)."""
+    if fresh:
+        subprocess.run(["rm", "-rf", str(cache / stage)], check=True)
+    sets = [a for o in overrides for a in ("--set", o)]
+    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", stage, "--scenario",
+                             scenario, "--cache", str(cache), *sets], cwd=tree,
+                            env={**os.environ, "PYTHONPATH": str(tree)},
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    out = proc.stdout.read()
+    proc.stdout.close()
+    _, status, usage = os.wait4(proc.pid, 0)  # this child's own rusage: its peak RSS
+    if os.waitstatus_to_exitcode(status):
+        raise RuntimeError(f"{stage} stage failed in {tree}:\n{out[-2000:]}")
+    found = re.findall(rf"{stage}\s+ran\s+([0-9.]+) s", out.replace("\r", "\n"))
+    if not found:
+        raise RuntimeError(f"no '{stage} ran … s' line from {tree}:\n{out[-2000:]}")
+    return float(found[-1]), usage.ru_maxrss / 1e6  # KB → GB
+
+
+class Worktree:
+    """``with Worktree(commit) as path``: a detached git worktree of ``commit`` in a temporary
+    folder, removed afterwards (needs the project's git history)."""
+
+    def __init__(self, commit: str, folder: Path):
+        self.commit, self.path = commit, folder / f"tree-{commit}"
+
+    def __enter__(self) -> Path:
+        root = Path(__file__).resolve().parents[1]
+        subprocess.run(["git", "worktree", "add", "--detach", "-f", str(self.path),
+                        self.commit], cwd=root, check=True, capture_output=True)
+        return self.path
+
+    def __exit__(self, *exc) -> None:
+        root = Path(__file__).resolve().parents[1]
+        subprocess.run(["git", "worktree", "remove", "--force", str(self.path)], cwd=root,
+                       check=False, capture_output=True)
+
+
+def revision() -> str:
+    """``git describe --always --dirty`` of the project."""
+    return subprocess.run(["git", "describe", "--always", "--dirty"],
+                          cwd=Path(__file__).resolve().parents[1], check=True,
+                          capture_output=True, text=True).stdout.strip()

@@ -7,61 +7,31 @@ process. Needs the project's git history (a clone, not an export)."""
 from __future__ import annotations
 
 import os
-import re
 import statistics
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
+
+from bench.common import Worktree, revision, stage_run
 
 ROOT = Path(__file__).resolve().parents[1]
 BASELINE = os.environ.get("LTE_BUDGET_BASELINE", "6ee3737")  # the last commit before issue 10
 ROUNDS = int(os.environ.get("LTE_BUDGET_ROUNDS", "3"))
 SCENARIO = "data/scenarios/helsinki.toml"
-_SECONDS = re.compile(r"lte\s+ran\s+([0-9.]+) s")
-
-
-def _lte_run(tree: Path, cache: Path, fresh: bool) -> tuple[float, float]:
-    """One `pipeline run lte` in ``tree`` on ``cache`` (its lte folder removed first when
-    ``fresh``): (stage seconds, peak RSS of the process in GB)."""
-    if fresh:
-        subprocess.run(["rm", "-rf", str(cache / "lte")], check=True)
-    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", "lte", "--scenario",
-                             SCENARIO, "--cache", str(cache)], cwd=tree,
-                            env={**os.environ, "PYTHONPATH": str(tree)},
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    out = proc.stdout.read()
-    proc.stdout.close()
-    _, status, usage = os.wait4(proc.pid, 0)  # this child's own rusage: its peak RSS
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    if proc.returncode:
-        raise RuntimeError(f"lte stage failed in {tree}:\n{out[-2000:]}")
-    found = _SECONDS.findall(out.replace("\r", "\n"))
-    if not found:
-        raise RuntimeError(f"no 'lte ran … s' line from {tree}:\n{out[-2000:]}")
-    return float(found[-1]), usage.ru_maxrss / 1e6  # KB → GB
 
 
 def run() -> dict:
-    rev = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=ROOT, check=True,
-                         capture_output=True, text=True).stdout.strip()
+    rev = revision()
     with tempfile.TemporaryDirectory() as folder:
         tmp = Path(folder)
-        base_tree = tmp / "baseline"
-        subprocess.run(["git", "worktree", "add", "--detach", "-f", str(base_tree), BASELINE],
-                       cwd=ROOT, check=True, capture_output=True)
-        try:
+        with Worktree(BASELINE, tmp) as base_tree:
             trees = {"baseline": (base_tree, tmp / "cache-baseline"),
                      "this": (ROOT, tmp / "cache-this")}
             for tree, cache in trees.values():  # upstream stages and a warm-up, not timed
-                _lte_run(tree, cache, fresh=False)
+                stage_run("lte", tree, cache, False, SCENARIO)
             runs = {name: [] for name in trees}
             for _ in range(ROUNDS):
                 for name, (tree, cache) in trees.items():
-                    runs[name].append(_lte_run(tree, cache, fresh=True))
-        finally:
-            subprocess.run(["git", "worktree", "remove", "--force", str(base_tree)], cwd=ROOT,
-                           check=False, capture_output=True)
+                    runs[name].append(stage_run("lte", tree, cache, True, SCENARIO))
     median = {name: statistics.median(s for s, _ in r) for name, r in runs.items()}
     return {"baseline": BASELINE, "this": rev, "rounds": ROUNDS,
             "seconds": {name: [s for s, _ in r] for name, r in runs.items()},

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from pipeline.config import ConfigError, load_config
+from pipeline.demo import run_demo
 from pipeline.points import PointsError, sky_at_points
 from pipeline.runner import Runner
 from pipeline.steps import STEPS, USER_ERRORS
@@ -18,7 +19,8 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="integroute", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
     for name, help_ in (("run", "run one stage and whatever it needs"),
-                        ("demo", "run every stage and print the route table"),
+                        ("demo", "run every stage with the scenario's receiver and a second "
+                                 "one (multi-GNSS, or GPS only), and compare their tables"),
                         ("sky", "the sky (LOS / reflected / blocked) at the points of a CSV")):
         s = sub.add_parser(name, help=help_)
         if name == "run":
@@ -46,6 +48,9 @@ def main(argv: list[str] | None = None) -> int:
     """
     args = _parser().parse_args(argv)
     try:
+        if args.command == "demo":
+            run_demo(args.scenario, args.overrides, args.cache, args.scheduler)
+            return 0
         cfg = load_config(args.scenario, args.overrides)
         runner = Runner(cfg, args.cache, args.scheduler)
         if args.command == "sky":
@@ -53,12 +58,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"points: {sky_at_points(runner, args.points, out).resolve()}")
             return 0
         t0 = time.perf_counter()
-        target = args.stage if args.command == "run" else list(STEPS)[-1]
-        reports = runner.run(target)
+        reports = runner.run(args.stage)
         ran = [r.stage for r in reports if r.status == "ran"]
         print(f"done in {time.perf_counter() - t0:.1f} s: ran {', '.join(ran) or 'nothing'}; "
               f"reused {', '.join(r.stage for r in reports if r.status == 'reused') or 'nothing'}")
-        if args.command == "demo" or args.stage == "report":
+        if args.stage == "report":
             STEPS["report"].present(runner)
     except (ConfigError, PointsError, *USER_ERRORS) as exc:
         if args.debug:

@@ -25,8 +25,10 @@ def _solution(g, w, rows):
 
 
 def mhss_reference(G, sigma, bias, valid, b_int=0.5, p_hmi=0.01, p_f=2e-4, p_fa=9e-8,
-                   max_faults=3):
-    """(hpl, pl[2], fault, n_modes, available, worst condition number of a mode) of an epoch."""
+                   max_faults=3, condition=True):
+    """(hpl, pl[2], fault, n_modes, available, worst condition number of a mode) of an epoch;
+    ``condition=False`` skips the condition numbers of the modes (NaN), as a plain brute force
+    (the benchmarks' baseline) would."""
     idx = [j for j in range(len(sigma)) if valid[j]]
     g, s, b = G[idx], sigma[idx], bias[idx]
     n = len(idx)
@@ -54,7 +56,7 @@ def mhss_reference(G, sigma, bias, valid, b_int=0.5, p_hmi=0.01, p_f=2e-4, p_fa=
             R = np.eye(n)
             R[list(E), list(E)] = 0.0
             modes.append(np.linalg.inv(Mi) @ gi.T @ R @ W)
-            worst = max(worst, np.linalg.cond(Mi))
+            worst = max(worst, np.linalg.cond(Mi)) if condition else np.nan
     N = len(modes)
     k_md0 = norm.isf(min(p_hmi / (4 * (N + 1)), 0.5))
     k_mdi = norm.isf(min(p_hmi / (4 * p_f * (N + 1)), 0.5))

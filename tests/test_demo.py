@@ -1,4 +1,5 @@
-"""End to end: the demo from an empty cache, its reuse, a changed departure, the HTML report."""
+"""End to end: the demo from an empty cache with both receivers, its reuse, a changed
+departure, the HTML report."""
 
 import json
 import os
@@ -25,9 +26,14 @@ def _demo(cache, workdir, *extra):
     return out.stdout
 
 
-def _status(stdout: str) -> dict:
-    return {line.split()[0]: line.split()[1] for line in stdout.splitlines()
-            if line.split() and line.split()[0] in STAGES}
+SECOND = "— second receiver:"
+
+
+def _status(stdout: str) -> tuple[dict, dict]:
+    """Each stage's status for the scenario's receiver and for the second one."""
+    first, _, second = stdout.partition(SECOND)
+    return tuple({line.split()[0]: line.split()[1] for line in part.splitlines()
+                  if line.split() and line.split()[0] in STAGES} for part in (first, second))
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +46,20 @@ def demo_run(tmp_path_factory):
 @pytest.mark.slow
 def test_demo_produces_every_file(demo_run):
     work, first = demo_run
-    assert set(_status(first).values()) == {"ran"}
+    seed, multi = _status(first)
+    assert set(seed.values()) == {"ran"} and set(seed) == set(STAGES)
+    # the second receiver reuses the city, atlas and LTE: only sky onwards differ
+    assert {s for s, v in multi.items() if v == "ran"} == {"sky", "integrity", "route", "report"}
+    assert {s for s, v in multi.items() if v == "reused"} == set(STAGES) - {
+        "sky", "integrity", "route", "report"}
+    compared = (work / "reports/helsinki/receivers.md").read_text()
+    assert "GPS + LTE (the seed's receiver)" in compared
+    assert "GPS + Galileo + BeiDou + GLONASS + QZSS + LTE" in compared
+    assert compared.count("| path 1 (shortest) |") == 2  # both Table 2s
+    assert (work / "reports/helsinki-gnss/report.html").stat().st_size > 0
+    assert "full report" in (work / "reports/helsinki/receivers.html").read_text()
+    gnss = json.loads((work / "reports/helsinki-gnss/run.json").read_text())
+    assert gnss["config"]["gnss"]["constellations"] == ["G", "E", "C", "R", "J"]
     report = work / "reports/helsinki"
     for name in FILES:
         assert (report / name).stat().st_size > 0, name
@@ -70,11 +89,12 @@ def test_demo_produces_every_file(demo_run):
 @pytest.mark.slow
 def test_second_demo_reuses_and_new_departure_reruns_only_what_depends(demo_run):
     work, _ = demo_run
-    again = _status(_demo(work / "cache", work))
-    assert set(again.values()) == {"reused"}
+    for receiver in _status(_demo(work / "cache", work)):
+        assert set(receiver.values()) == {"reused"}
     later = _status(_demo(work / "cache", work, "--set", "trip.departure_utc=2020-12-01T16:40:00Z"))
-    ran = {s for s, v in later.items() if v == "ran"}
-    assert ran == {"sky", "integrity", "route", "report"}
+    for receiver in later:
+        assert {s for s, v in receiver.items() if v == "ran"} == {"sky", "integrity", "route",
+                                                                  "report"}
 
 
 @pytest.mark.slow
