@@ -39,13 +39,15 @@ def test_measurement_model_on_a_hand_built_atlas():
     for rx in (GnssReceiver(reception="geometric"), GnssReceiver()):
         m = build_measurements(atlas, np.array([0]), np.array([[0.0, 0.0, 1.5]]), sky, lte,
                                rx)
-        np.testing.assert_array_equal(m.valid[0, 0], [True, True, False, False, True])
+        # satellite 3, never above the mask, is no slot at all; the LTE row follows
+        np.testing.assert_array_equal(m.valid[0, 0], [True, True, False, True])
+        np.testing.assert_array_equal(m.kinds, ["G", "G", "G", "L"])
         np.testing.assert_array_equal(m.bias_m[0, 0, :2], [0.0, 12.5])
-        assert m.bias_m[0, 0, 4] == 2.0 and m.sigma_m[0, 0, 4] == 3.0
+        assert m.bias_m[0, 0, 3] == 2.0 and m.sigma_m[0, 0, 3] == 3.0
         el, az = np.radians(60.5), np.radians(30.5)
         np.testing.assert_allclose(m.G[0, 0, 0], [-np.cos(el) * np.sin(az),
                                                   -np.cos(el) * np.cos(az), -np.sin(el), 1])
-        np.testing.assert_allclose(m.G[0, 0, 4], [-1.0, 0.0, 0.0, 1.0], atol=1e-12)
+        np.testing.assert_allclose(m.G[0, 0, 3], [-1.0, 0.0, 0.0, 1.0], atol=1e-12)
         assert (m.n_los[0, 0, 0], m.n_nlos[0, 0, 0], m.n_lte[0, 0]) == (1, 1, 1)
         assert m.n_gnss.shape == m.n_lte.shape == (1, 1) and m.n_gnss[0, 0] == 2
         assert m.systems == ("G",) and m.clock_systems == ("G",)

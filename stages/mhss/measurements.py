@@ -146,10 +146,15 @@ def build_measurements(atlas, node_idx: np.ndarray, nodes_enu_m: np.ndarray,
     Returns
     -------
     Measurements
-        GNSS slots first, then LTE; the LTE row is the geometric direction node → antenna.
+        GNSS slots first (the satellites usable at some epoch: one never above the mask is
+        never a measurement), then LTE; the LTE row is the geometric direction node → antenna.
     """
+    up = sky.usable.any(axis=0)
+    every = sky.system_letters()
+    systems = tuple(dict.fromkeys(sorted(every, key=SYSTEM_ORDER.index)))  # counted, even if
+    letters = every[up]  # none of a constellation is up
+    sky = SatelliteSky(sky.az_deg[:, up], sky.el_deg[:, up], sky.usable[:, up], letters)
     k, (t, s) = len(node_idx), sky.az_deg.shape
-    letters = sky.system_letters()
     where = (node_idx[:, None, None], sky.az_deg[None], sky.el_deg[None])
     los, excess = atlas.lookup(*where)
     co_db, cross_db = atlas.polar_losses(*where)
@@ -164,7 +169,6 @@ def build_measurements(atlas, node_idx: np.ndarray, nodes_enu_m: np.ndarray,
     g_lte = np.concatenate([g_lte, np.broadcast_to(columns[s:], (k, b, columns.shape[1]))], -1)
     m = 3 + columns.shape[1]
     rep = (k, t, b)
-    systems = tuple(dict.fromkeys(sorted(letters, key=SYSTEM_ORDER.index)))
     per = np.array(systems)[None, None, None, :] == letters[None, None, :, None]  # [1,1,S,C]
 
     def by_system(mask):

@@ -341,18 +341,18 @@ def _epoch_setup(ge, we, be, n, max_faults):  # pragma: no cover (compiled)
 @numba.njit(cache=True, nogil=True, inline="always")
 def _general_mode(ex, k, elim, n_elim, ctx, ws, out):  # pragma: no cover (compiled)
     """One mode by the d×d system (any k, dropped clock columns as pseudo-rows): writes
-    (σᵢ²_E, σᵢ²_N, σ_ss²_E, σ_ss²_N, Δ_E, Δ_N, bound_E, bound_N) into ``out`` and v_q into
-    ``ws``'s ``rhs``; False where the subset is singular. ``ctx`` the epoch's
-    (w, Δρ, H, U, P0, HWΔρ, UWΔρ, WΔρ, Σ|WH|, Σ|WU|, S0, Σ|S0|), ``ws`` (A, rhs, projected
-    bias) scratch."""
+    (σᵢ²_E, σᵢ²_N, σ_ss²_E, σ_ss²_N, Δ_E, Δ_N, bound_E, bound_N, det(Mᵢ)/det(M0)) into
+    ``out`` and v_q into ``ws``'s ``rhs``, and returns that determinant ratio (≤ 0: singular,
+    ``out`` left as it was). ``ctx`` the epoch's (w, Δρ, H, U, P0, HWΔρ, UWΔρ, WΔρ, Σ|WH|,
+    Σ|WU|, S0, Σ|S0|), ``ws`` (A, rhs, projected bias) scratch."""
     we, be, h, u, p0, y, yc, wb, r_abs, rc_abs, s0, a0 = ctx
     a, rhs, yv = ws
     d = _mode_system(ex, k, elim, n_elim, we, h, u, p0, a, rhs, yv, y, yc, wb)
     ratio = _solve_small(a, rhs, d) * (-1.0 if n_elim % 2 else 1.0)
     for t in range(k):
         ratio *= we[ex[t]]
-    if not ratio > SOLVABLE_TOL:
-        return False
+    if not ratio > 0.0:
+        return 0.0
     for q in range(2):
         quad, stat, bound = 0.0, 0.0, a0[q]
         for i in range(d):
@@ -366,17 +366,58 @@ def _general_mode(ex, k, elim, n_elim, ctx, ws, out):  # pragma: no cover (compi
         out[2 + q] = quad
         out[4 + q] = stat
         out[6 + q] = bound
-    return True
+    out[8] = ratio
+    return ratio
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _pair(a_, b_, n, ctx, ws, inv_w, in_small, small_rows, small_n, columns, mi, terms, excl,
+          ex, elim, out):  # pragma: no cover (compiled)
+    """The mode {a_, b_} into ``terms`` / ``excl`` column mi by its 2×2 system in closed form
+    (v_q = B⁻¹ u_q); a mode that drops a clock column by :func:`_general_mode`."""
+    we, be, h, u, p0, y, _yc, wb, r_abs, _rc, s0, a0 = ctx
+    excl[0, mi], excl[1, mi], excl[2, mi] = a_, b_, -1
+    terms[8, mi] = 0.0
+    if in_small[a_] or in_small[b_]:
+        ex[0], ex[1], ex[2] = a_, b_, -1
+        n_elim = _dropped_columns(ex, 2, small_rows, small_n, elim)
+        if n_elim > 0:
+            if n - 2 >= columns - n_elim and _general_mode(ex, 2, elim, n_elim, ctx, ws,
+                                                           out) > 0.0:
+                for t in range(9):
+                    terms[t, mi] = out[t]
+            return
+    if n - 2 < columns:
+        return
+    haa, hab, hbb = h[a_, a_], h[a_, b_], h[b_, b_]
+    b11, b12, b22 = inv_w[a_] - haa, -hab, inv_w[b_] - hbb
+    det_b = b11 * b22 - b12 * b12
+    ratio = we[a_] * we[b_] * det_b
+    if not ratio > 0.0:
+        return
+    i11, i12, i22 = b22 / det_b, -b12 / det_b, b11 / det_b
+    ya = y[a_] - haa * wb[a_] - hab * wb[b_]
+    yb = y[b_] - hab * wb[a_] - hbb * wb[b_]
+    for q in range(2):
+        uqa, uqb = u[q, a_], u[q, b_]
+        va, vb = i11 * uqa + i12 * uqb, i12 * uqa + i22 * uqb
+        quad = uqa * va + uqb * vb
+        terms[q, mi] = p0[q, q] + quad
+        terms[2 + q, mi] = quad
+        terms[4 + q, mi] = va * ya + vb * yb - s0[q, a_] * be[a_] - s0[q, b_] * be[b_]
+        terms[6 + q, mi] = (a0[q] - abs(s0[q, a_]) - abs(s0[q, b_]) + abs(va) * r_abs[a_]
+                            + abs(vb) * r_abs[b_])
+    terms[8, mi] = ratio
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
 def _triples(a_, b_, n, ctx, ws, inv_w, h_diag, in_small, small_rows, small_n, columns, mi,
-             terms, solvable, excl, ex, elim, out):  # pragma: no cover (compiled)
-    """Every mode {a_, b_, c}, c > b_, into ``terms`` [8, M] / ``solvable`` / ``excl`` [3, M]
-    from column mi on: the 3×3 system by its 2×2 block of (a_, b_), shared by every c (the
-    Schur complement of c's row), in one branch-free loop over c; the modes that drop a clock
-    column are then redone by :func:`_general_mode`. Returns the next column and the
-    solvable count."""
+             terms, excl, ex, elim, out):  # pragma: no cover (compiled)
+    """Every mode {a_, b_, c}, c > b_, into ``terms`` [9, M] (row 8: det(Mᵢ)/det(M0), 0 where
+    singular) and ``excl`` [3, M] from column mi on: the 3×3 system by its 2×2 block of
+    (a_, b_), shared by every c (the Schur complement of c's row), in one branch-free loop over
+    c; the modes that drop a clock column are then redone by :func:`_general_mode`. Returns
+    the next column."""
     we, be, h, u, p0, y, _yc, wb, r_abs, _rc, s0, a0 = ctx
     haa, hab, hbb = h[a_, a_], h[a_, b_], h[b_, b_]
     b11, b12, b22 = inv_w[a_] - haa, -hab, inv_w[b_] - hbb
@@ -386,7 +427,7 @@ def _triples(a_, b_, n, ctx, ws, inv_w, h_diag, in_small, small_rows, small_n, c
         excl[0, mi + r], excl[1, mi + r], excl[2, mi + r] = a_, b_, b_ + 1 + r
     if det_b == 0.0 or n - 3 < columns - 1:  # singular block, or too few rows in any case
         for r in range(n_c):
-            solvable[mi + r] = False
+            terms[8, mi + r] = 0.0
     else:
         i11, i12, i22 = b22 / det_b, -b12 / det_b, b11 / det_b
         guard = we[a_] * we[b_] * det_b
@@ -419,8 +460,7 @@ def _triples(a_, b_, n, ctx, ws, inv_w, h_diag, in_small, small_rows, small_n, c
                 terms[6 + q, k] = (base_bound - abs(s0q[c]) + abs(va) * r_abs[a_]
                                    + abs(vb) * r_abs[b_] + abs(vc) * r_abs[c])
                 if q == 0:
-                    solvable[k] = (guard * we[c] * sch > SOLVABLE_TOL) and not singular_rows
-    count = 0
+                    terms[8, k] = 0.0 if singular_rows else guard * we[c] * sch
     for r in range(n_c):
         c = b_ + 1 + r
         k = mi + r
@@ -428,13 +468,12 @@ def _triples(a_, b_, n, ctx, ws, inv_w, h_diag, in_small, small_rows, small_n, c
             ex[0], ex[1], ex[2] = a_, b_, c
             n_elim = _dropped_columns(ex, 3, small_rows, small_n, elim)
             if n_elim > 0:
-                solvable[k] = (n - 3 >= columns - n_elim
-                               and _general_mode(ex, 3, elim, n_elim, ctx, ws, out))
-                if solvable[k]:
-                    for t in range(8):
+                terms[8, k] = 0.0
+                if n - 3 >= columns - n_elim and _general_mode(ex, 3, elim, n_elim, ctx, ws,
+                                                               out) > 0.0:
+                    for t in range(9):
                         terms[t, k] = out[t]
-        count += solvable[k]
-    return mi + n_c, count
+    return mi + n_c
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -456,29 +495,96 @@ def _exact_sabs(ex, k, elim, n_elim, rhs, n, we, h, u, s0, q):  # pragma: no cov
     return total
 
 
+@numba.njit(cache=True, nogil=True)
+def _lone_rows(ge, we, n):  # pragma: no cover (compiled)
+    """(rows kept [n_r], 1/w of the rows set aside): a row set aside is the only row of its
+    clock column with no other clock entry, so that its own clock absorbs it. The solution
+    without it and its column is the solution with both (position and every other clock), its
+    S0 entries are zero, and a mode that also excludes it is the same solution: its
+    determinant ratio is that mode's times 1/w (module docstring)."""
+    m = ge.shape[1]
+    lone = np.zeros(n, np.bool_)
+    for c in range(3, m):
+        cnt, row = 0, -1
+        for j in range(n):
+            if ge[j, c] != 0.0:
+                cnt += 1
+                row = j
+        if cnt == 1:
+            others = 0
+            for c2 in range(3, m):
+                if c2 != c and ge[row, c2] != 0.0:
+                    others += 1
+            if others == 0:
+                lone[row] = True
+    n_lone = 0
+    for j in range(n):
+        n_lone += lone[j]
+    keep = np.empty(n - n_lone, np.int64)
+    inv_w = np.empty(n_lone)
+    i, t = 0, 0
+    for j in range(n):
+        if lone[j]:
+            inv_w[t] = 1.0 / we[j]
+            t += 1
+        else:
+            keep[i] = j
+            i += 1
+    return keep, inv_w
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _copies(ratio, k, n_all, lone_inv_w, max_faults, min_lone, sub):  # pragma: no cover
+    """How many modes a reduced mode of k exclusions and determinant ratio ``ratio`` stands for:
+    itself and itself with each set of ≥ ``min_lone`` set-aside rows, within ``max_faults``,
+    leaving ≥ 4 measurements and solvable (ratio · Π 1/w > SOLVABLE_TOL); ``sub`` scratch."""
+    n_lone = len(lone_inv_w)
+    if n_lone == 0 or not ratio > 0.0:
+        return 1 if min_lone == 0 and ratio > SOLVABLE_TOL else 0
+    count = 0
+    for size in range(min_lone, min(max_faults - k, n_lone) + 1):
+        if n_all - k - size < 4:
+            break
+        for t in range(size):
+            sub[t] = t
+        more = True
+        while more:
+            r = ratio
+            for t in range(size):
+                r *= lone_inv_w[sub[t]]
+            if r > SOLVABLE_TOL:
+                count += 1
+            more = size > 0 and _next_combination(sub, size, n_lone)
+    return count
+
+
 @numba.njit(cache=True, nogil=True, parallel=True)
 def _mhss_kernel(g, w, bias, n_valid, max_faults, b_int, kmd0_tab, kmdi_tab, kfa_tab,
                  out_pl, out_fault, out_count, out_ok, out_excl,
                  out_ratio):  # pragma: no cover (compiled)
     for e in numba.prange(g.shape[0]):
-        n = n_valid[e]
+        n_all = n_valid[e]
         out_pl[e, 0], out_pl[e, 1] = np.inf, np.inf
         out_fault[e], out_count[e], out_ok[e], out_ratio[e] = False, 0, False, 0.0
         out_excl[e, 0], out_excl[e, 1], out_excl[e, 2] = -1, -1, -1
-        if n < 5:
+        if n_all < 5:
             continue
-        ge, we, be = g[e], w[e], bias[e]
+        # a lone satellite of its constellation: its own clock absorbs it; set aside
+        keep, lone_inv_w = _lone_rows(g[e], w[e], n_all)
+        n = len(keep)
+        ge, we, be = g[e][keep], w[e][keep], bias[e][keep]
         (ok, p0, u, h, wb, y, r_abs, yc, rc_abs, s0, a0, small_rows, small_n, in_small,
          columns) = _epoch_setup(ge, we, be, n, max_faults)
         if not ok:
             continue
         out_ok[e] = True
-        # pass 1: every mode's σᵢ², σ_ss², test statistic and bound on Σ|Sᵢ|
+        # pass 1: every mode's σᵢ², σ_ss², test statistic, bound on Σ|Sᵢ| and det ratio (of
+        # the set-aside rows: the modes also excluding some are the same solution)
         n_modes = 0
-        for k in range(1, max_faults + 1):
-            if n - k >= 4:
+        for k in range(1, min(max_faults, n) + 1):
+            if n_all - k >= 4:
                 n_modes += _binom(n, k)
-        terms = np.empty((8, n_modes))  # σᵢ² (E, N), σ_ss² (E, N), Δ (E, N), bound (E, N)
+        terms = np.zeros((9, n_modes))
         solvable = np.zeros(n_modes, np.bool_)
         excl = np.full((3, n_modes), -1, np.int64)
         ex = np.full(3, -1, np.int64)
@@ -486,7 +592,7 @@ def _mhss_kernel(g, w, bias, n_valid, max_faults, b_int, kmd0_tab, kmdi_tab, kfa
         a = np.zeros((6, 6))
         rhs = np.zeros((6, 2))
         yv = np.zeros(6)
-        out = np.empty(8)
+        out = np.empty(9)
         ctx = (we, be, h, u, p0, y, yc, wb, r_abs, rc_abs, s0, a0)
         ws = (a, rhs, yv)
         inv_w = 1.0 / we[:n]
@@ -495,37 +601,47 @@ def _mhss_kernel(g, w, bias, n_valid, max_faults, b_int, kmd0_tab, kmdi_tab, kfa
             h_diag[j] = h[j, j]
 
         mi = 0
-        count = 0
-        for k in range(1, min(max_faults, 2) + 1):
-            if n - k < 4:
-                continue
-            for t in range(3):
-                ex[t] = t if t < k else -1
+        if max_faults >= 1 and n_all - 1 >= 4:  # single exclusions, by the general path
+            ex[0], ex[1], ex[2] = 0, -1, -1
             more = True
             while more:
-                for t in range(3):
-                    excl[t, mi] = ex[t]
-                n_elim = _dropped_columns(ex, k, small_rows, small_n, elim)
-                # fewer rows left than unknowns: singular
-                if n - k >= columns - n_elim and _general_mode(ex, k, elim, n_elim, ctx, ws, out):
-                    solvable[mi] = True
-                    count += 1
-                    for r in range(8):
+                excl[0, mi], excl[1, mi], excl[2, mi] = ex[0], -1, -1
+                n_elim = _dropped_columns(ex, 1, small_rows, small_n, elim)
+                if n - 1 >= columns - n_elim and _general_mode(ex, 1, elim, n_elim, ctx, ws,
+                                                               out) > 0.0:
+                    for r in range(9):
                         terms[r, mi] = out[r]
                 mi += 1
-                more = _next_combination(ex, k, n)
-        if max_faults >= 3 and n - 3 >= 4:
-            for a_ in range(n):
-                for b_ in range(a_ + 1, n):
-                    mi, c3 = _triples(a_, b_, n, ctx, ws, inv_w, h_diag, in_small,
-                                      small_rows, small_n, columns, mi, terms, solvable, excl,
-                                      ex, elim, out)
-                    count += c3
+                more = _next_combination(ex, 1, n)
+        pairs = max_faults >= 2 and n_all - 2 >= 4 and n >= 2
+        triples = max_faults >= 3 and n_all - 3 >= 4 and n >= 3
+        pair_mi = mi  # pairs in lexicographic order, then the triples
+        if pairs:
+            mi += _binom(n, 2)
+        for a_ in range(n if pairs else 0):
+            for b_ in range(a_ + 1, n):
+                _pair(a_, b_, n, ctx, ws, inv_w, in_small, small_rows, small_n, columns,
+                      pair_mi, terms, excl, ex, elim, out)
+                pair_mi += 1
+                if triples:
+                    mi = _triples(a_, b_, n, ctx, ws, inv_w, h_diag, in_small, small_rows,
+                                  small_n, columns, mi, terms, excl, ex, elim, out)
+        count = 0
+        for i in range(n_modes):
+            k = 3 if excl[2, i] >= 0 else (2 if excl[1, i] >= 0 else 1)
+            copies = _copies(terms[8, i], k, n_all, lone_inv_w, max_faults, 0, ex)
+            solvable[i] = copies > 0
+            count += copies
+        # the modes of set-aside rows alone: the all-in-view solution, no separation
+        alone = _copies(1.0, 0, n_all, lone_inv_w, max_faults, 1, ex)
+        count += alone
         out_count[e] = count
         k_md0, k_mdi, k_fa = kmd0_tab[count], kmdi_tab[count], kfa_tab[count]
         best = np.empty(2)
         for q in range(2):
             best[q] = k_md0 * np.sqrt(p0[q, q]) + a0[q] * b_int
+            if alone > 0:  # Sᵢ = S0, σ_ss = 0: K_MDi σ0 + Σ|S0| b_int
+                best[q] = max(best[q], k_mdi * np.sqrt(p0[q, q]) + a0[q] * b_int)
         # fault test (squared: no root), each mode's PL less Σ|Sᵢ| b_int into terms[:, 0:2],
         # and per axis the mode whose bound is largest, to compute exactly first
         first = np.full(2, -1, np.int64)
@@ -553,7 +669,7 @@ def _mhss_kernel(g, w, bias, n_valid, max_faults, b_int, kmd0_tab, kmdi_tab, kfa
         if best_mode >= 0:
             out_ratio[e] = np.sqrt(best_num / best_den) / k_fa
             for t in range(3):
-                out_excl[e, t] = excl[t, best_mode]
+                out_excl[e, t] = keep[excl[t, best_mode]] if excl[t, best_mode] >= 0 else -1
         # pass 2: Σ|Sᵢ| exactly where the bound could beat the best PL so far
         for sweep in range(3):
             for i in range(n_modes):
