@@ -271,27 +271,35 @@ def plot_map(footprints: list, paths_xy: dict, hpl_of_path: dict, bs_xy: np.ndar
     return drawn
 
 
-def integrity_statistics(hpl_m: np.ndarray, fault: np.ndarray, available: np.ndarray) -> dict:
+def integrity_statistics(hpl_m: np.ndarray, fault: np.ndarray, available: np.ndarray,
+                         fault_shares: dict | None = None) -> dict:
     """Per road node over the window: the city-wide integrity map.
 
     Parameters
     ----------
     hpl_m, fault, available : ndarray [N, T]
         The integrity artifact.
+    fault_shares : dict, optional
+        Kind letter → share [N] of the node's faulty epochs whose detection rests on it
+        (:func:`stages.mhss.fault_kind_shares` along the epochs).
 
     Returns
     -------
     dict of ndarray [N]
         ``hpl_median_m`` and ``hpl_max_m`` over the node's available epochs (NaN: none),
-        ``faulty_fraction`` and ``unavailable_fraction`` of all its epochs.
+        ``faulty_fraction`` and ``unavailable_fraction`` of all its epochs, and per kind
+        ``faulty_nlos_<system>_share`` / ``faulty_lte_share``.
     """
     h = np.where(available, hpl_m, np.nan)
     none = ~available.any(axis=1)
     h[none] = 0.0  # placeholder so that the reductions stay quiet; reset below
     med, worst = np.nanmedian(h, axis=1), np.nanmax(h, axis=1)
     med[none] = worst[none] = np.nan
+    shares = {("faulty_lte_share" if k == "L" else f"faulty_nlos_{k}_share"): v
+              for k, v in (fault_shares or {}).items()}
     return {"hpl_median_m": med, "hpl_max_m": worst,
-            "faulty_fraction": fault.mean(axis=1), "unavailable_fraction": 1 - available.mean(1)}
+            "faulty_fraction": fault.mean(axis=1), "unavailable_fraction": 1 - available.mean(1),
+            **shares}
 
 
 def integrity_map_geojson(lonlat_deg: np.ndarray, stats: dict, path: Path) -> None:

@@ -130,10 +130,8 @@ def summary(out: IntegrityArtifact) -> dict:
                       for k in ("los", "nlos", "dropped")}
                   for i, s in enumerate(out.systems)}
     faulty = out.fault
-    attribution = {name: (float(((out.fault_kinds[faulty] & bit) > 0).mean())
-                          if faulty.any() else 0.0)
-                   for name, bit in mhss_mod.KIND_BITS.items()
-                   if name == mhss_mod.LTE_KIND or name in out.systems}
+    attribution = {k: float(v) for k, v in mhss_mod.fault_kind_shares(
+        faulty, out.fault_kinds, out.systems).items()}
     return {"available_fraction": float(out.available.mean()),
             "fault_fraction": float(faulty.mean()),
             "hpl_median_m": float(np.median(hpl)) if hpl.size else None,

@@ -11,6 +11,7 @@ import numpy as np
 
 from pipeline.steps.base import Context, Step, step_sources
 from stages import atlas as atlas_mod
+from stages import mhss as mhss_mod
 from stages import report as report_mod
 from stages.trip import NodeProfile
 
@@ -58,10 +59,11 @@ def _figures(ctx: Context, route: dict, paths: list[dict]) -> tuple[dict, dict]:
                         {k: v[1] for k, v in profiles.items()}, lte.bs_enu_m[:, :2],
                         cfg.route.hal_m, out / "map.png", _extent(rn), lte.bs_ids)
     sky, start = ctx.upstream("sky"), route["start"]["node_id"]
+    systems = ", ".join(dict.fromkeys(sky.systems))
     atlas_mod.plot_node_sky(ctx.upstream("atlas"), start, out / "sky.png",
                             (sky.ids, sky.az_deg, sky.el_deg),
                             f"sky at the start node {start}, {cfg.trip.departure_utc} + "
-                            f"{cfg.trip.window_s:.0f} s (tracks: GPS satellites)")
+                            f"{cfg.trip.window_s:.0f} s (tracks: {systems} satellites)")
     return profiles, xy
 
 
@@ -82,7 +84,9 @@ def _integrity_map(ctx: Context) -> None:
     import geopandas as gpd
 
     rn, integ, out = ctx.upstream("nodes"), ctx.upstream("integrity"), ctx.out_dir
-    stats = report_mod.integrity_statistics(integ.hpl_m, integ.fault, integ.available)
+    stats = report_mod.integrity_statistics(
+        integ.hpl_m, integ.fault, integ.available,
+        mhss_mod.fault_kind_shares(integ.fault, integ.fault_kinds, integ.systems, axis=1))
     lonlat = rn.nodes[["lon_deg", "lat_deg"]].to_numpy()
     report_mod.integrity_map_geojson(lonlat, stats, out / "integrity_map.geojson")
     gpd.GeoDataFrame({"node_id": np.arange(len(lonlat)), **stats},
@@ -91,6 +95,17 @@ def _integrity_map(ctx: Context) -> None:
     report_mod.plot_integrity_map(list(ctx.upstream("city").buildings.geometry),
                                   rn.nodes[["e_m", "n_m"]].to_numpy(), stats,
                                   ctx.cfg.route.hal_m, _extent(rn), out / "integrity_map.png")
+
+
+def _receiver_line(ctx: Context) -> str:
+    """The receiver and what its faulty node-epochs' detections rest on."""
+    g, integ = ctx.cfg.gnss, ctx.upstream("integrity")
+    shares = mhss_mod.fault_kind_shares(integ.fault, integ.fault_kinds, integ.systems)
+    rests = ", ".join(f"{'LTE multipath' if k == mhss_mod.LTE_KIND else f'NLOS {k}'} "
+                      f"{float(v):.0%}" for k, v in shares.items())
+    return (f"receiver: {' + '.join(g.constellations)} + LTE, {g.clock.replace('_', ' ')} "
+            f"clock, {g.reception} reception; {float(integ.fault.mean()):.0%} of node-epochs "
+            f"faulty, their detections resting on {rests} (a detection may rest on several)")
 
 
 def build(ctx: Context) -> dict:
@@ -116,7 +131,8 @@ def build(ctx: Context) -> dict:
              f"constraints: fault ratio ≤ {cfg.route.fault_max:g}, HPL ≤ {cfg.route.hal_m:g} m "
              f"at every node, length ≤ {route['constraints']['max_distance_m']:.0f} m",
              "HPL statistics are over available node-epochs (an unavailable node has no "
-             "position solution: HPL +inf)"]
+             "position solution: HPL +inf)",
+             _receiver_line(ctx)]
     lte = ctx.upstream("lte")
     report_mod.html_report(f"integroute — {cfg.scenario.name}", lines, rows,
                            list(ctx.upstream("city").buildings.geometry), xy, profiles,
@@ -170,7 +186,8 @@ def present(runner) -> None:
 
 
 STEP = Step("report", ("route", "city", "nodes", "integrity", "lte", "sky", "atlas"),
-            ("route", "trip", "scenario"), step_sources(__name__, "report"), build,
+            ("route", "trip", "scenario", "gnss"), step_sources(__name__, "report", "mhss"),
+            build,
             lambda d: d, present=present,
             files=FILES,
             describe=lambda s: f"{s['paths']} paths; {s['verdict']}")

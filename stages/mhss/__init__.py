@@ -26,6 +26,7 @@ from stages.mhss.measurements import (
     build_measurements,
     clock_columns,
     event_systems,
+    fault_kind_shares,
     fault_kinds,
     geometry_rows,
 )
@@ -44,6 +45,6 @@ __all__ = [
     "AddErrorModel", "IntegrityParams",
     "LteRanging", "MHSSResult", "Measurements", "SatelliteSky", "araim_add_pl",
     "araim_baseline_pl", "build_measurements", "clock_columns", "event_systems",
-    "fault_kinds", "fault_modes",
+    "fault_kind_shares", "fault_kinds", "fault_modes",
     "geometry_rows", "k_tables", "mode_count_bound", "solve",
 ]

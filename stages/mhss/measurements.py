@@ -222,3 +222,31 @@ def fault_kinds(result, kinds, bias_m: np.ndarray) -> np.ndarray:
     use = np.where(biased.any(-1, keepdims=True), biased, present)
     mask = np.bitwise_or.reduce(np.where(use, bits[safe], 0).astype(np.uint8), axis=-1)
     return np.where(result.fault, mask, 0).astype(np.uint8)
+
+
+def fault_kind_shares(fault: np.ndarray, kinds_mask: np.ndarray, systems, axis=None) -> dict:
+    """Of the faulty epochs, the share whose detection rests on each kind of signal.
+
+    Parameters
+    ----------
+    fault : ndarray of bool [...]
+        Faulty epochs.
+    kinds_mask : ndarray of uint8 [...]
+        :func:`fault_kinds` masks.
+    systems : iterable of str
+        The constellations present (their kinds are reported, and LTE's).
+    axis : int, optional
+        Reduce along this axis only (per road node: 1); default over everything.
+
+    Returns
+    -------
+    dict
+        Kind letter ("G", …, "L") → share (a detection may rest on several kinds; 0 where no
+        epoch is faulty).
+    """
+    n = fault.sum(axis=axis)
+    out = {}
+    for kind in (*[s for s in SYSTEM_ORDER if s in set(systems)], LTE_KIND):
+        hit = (fault & ((kinds_mask & KIND_BITS[kind]) > 0)).sum(axis=axis)
+        out[kind] = np.where(n > 0, hit / np.maximum(n, 1), 0.0)
+    return out
