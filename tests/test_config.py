@@ -81,3 +81,26 @@ def test_durations_by_unit():
     for bad in ("2 hours", "h", "1h30", "-5min", ""):
         with pytest.raises(ValueError, match="is not a duration"):
             duration_s(bad)
+
+
+def test_the_receiver_section_and_its_former_name(tmp_path):
+    """[gnss] holds the receiver; [gps], its former name, is read as it (and --set gps.… too);
+    both at once is an error naming them; the seed's receiver is the default."""
+    cfg = load_config(_write(tmp_path, ""))
+    assert cfg.gnss.constellations == ("G",) and cfg.gnss.clock == "per_constellation"
+    old = load_config(_write(tmp_path, "[gps]\nsigma_ura_m = 2.0\n"), ["gps.el_mask_deg=10"])
+    assert old.gnss.sigma_ura_m == 2.0 and old.gnss.el_mask_deg == 10.0
+    with pytest.raises(ConfigError, match=r"\[gps\] and \[gnss\] are the same section"):
+        load_config(_write(tmp_path, "[gps]\nsigma_ura_m = 2.0\n[gnss]\nclock = 'common'\n"))
+    with pytest.raises(ConfigError, match=r"s\.toml: gps\.reception: 'magic' is not one of"):
+        load_config(_write(tmp_path, "[gps]\nreception = 'magic'\n"))
+    multi = load_config(HELSINKI, ['gnss.constellations=["G", "E", "C", "R", "J"]',
+                                   "gnss.clock=common"])
+    assert multi.gnss.constellations == ("G", "E", "C", "R", "J")
+    assert multi.gnss.clock == "common"
+
+
+@pytest.mark.parametrize("value", ['["G", "X"]', "[]", '["G", "G"]', "5"])
+def test_constellations_must_be_distinct_known_letters(tmp_path, value):
+    with pytest.raises(ConfigError, match=r"gnss\.constellations: "):
+        load_config(_write(tmp_path, f"[gnss]\nconstellations = {value}\n"))

@@ -131,3 +131,51 @@ def test_antenna_pattern_and_range_sigma_by_hand():
     dll_m = dll_chips * 299792458.0 / 1.023e6
     assert sigma_tracked_m(el, cn0, 1.5) == pytest.approx(
         np.sqrt(1.5 ** 2 + tropo ** 2 + mp ** 2 + dll_m ** 2), rel=1e-9)
+
+
+def test_reflection_losses_serve_every_gnss_carrier():
+    """The atlas holds concrete's losses at L1; ITU-R P.2040 concrete moves by under 0.001 dB
+    from 1561.098 MHz (B1I) to 1605.375 MHz (GLONASS channel +6) at every incidence: far
+    below the atlas's 0.05 dB storage step, so one atlas serves every signal."""
+    from stages.materials import circular_losses_db, reflection_loss_db
+    from stages.reception import SIGNALS
+    from stages.sky import l1of_carrier_hz
+
+    cos_i = np.linspace(0.0, 1.0, 2001)
+    l1 = np.array([reflection_loss_db(cos_i, F_L1_HZ), *circular_losses_db(cos_i, F_L1_HZ)])
+    carriers = [s.carrier_hz for s in SIGNALS.values()] + list(l1of_carrier_hz([-7, 6]))
+    for f in carriers:
+        other = np.array([reflection_loss_db(cos_i, f), *circular_losses_db(cos_i, f)])
+        finite = np.isfinite(l1) & np.isfinite(other) & (l1 < 50)  # the stored range
+        assert np.abs(other - l1)[finite].max() < 1e-3, f
+
+
+def test_every_constellation_s_signal_by_hand():
+    """Zenith LOS C/N0 from each ICD power (+3 dBic, −174 dBm/Hz + 2 dB NF), the DLL noise in
+    metres of each chip, BOC(1,1) a third of the variance, σ_URA with its source."""
+    from stages.reception import SIGNALS, gnss_signals
+
+    rx = GnssReceiver()
+    expected_dbw = {"G": -158.5, "E": -157.0, "C": -163.0, "R": -161.0, "J": -158.5}
+    chip_rate = {"G": 1.023e6, "E": 1.023e6, "C": 2.046e6, "R": 0.511e6, "J": 1.023e6}
+    assert {k: s.rx_power_dbw for k, s in SIGNALS.items()} == expected_dbw
+    assert {k: s.chip_rate_hz for k, s in SIGNALS.items()} == chip_rate
+    assert [k for k, s in SIGNALS.items() if s.boc11] == ["E"]
+    letters = np.array(list(expected_dbw))
+    ones = np.ones((1, 1, 5), bool)
+    sig = gnss_signals(ones, np.full((1, 1, 5), np.nan), np.zeros((1, 1, 5)),
+                       np.full((1, 1, 5), np.inf), np.full((1, 5), 90.0), np.ones((1, 5), bool),
+                       letters, rx)
+    for j, k in enumerate(letters):
+        cn0 = expected_dbw[k] + 30.0 + 3.0 - (-174.0 + 2.0)
+        assert sig.cn0_dbhz[0, 0, j] == pytest.approx(cn0, abs=1e-9)
+        c = 10 ** (cn0 / 10)
+        d = rx.dll_spacing_chips
+        chips = np.sqrt(rx.dll_bandwidth_hz * d / (2 * c)
+                        * (1 + 2 / (rx.integration_s * c * (2 - d))))
+        dll_m = 299792458.0 / chip_rate[k] * chips / (np.sqrt(3) if k == "E" else 1.0)
+        ura = SIGNALS[k].sigma_ura_m if k != "G" else rx.sigma_ura_m
+        rest_sq = sigma_gps_m(90.0, ura) ** 2 - (0.15 + 0.43 * np.exp(-90 / 6.9)) ** 2
+        assert sig.sigma_m[0, 0, j] == pytest.approx(np.sqrt(rest_sq + dll_m**2), rel=1e-9)
+    assert SIGNALS["R"].sigma_ura_m == 2.0 and rx.signal("G").rx_power_dbw == rx.rx_power_dbw
+    assert GnssReceiver(rx_power_dbw=-160.0).signal("G").rx_power_dbw == -160.0
