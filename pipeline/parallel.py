@@ -115,6 +115,8 @@ def run_resumable_chunks(out_dir: Path, name: str, n_items: int, chunk: int, fn,
     Returns (chunks run, chunks found done, results of every chunk, in chunk order)."""
     done_dir = out_dir / f"{name}.done"
     done_dir.mkdir(exist_ok=True)
+    for stale in out_dir.rglob("*.partial"):  # a chunk file a killed build was writing (zarr
+        stale.unlink()  # writes to <name>.<uuid>.partial, then renames): its chunk runs again
     spans = [(i0, min(i0 + chunk, n_items)) for i0 in range(0, n_items, chunk)]
     todo = [(i0, i1) for i0, i1 in spans if not (done_dir / f"{i0:09d}").exists()]
     map_chunks(_run_marked, [(fn, i0, i1, str(done_dir), *args) for i0, i1 in todo],

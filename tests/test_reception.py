@@ -147,7 +147,7 @@ def test_reflection_losses_serve_every_gnss_carrier():
     for f in carriers:
         other = np.array([reflection_loss_db(cos_i, f), *circular_losses_db(cos_i, f)])
         finite = np.isfinite(l1) & np.isfinite(other) & (l1 < 50)  # the stored range
-        assert np.abs(other - l1)[finite].max() < 1e-3, f
+        assert np.abs(np.where(finite, other - l1, 0.0)).max() < 1e-3, f
 
 
 def test_every_constellation_s_signal_by_hand():

@@ -263,6 +263,18 @@ def _dropped_columns(ex, k, small_rows, small_n, elim):  # pragma: no cover (com
     return n_elim
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _projections(mat, we, wb, n, proj, abs_sum):  # pragma: no cover (compiled)
+    """Per row x of ``mat``: Σ_j mat_xj w_j Δρ_j into ``proj``, Σ_j |w_j mat_xj| into
+    ``abs_sum``."""
+    for i in range(mat.shape[0]):
+        acc, tot = 0.0, 0.0
+        for j in range(n):
+            acc += mat[i, j] * wb[j]
+            tot += abs(we[j] * mat[i, j])
+        proj[i], abs_sum[i] = acc, tot
+
+
 @numba.njit(cache=True, nogil=True)
 def _epoch_setup(ge, we, be, n, max_faults):  # pragma: no cover (compiled)
     """Per-epoch quantities of the Woodbury form (module docstring): P0, U = P0Gᵀ, H = GP0Gᵀ,
@@ -318,18 +330,8 @@ def _epoch_setup(ge, we, be, n, max_faults):  # pragma: no cover (compiled)
             h[j, i] = acc
     for j in range(n):
         wb[j] = we[j] * be[j]
-    for i in range(n):
-        acc, tot = 0.0, 0.0
-        for j in range(n):
-            acc += h[i, j] * wb[j]
-            tot += abs(we[j] * h[i, j])
-        y[i], r_abs[i] = acc, tot
-    for c in range(m):
-        acc, tot = 0.0, 0.0
-        for j in range(n):
-            acc += u[c, j] * wb[j]
-            tot += abs(we[j] * u[c, j])
-        yc[c], rc_abs[c] = acc, tot
+    _projections(h, we, wb, n, y, r_abs)  # per measurement row of H
+    _projections(u, we, wb, n, yc, rc_abs)  # per clock row of U (the pseudo-rows)
     for q in range(2):
         for j in range(n):
             s0[q, j] = we[j] * u[q, j]

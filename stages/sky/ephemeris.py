@@ -264,21 +264,27 @@ def counted(reasons: dict) -> dict:
     return {k: len(v) for k, v in reasons.items()}
 
 
-def kepler_ephemeris(source, rows: list[dict], dropped: dict, skipped_systems: dict,
-                     constellations: dict) -> KeplerEphemeris:
-    """A :class:`KeplerEphemeris` of parsed rows (keys ``sat``, ``toe_gps_s``, ``fit_s``,
-    ``healthy``, ``elements``), each with its system's constants (``constellations``: letter
-    → :class:`stages.sky.constellations.Constellation`)."""
+def record_columns(source, rows: list[dict], dropped: dict, skipped_systems: dict) -> dict:
+    """The :class:`RecordEphemeris` fields of parsed rows (keys ``sat``, ``toe_gps_s``,
+    ``fit_s``, ``healthy``), as keyword arguments."""
     ids = sorted({r["sat"] for r in rows})
     index = {p: i for i, p in enumerate(ids)}
+    return {"source": str(source), "ids": ids, "skipped": counted(dropped), "dropped": dropped,
+            "skipped_systems": dict(skipped_systems),
+            "prn_index": np.array([index[r["sat"]] for r in rows], dtype=np.int64),
+            "toe_gps_s": np.array([r["toe_gps_s"] for r in rows], dtype=float),
+            "fit_s": np.array([r["fit_s"] for r in rows], dtype=float),
+            "healthy": np.array([r["healthy"] for r in rows], dtype=bool)}
+
+
+def kepler_ephemeris(source, rows: list[dict], dropped: dict, skipped_systems: dict,
+                     constellations: dict) -> KeplerEphemeris:
+    """A :class:`KeplerEphemeris` of parsed rows (:func:`record_columns`' keys and
+    ``elements``), each with its system's constants (``constellations``: letter →
+    :class:`stages.sky.constellations.Constellation`)."""
     system = [constellations[r["sat"][0]] for r in rows]
     return KeplerEphemeris(
-        source=str(source), ids=ids, skipped=counted(dropped), dropped=dropped,
-        skipped_systems=dict(skipped_systems),
-        prn_index=np.array([index[r["sat"]] for r in rows], dtype=np.int64),
-        toe_gps_s=np.array([r["toe_gps_s"] for r in rows], dtype=float),
-        fit_s=np.array([r["fit_s"] for r in rows], dtype=float),
-        healthy=np.array([r["healthy"] for r in rows], dtype=bool),
+        **record_columns(source, rows, dropped, skipped_systems),
         elements=np.array([r["elements"] for r in rows], dtype=float).reshape(-1, 16),
         gm_m3_s2=np.array([c.gm_m3_s2 for c in system], dtype=float),
         omega_e_rad_s=np.array([c.omega_e_rad_s for c in system], dtype=float),

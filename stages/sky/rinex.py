@@ -16,7 +16,13 @@ from pathlib import Path
 import numpy as np
 
 from stages.sky.constellations import CONSTELLATIONS, SKIPPED_SYSTEMS
-from stages.sky.ephemeris import EphemerisError, counted, joined, kepler_ephemeris
+from stages.sky.ephemeris import (
+    EphemerisError,
+    counted,
+    joined,
+    kepler_ephemeris,
+    record_columns,
+)
 from stages.sky.glonass import GlonassEphemeris
 from stages.sky.timescales import (
     BDT_WEEK0_GPS_WEEK,
@@ -252,15 +258,8 @@ def _glonass_row(path, where, sat, rec, vals, t_epoch_utc, version) -> dict | No
 
 
 def _glonass_ephemeris(path, rows, dropped, skipped_systems) -> GlonassEphemeris:
-    ids = sorted({r["sat"] for r in rows})
-    index = {p: i for i, p in enumerate(ids)}
     return GlonassEphemeris(
-        source=str(path), ids=ids, skipped=counted(dropped), dropped=dropped,
-        skipped_systems=dict(skipped_systems),
-        prn_index=np.array([index[r["sat"]] for r in rows], dtype=np.int64),
-        toe_gps_s=np.array([r["toe_gps_s"] for r in rows], dtype=float),
-        fit_s=np.array([r["fit_s"] for r in rows], dtype=float),
-        healthy=np.array([r["healthy"] for r in rows], dtype=bool),
+        **record_columns(path, rows, dropped, skipped_systems),
         state=np.array([r["state"] for r in rows], dtype=float),
         acc_ls=np.array([r["acc"] for r in rows], dtype=float),
         channel=np.array([r["channel"] for r in rows], dtype=np.int64))
