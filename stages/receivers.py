@@ -32,12 +32,19 @@ def _metres(x) -> str:
     return "—" if x is None else f"{x:.1f} m"
 
 
+KIND_ORDER = "GECRJL"  # GPS, Galileo, BeiDou, GLONASS, QZSS, then LTE
+
+
+def _ordered(d: dict) -> list:
+    return sorted(d.items(), key=lambda kv: KIND_ORDER.index(kv[0]))
+
+
 def integrity_lines(s: dict) -> list[str]:
     """The integrity figures of one receiver, one line each."""
     per = ", ".join(f"{k} {v['los']:g}/{v['nlos']:g}/{v['dropped']:g}"
-                    for k, v in s.get("per_system_median", {}).items())
+                    for k, v in _ordered(s.get("per_system_median", {})))
     rests = ", ".join(f"{'LTE multipath' if k == 'L' else f'NLOS {k}'} {v:.0%}"
-                      for k, v in s.get("fault_attribution", {}).items())
+                      for k, v in _ordered(s.get("fault_attribution", {})))
     return [f"HPL median {_metres(s.get('hpl_median_m'))}, p95 {_metres(s.get('hpl_p95_m'))}; "
             f"available {s['available_fraction']:.1%}, faulty {s['fault_fraction']:.1%}",
             f"measurements per node-epoch (median): {s.get('median_n_gnss', 0):g} GNSS + "

@@ -189,10 +189,11 @@ def _metres(x) -> str:
 def describe(s: dict) -> str:
     """The summary line: availability, faulty share and HPL; the measurements per node-epoch
     (medians), per constellation LOS / NLOS tracked / NLOS dropped; what detections rest on."""
-    per = ", ".join(f"{k} {v['los']:g}/{v['nlos']:g}/{v['dropped']:g}"
-                    for k, v in s["per_system_median"].items())
-    rests = ", ".join(f"{'LTE' if k == mhss_mod.LTE_KIND else f'NLOS {k}'} {v:.0%}"
-                      for k, v in s["fault_attribution"].items())
+    per = ", ".join(f"{k} {v['los']:g}/{v['nlos']:g}/{v['dropped']:g}" for k, v in sorted(
+        s["per_system_median"].items(), key=lambda kv: mhss_mod.SYSTEM_ORDER.index(kv[0])))
+    order = mhss_mod.SYSTEM_ORDER + mhss_mod.LTE_KIND
+    rests = ", ".join(f"{'LTE' if k == mhss_mod.LTE_KIND else f'NLOS {k}'} {v:.0%}" for k, v in
+                      sorted(s["fault_attribution"].items(), key=lambda kv: order.index(kv[0])))
     return (f"{s['node_epochs']:,} node-epochs ({s['node_epochs_per_s']:,}/s), available "
             f"{s['available_fraction']:.1%}, faulty {s['fault_fraction']:.1%}, HPL median "
             f"{_metres(s['hpl_median_m'])}, p95 {_metres(s['hpl_p95_m'])} (of available "

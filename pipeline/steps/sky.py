@@ -72,8 +72,9 @@ def build(ctx: Context) -> dict:
 
 def describe(s: dict) -> str:
     """The summary line, with the records dropped and the satellites without an orbit."""
+    systems = sorted(s.get("per_system", {}).items(), key=lambda kv: sky_mod.SYSTEMS.index(kv[0]))
     per = ", ".join(f"{k} {v['satellites']} ({v['usable_min']}–{v['usable_max']} up)"
-                    for k, v in s.get("per_system", {}).items())
+                    for k, v in systems)
     line = (f"{s['satellites']} satellites × {s['epochs']} epochs, "
             f"{s['usable_min']}–{s['usable_max']} above the mask ({per})")
     if s.get("skipped_by_system"):
