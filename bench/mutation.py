@@ -552,16 +552,16 @@ EQUIVALENT_IN = {
          "any() of a float 0/1 array is the same boolean array; tnear's default is 0")],
     "gps_minus_utc_s": [(re.compile(r"np\.clip\(i, None, None\)"),
                          "a negative index (before the first leap second) is masked by i ≥ 0")],
-    "KeplerEphemeris.select_records": [(re.compile(r"^\+\s+break$", re.M),
+    "RecordEphemeris.select_records": [(re.compile(r"^\+\s+break$", re.M),
                                         "every satellite id has at least one record (the ids "
                                         "are made from the records): the branch never runs")],
-    "_parse_rinex_nav": [
+    "parse_rinex_nav": [
         (re.compile(r"lines\[0\]\[20:41\]\.upper\(\)"),
          "column 41 holds the satellite system letter (G, R, E, M …): it cannot complete "
          "'NAV' in a file-type field that lacks it"),
         (re.compile(r"^\+\s+break$", re.M),
          "a truncated record is the file's last: the loop ends either way")],
-    "_parse_tle": [
+    "parse_tle": [
         (re.compile(r'not line\.startswith\("XX2 XX"\)'),
          "a line 2 taken as a name holds no PRN (digits only), and a name line belongs to the "
          "one set after it: the set it would name has no PRN either way"),
@@ -573,7 +573,7 @@ EQUIVALENT_IN = {
         (re.compile(r'86400e9\)\), \)\)'),
          "a unitless timedelta64 added to datetime64[ns] is read in ns"),
     ],
-    "_parse_yuma": [(re.compile(r'values\.get\("id", -2\)'),
+    "parse_yuma": [(re.compile(r'values\.get\("id", -2\)'),
                      "a missing ID reads as −2 or −1: invalid either way")],
     "utc_instant": [(re.compile(r'np\.datetime64\(text, \)'),
                      "numpy keeps the string's own unit (down to ns); every use converts: the "
