@@ -51,27 +51,42 @@ def write(name: str, result: dict) -> Path:
     return path
 
 
-def stage_run(stage: str, tree: Path, cache: Path, fresh: bool, scenario: str,
-              overrides: tuple[str, ...] = ()) -> tuple[float, float]:
-    """One ``python -m pipeline run STAGE`` in the source tree ``tree`` on ``cache`` (the
-    stage's folder removed first when ``fresh``): (stage seconds as the pipeline reports them,
-    peak RSS of the process in GB)."""
-    if fresh:
-        subprocess.run(["rm", "-rf", str(cache / stage)], check=True)
+_RAN = re.compile(r"^(\w+)\s+ran\s+([0-9.]+) s .*?(?:\[peak RSS ([0-9.]+) GB\])?$", re.M)
+
+
+def pipeline_run(target: str, tree: Path, cache: Path, scenario: str,
+                 overrides: tuple[str, ...] = ()) -> dict:
+    """One ``python -m pipeline run TARGET`` in the source tree ``tree`` on ``cache``: per stage
+    that ran its seconds and peak RSS as the pipeline reports them (``stages``), the wall time
+    of the process (``wall_s``) and its own peak RSS (``process_peak_rss_gb``)."""
     sets = [a for o in overrides for a in ("--set", o)]
-    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", stage, "--scenario",
+    t0 = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", target, "--scenario",
                              scenario, "--cache", str(cache), *sets], cwd=tree,
                             env={**os.environ, "PYTHONPATH": str(tree)},
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     out = proc.stdout.read()
     proc.stdout.close()
     _, status, usage = os.wait4(proc.pid, 0)  # this child's own rusage: its peak RSS
+    wall = time.perf_counter() - t0
     if os.waitstatus_to_exitcode(status):
-        raise RuntimeError(f"{stage} stage failed in {tree}:\n{out[-2000:]}")
-    found = re.findall(rf"{stage}\s+ran\s+([0-9.]+) s", out.replace("\r", "\n"))
-    if not found:
-        raise RuntimeError(f"no '{stage} ran … s' line from {tree}:\n{out[-2000:]}")
-    return float(found[-1]), usage.ru_maxrss / 1e6  # KB → GB
+        raise RuntimeError(f"{target} failed in {tree}:\n{out[-2000:]}")
+    stages = {m[0]: {"seconds": float(m[1]), "peak_rss_gb": float(m[2]) if m[2] else None}
+              for m in _RAN.findall(out.replace("\r", "\n"))}
+    return {"stages": stages, "wall_s": round(wall, 1),
+            "process_peak_rss_gb": round(usage.ru_maxrss / 1e6, 3)}  # KB → GB
+
+
+def stage_run(stage: str, tree: Path, cache: Path, fresh: bool, scenario: str,
+              overrides: tuple[str, ...] = ()) -> tuple[float, float]:
+    """One ``python -m pipeline run STAGE`` (the stage's cache folder removed first when
+    ``fresh``): (stage seconds as the pipeline reports them, peak RSS of the process in GB)."""
+    if fresh:
+        subprocess.run(["rm", "-rf", str(cache / stage)], check=True)
+    run = pipeline_run(stage, tree, cache, scenario, overrides)
+    if stage not in run["stages"]:
+        raise RuntimeError(f"no '{stage} ran … s' line from {tree}")
+    return run["stages"][stage]["seconds"], run["process_peak_rss_gb"]
 
 
 class Worktree:
