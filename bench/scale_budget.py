@@ -6,6 +6,9 @@ stages/atlas change (a budget measured on the demo alone once hid a 4.5 × lte s
 scale). Both trees read one scenario: the city written by this tree, the GPS sets of the demo
 TLE set, ``[gps]`` (which this tree reads as ``[gnss]``). Needs the project's git history.
 
+This tree also runs the multi-GNSS receiver (GPS + Galileo + BeiDou + GLONASS + QZSS, the
+whole demo TLE set) on the same city, in its own cache.
+
 ``SCALE_BUDGET_BASELINE`` (default c3c41c4, the commit before issue 34),
 ``SCALE_BUDGET_NODES`` (10000), ``SCALE_BUDGET_ROUNDS`` (1).
 """
@@ -25,6 +28,8 @@ BASELINE = os.environ.get("SCALE_BUDGET_BASELINE", "c3c41c4")
 NODES = int(os.environ.get("SCALE_BUDGET_NODES", "10000"))
 ROUNDS = int(os.environ.get("SCALE_BUDGET_ROUNDS", "1"))
 WARM_UP_NODES = 300  # compiles each tree's Numba kernels before the timed runs
+MULTI_GNSS = (f'gnss.ephemeris="{ROOT / "data/ephemeris/gnss_tle_20201201.txt"}"',
+              'gnss.constellations=["G", "E", "C", "R", "J"]')
 
 
 def _scenario(folder: Path, nodes: int) -> tuple[str, int]:
@@ -47,14 +52,15 @@ def run() -> dict:
         scenario, buildings = _scenario(tmp / "city", NODES)
         warm, _ = _scenario(tmp / "warm", WARM_UP_NODES)
         with Worktree(BASELINE, tmp) as base_tree:
-            trees = {"baseline": base_tree, "this": ROOT}
-            for name, tree in trees.items():
-                pipeline_run("report", tree, tmp / f"warm-{name}", warm)
-            runs = {name: [] for name in trees}
+            cases = {"baseline": (base_tree, ()), "this": (ROOT, ()),
+                     "this_multi_gnss": (ROOT, MULTI_GNSS)}
+            for name, (tree, sets) in cases.items():
+                pipeline_run("report", tree, tmp / f"warm-{name}", warm, sets)
+            runs = {name: [] for name in cases}
             for r in range(ROUNDS):
-                for name, tree in trees.items():
+                for name, (tree, sets) in cases.items():
                     runs[name].append(pipeline_run("report", tree, tmp / f"cache-{name}-{r}",
-                                                   scenario))
+                                                   scenario, sets))
 
     def median(name, stage=None):
         return statistics.median(run["wall_s"] if stage is None else
@@ -68,5 +74,10 @@ def run() -> dict:
             "ratios": {s: round(median("this", s) / median("baseline", s), 3)
                        for s in ("lte", "integrity", "atlas")} |
                       {"total": round(median("this") / median("baseline"), 3)},
+            "multi_gnss_over_baseline": {s: round(median("this_multi_gnss", s)
+                                                  / median("baseline", s), 3)
+                                         for s in ("integrity", "route")} |
+                                        {"total": round(median("this_multi_gnss")
+                                                        / median("baseline"), 3)},
             "note": "each run city → report in a fresh cache and process; the trees alternate "
                     "within a round; Numba kernels compiled beforehand on a 300-node city"}
