@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from pipeline.config import ConfigError, load_config
+from pipeline.config import ConfigError, load_config, settings_reference
 from pipeline.demo import run_demo
 from pipeline.points import PointsError, sky_at_points
 from pipeline.runner import Runner
@@ -18,6 +18,8 @@ from pipeline.steps import STEPS, USER_ERRORS
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="integroute", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
+    sub.add_parser("config", help="every scenario setting, its default and its source "
+                                  "(markdown: docs/configuration.md)")
     for name, help_ in (("run", "run one stage and whatever it needs"),
                         ("demo", "run every stage with the scenario's receiver and a second "
                                  "one (multi-GNSS, or GPS only), and compare their tables"),
@@ -47,6 +49,9 @@ def main(argv: list[str] | None = None) -> int:
     traceback (``--debug`` shows it).
     """
     args = _parser().parse_args(argv)
+    if args.command == "config":
+        print(settings_reference())
+        return 0
     try:
         if args.command == "demo":
             run_demo(args.scenario, args.overrides, args.cache, args.scheduler)

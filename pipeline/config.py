@@ -391,6 +391,35 @@ def _build_section(name: str, values: dict, origin: str, spelled: str = ""):
     return cls(**kwargs)
 
 
+def _shown(value) -> str:
+    return "—" if value in ("", None) else f"`{list(value) if isinstance(value, tuple) else value}`"
+
+
+def settings_reference() -> str:
+    """Every setting of a scenario file as markdown: per section its keys, types, defaults,
+    ranges or choices and sources, from the schema itself (``integroute config``;
+    docs/configuration.md is this text, checked by a test)."""
+    out = ["# Scenario settings", "",
+           "Generated from `pipeline/config.py` by `integroute config` (a test keeps this file "
+           "equal to it). Paths are relative to the scenario file. A former section name is "
+           f"still read: {', '.join(f'`[{a}]` = `[{b}]`' for a, b in ALIASES.items())}.", ""]
+    for name in SECTIONS:
+        cls = _section_class(name)
+        hints = typing.get_type_hints(cls)
+        out += [f"## [{name}]", "", "| key | type | default | range / choices | source, meaning |",
+                "|---|---|---|---|---|"]
+        for f in dataclasses.fields(cls):
+            m = f.metadata
+            hint = (getattr(hints[f.name], "__name__", None) or str(hints[f.name])).replace(
+                " | ", " or ")
+            limits = (", ".join(m["choices"]) if m.get("choices") else
+                      f"{m['lo']} … {m['hi']}" if m.get("lo") is not None else "")
+            doc = m.get("doc", "").replace("|", "/")
+            out.append(f"| `{f.name}` | {hint} | {_shown(f.default)} | {limits} | {doc} |")
+        out.append("")
+    return "\n".join(out)
+
+
 def parse_override(text: str) -> tuple[str, str, object]:
     """``"section.key=value"`` → (section, key, value); the value is read as TOML when it can be."""
     if "=" not in text or "." not in text.split("=", 1)[0]:

@@ -104,3 +104,19 @@ def test_the_receiver_section_and_its_former_name(tmp_path):
 def test_constellations_must_be_distinct_known_letters(tmp_path, value):
     with pytest.raises(ConfigError, match=r"gnss\.constellations: "):
         load_config(_write(tmp_path, f"[gnss]\nconstellations = {value}\n"))
+
+
+def test_the_configuration_reference_is_the_schema():
+    """docs/configuration.md is what `integroute config` prints from the schema: it cannot
+    drift (regenerate: .venv/bin/integroute config > docs/configuration.md)."""
+    import dataclasses
+
+    from pipeline.config import SECTIONS, Config, settings_reference
+
+    text = settings_reference()
+    assert (ROOT / "docs/configuration.md").read_text().rstrip("\n") == text.rstrip("\n")
+    for name in SECTIONS:  # every key of every section, with its default
+        section = dataclasses.fields(Config)[SECTIONS.index(name)].default_factory()
+        for f in dataclasses.fields(section):
+            assert f"| `{f.name}` |" in text.split(f"## [{name}]")[1].split("\n## ")[0]
+    assert "`['G']`" in text and "per_constellation, common" in text

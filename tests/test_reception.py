@@ -179,3 +179,37 @@ def test_every_constellation_s_signal_by_hand():
         assert sig.sigma_m[0, 0, j] == pytest.approx(np.sqrt(rest_sq + dll_m**2), rel=1e-9)
     assert SIGNALS["R"].sigma_ura_m == 2.0 and rx.signal("G").rx_power_dbw == rx.rx_power_dbw
     assert GnssReceiver(rx_power_dbw=-160.0).signal("G").rx_power_dbw == -160.0
+
+
+def _discriminator_variance(pulse: np.ndarray, spacing_chips: float) -> float:
+    """Narrow-correlator code-tracking variance (up to a common factor) of a chip pulse shape
+    [samples per chip]: the early-minus-late noise variance 2(1 − R(d)) over the square of
+    the discriminator's slope at zero, R the normalised autocorrelation of a long random ±1
+    code of that pulse (the next chip's sign is independent: R(k) = Σ p_i p_(i+k) / n)."""
+    n = len(pulse)
+
+    def acf(k):
+        k = abs(k)
+        return float(np.dot(pulse[:n - k], pulse[k:])) / n
+
+    half = int(round(spacing_chips * n / 2))
+
+    def disc(e):  # D(ε) = R(ε − d/2) − R(ε + d/2)
+        return acf(e - half) - acf(e + half)
+
+    slope = (disc(-1) - disc(1)) / 2.0  # per sample, at ε = 0
+    return 2.0 * (1.0 - acf(2 * half)) / slope**2
+
+
+def test_boc11_tracking_variance_is_a_third_of_bpsk_from_the_waveforms():
+    """The BOC(1,1) factor of the DLL σ from first principles: chip pulses sampled 2,000 times
+    per chip, a rectangle (BPSK) and a rectangle times one square-wave period (BOC(1,1)): the
+    narrow-correlator variance ratio at 0.1 chip is 1/3 (the peak is three times as steep)."""
+    from stages.reception import BOC11_DLL_SIGMA_FACTOR
+
+    samples = 2000
+    bpsk = np.ones(samples)
+    boc = np.where(np.arange(samples) < samples // 2, 1.0, -1.0)
+    ratio = _discriminator_variance(boc, 0.1) / _discriminator_variance(bpsk, 0.1)
+    assert ratio == pytest.approx(1.0 / 3.0, rel=1e-2)
+    assert BOC11_DLL_SIGMA_FACTOR**2 == pytest.approx(ratio, rel=1e-2)
