@@ -18,8 +18,6 @@ from pipeline.steps import STEPS, USER_ERRORS
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="integroute", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
-    sub.add_parser("config", help="every scenario setting, its default and its source "
-                                  "(markdown: docs/configuration.md)")
     for name, help_ in (("run", "run one stage and whatever it needs"),
                         ("demo", "run every stage with the scenario's receiver and a second "
                                  "one (multi-GNSS, or GPS only), and compare their tables"),
@@ -39,6 +37,8 @@ def _parser() -> argparse.ArgumentParser:
                        help="address of a dask.distributed scheduler (default: local threads)")
         s.add_argument("--cache", default="cache", help="artifact cache folder")
         s.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub.add_parser("config", help="every scenario setting, its default and its source "
+                                  "(markdown: docs/configuration.md)")
     return p
 
 

@@ -118,7 +118,10 @@ def test_key_follows_input_contents_not_their_path(tmp_path):
 def test_console_script(tmp_path):
     script = Path(sys.executable).with_name("integroute")
     out = subprocess.run([script, "--help"], capture_output=True, text=True, check=True).stdout
-    assert "integroute run STAGE" in out and "{run,demo,sky}" in out
+    assert "integroute run STAGE" in out and "{run,demo,sky,config}" in out
+    settings = subprocess.run([script, "config"], capture_output=True, text=True,
+                              check=True).stdout
+    assert settings.startswith("# Scenario settings") and "## [gnss]" in settings
     bad = subprocess.run([script, "run", "city", "--scenario", str(HELSINKI), "--cache",
                           str(tmp_path / "c"), "--set", "gps.reception=magic"],
                          capture_output=True, text=True, cwd=ROOT)
