@@ -6,6 +6,7 @@ import json
 import os
 import platform
 import re
+import statistics
 import subprocess
 import sys
 import time
@@ -87,6 +88,23 @@ def stage_run(stage: str, tree: Path, cache: Path, fresh: bool, scenario: str,
     if stage not in run["stages"]:
         raise RuntimeError(f"no '{stage} ran … s' line from {tree}")
     return run["stages"][stage]["seconds"], run["process_peak_rss_gb"]
+
+
+def alternating_stage_runs(stage: str, cases: dict, rounds: int, scenario: str) -> dict:
+    """``stage`` of each case (name → (tree, cache, overrides)) run once untimed (its upstream
+    and a warm-up), then ``rounds`` times in alternation, each in a fresh process after its
+    folder is removed. Returns ``seconds`` and ``peak_rss_gb`` per case (lists over the
+    rounds) and ``median_seconds``."""
+    for tree, cache, sets in cases.values():
+        stage_run(stage, tree, cache, False, scenario, sets)
+    runs = {name: [] for name in cases}
+    for _ in range(rounds):
+        for name, (tree, cache, sets) in cases.items():
+            runs[name].append(stage_run(stage, tree, cache, True, scenario, sets))
+    return {"seconds": {name: [s for s, _ in r] for name, r in runs.items()},
+            "peak_rss_gb": {name: [round(m, 3) for _, m in r] for name, r in runs.items()},
+            "median_seconds": {name: statistics.median(s for s, _ in r)
+                               for name, r in runs.items()}}
 
 
 class Worktree:

@@ -7,11 +7,10 @@ Needs the project's git history."""
 from __future__ import annotations
 
 import os
-import statistics
 import tempfile
 from pathlib import Path
 
-from bench.common import Worktree, revision, stage_run
+from bench.common import Worktree, alternating_stage_runs, revision
 
 ROOT = Path(__file__).resolve().parents[1]
 BASELINE = os.environ.get("INTEGRITY_BUDGET_BASELINE", "c3c41c4")  # the last commit before it
@@ -24,20 +23,12 @@ def run() -> dict:
     with tempfile.TemporaryDirectory() as folder:
         tmp = Path(folder)
         with Worktree(BASELINE, tmp) as base_tree:
-            cases = {"baseline_gps": (base_tree, tmp / "cache-baseline", ()),
-                     "this_gps": (ROOT, tmp / "cache-this", ()),
-                     "this_multi_gnss": (ROOT, tmp / "cache-this", MULTI)}
-            for tree, cache, sets in cases.values():  # upstream and a warm-up, not timed
-                stage_run("integrity", tree, cache, False, SCENARIO, sets)
-            runs = {name: [] for name in cases}
-            for _ in range(ROUNDS):
-                for name, (tree, cache, sets) in cases.items():
-                    runs[name].append(stage_run("integrity", tree, cache, True, SCENARIO, sets))
-    median = {name: statistics.median(s for s, _ in r) for name, r in runs.items()}
-    return {"baseline": BASELINE, "this": revision(), "rounds": ROUNDS,
-            "seconds": {name: [s for s, _ in r] for name, r in runs.items()},
-            "peak_rss_gb": {name: [round(m, 3) for _, m in r] for name, r in runs.items()},
-            "median_seconds": median,
+            out = alternating_stage_runs("integrity", {
+                "baseline_gps": (base_tree, tmp / "cache-baseline", ()),
+                "this_gps": (ROOT, tmp / "cache-this", ()),
+                "this_multi_gnss": (ROOT, tmp / "cache-this", MULTI)}, ROUNDS, SCENARIO)
+    median = out["median_seconds"]
+    return {"baseline": BASELINE, "this": revision(), "rounds": ROUNDS, **out,
             "multi_gnss_over_baseline_gps": round(median["this_multi_gnss"]
                                                   / median["baseline_gps"], 2),
             "multi_gnss_over_this_gps": round(median["this_multi_gnss"] / median["this_gps"], 2),

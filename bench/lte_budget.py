@@ -7,11 +7,10 @@ process. Needs the project's git history (a clone, not an export)."""
 from __future__ import annotations
 
 import os
-import statistics
 import tempfile
 from pathlib import Path
 
-from bench.common import Worktree, revision, stage_run
+from bench.common import Worktree, alternating_stage_runs, revision
 
 ROOT = Path(__file__).resolve().parents[1]
 BASELINE = os.environ.get("LTE_BUDGET_BASELINE", "6ee3737")  # the last commit before issue 10
@@ -24,22 +23,14 @@ def run() -> dict:
     with tempfile.TemporaryDirectory() as folder:
         tmp = Path(folder)
         with Worktree(BASELINE, tmp) as base_tree:
-            trees = {"baseline": (base_tree, tmp / "cache-baseline"),
-                     "this": (ROOT, tmp / "cache-this")}
-            for tree, cache in trees.values():  # upstream stages and a warm-up, not timed
-                stage_run("lte", tree, cache, False, SCENARIO)
-            runs = {name: [] for name in trees}
-            for _ in range(ROUNDS):
-                for name, (tree, cache) in trees.items():
-                    runs[name].append(stage_run("lte", tree, cache, True, SCENARIO))
-    median = {name: statistics.median(s for s, _ in r) for name, r in runs.items()}
-    return {"baseline": BASELINE, "this": rev, "rounds": ROUNDS,
-            "seconds": {name: [s for s, _ in r] for name, r in runs.items()},
-            "peak_rss_gb": {name: [round(m, 3) for _, m in r] for name, r in runs.items()},
-            "median_seconds": median,
+            out = alternating_stage_runs("lte", {
+                "baseline": (base_tree, tmp / "cache-baseline", ()),
+                "this": (ROOT, tmp / "cache-this", ())}, ROUNDS, SCENARIO)
+    median, seconds = out["median_seconds"], out["seconds"]
+    return {"baseline": BASELINE, "this": rev, "rounds": ROUNDS, **out,
             "ratio_of_medians": round(median["this"] / median["baseline"], 3),
-            "ratios_per_round": [round(t[0] / b[0], 3)
-                                 for b, t in zip(runs["baseline"], runs["this"], strict=True)],
+            "ratios_per_round": [round(t / b, 3) for b, t in
+                                 zip(seconds["baseline"], seconds["this"], strict=True)],
             "budget": 1.5,
             "note": "alternating rounds on one machine; each stage run in a fresh process after "
                     "its lte folder is removed; the numba caches of both trees warm"}

@@ -9,6 +9,7 @@ scenario's receiver is not, else the seed's GPS-only one.
 from __future__ import annotations
 
 import json
+import os
 import time
 from pathlib import Path
 
@@ -18,9 +19,9 @@ from pipeline.steps import STEPS
 from pipeline.steps.report import publish, report_folder
 from stages import receivers as receivers_mod
 from stages import report as report_mod
-from stages.sky import CONSTELLATIONS
+from stages.sky import CONSTELLATIONS, SYSTEMS
 
-ALL_GNSS = '["G", "E", "C", "R", "J"]'
+ALL_GNSS = json.dumps(list(SYSTEMS))  # gnss.constellations of the multi-GNSS receiver
 SEED = '["G"]'
 
 
@@ -40,12 +41,10 @@ def _run(cfg, cache: str, scheduler: str | None, folder: str) -> tuple[Runner, P
 
 def _entry(runner: Runner, html_path: Path, base: Path) -> receivers_mod.ReceiverRun:
     route = json.loads((runner.reports["route"].path / "route.json").read_text())
-    rel = Path("..") / html_path.parent.name / html_path.name if html_path.parent != base \
-        else Path(html_path.name)
     return receivers_mod.ReceiverRun(
         receiver_label(runner.cfg.gnss.constellations),
         report_mod.table_rows(route["paths"]), report_mod.verdict(route["optimal"]),
-        runner.reports["integrity"].summary, str(rel))
+        runner.reports["integrity"].summary, os.path.relpath(html_path, base))
 
 
 def run_demo(scenario: str, overrides: list[str], cache: str, scheduler: str | None) -> Path:

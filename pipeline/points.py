@@ -137,7 +137,7 @@ def sky_at_points(runner, points_path: Path, out_dir: Path) -> Path:
 
 def _integrity_at(runner, atlas, enu: np.ndarray) -> dict:
     """Per point × epoch integrity arrays [P, T] of the trip window (``times_utc`` [T])."""
-    from pipeline.steps.integrity import gnss_receiver, integrity_params, measure_and_solve
+    from pipeline.steps.integrity import gnss_receiver, integrity_params
     from pipeline.steps.lte import scene_geometry, stations_in_scene, trace_rows
 
     cfg = runner.cfg
@@ -153,10 +153,9 @@ def _integrity_at(runner, atlas, enu: np.ndarray) -> dict:
     else:
         empty = np.zeros((len(enu), 0))
         ranging = mhss_mod.LteRanging(np.zeros((0, 3)), empty.astype(bool), empty, empty)
-    m, r, _ = measure_and_solve(atlas, enu, mhss_mod.SatelliteSky(sky.az_deg, sky.el_deg,
-                                                                   sky.usable, sky.systems),
-                                ranging, gnss_receiver(cfg), integrity_params(cfg),
-                                cfg.gnss.clock)
+    sats = mhss_mod.SatelliteSky(sky.az_deg, sky.el_deg, sky.usable, sky.systems)
+    m, r, _ = mhss_mod.measure_and_solve(atlas, enu, sats, ranging, gnss_receiver(cfg),
+                                         integrity_params(cfg), cfg.gnss.clock)
     above = np.broadcast_to(sky.usable.sum(axis=1), r.hpl_m.shape)
     los, nlos, dropped = m.n_los.sum(-1), m.n_nlos.sum(-1), m.n_dropped.sum(-1)
     return {"times_utc": sky.times_utc, "hpl_m": r.hpl_m, "fault": r.fault,

@@ -11,7 +11,8 @@ import html
 from dataclasses import dataclass
 from pathlib import Path
 
-from stages.report import TABLE_COLUMNS
+from stages.mhss import fault_kinds_text, per_system_text
+from stages.report import TABLE_COLUMNS, markdown_table
 
 
 @dataclass
@@ -32,19 +33,10 @@ def _metres(x) -> str:
     return "—" if x is None else f"{x:.1f} m"
 
 
-KIND_ORDER = "GECRJL"  # GPS, Galileo, BeiDou, GLONASS, QZSS, then LTE
-
-
-def _ordered(d: dict) -> list:
-    return sorted(d.items(), key=lambda kv: KIND_ORDER.index(kv[0]))
-
-
 def integrity_lines(s: dict) -> list[str]:
     """The integrity figures of one receiver, one line each."""
-    per = ", ".join(f"{k} {v['los']:g}/{v['nlos']:g}/{v['dropped']:g}"
-                    for k, v in _ordered(s.get("per_system_median", {})))
-    rests = ", ".join(f"{'LTE multipath' if k == 'L' else f'NLOS {k}'} {v:.0%}"
-                      for k, v in _ordered(s.get("fault_attribution", {})))
+    per = per_system_text(s.get("per_system_median", {}))
+    rests = fault_kinds_text(s.get("fault_attribution", {}))
     return [f"HPL median {_metres(s.get('hpl_median_m'))}, p95 {_metres(s.get('hpl_p95_m'))}; "
             f"available {s['available_fraction']:.1%}, faulty {s['fault_fraction']:.1%}",
             f"measurements per node-epoch (median): {s.get('median_n_gnss', 0):g} GNSS + "
@@ -53,12 +45,6 @@ def integrity_lines(s: dict) -> list[str]:
             f"faulty node-epochs' detections rest on: {rests}",
             f"integrity stage {s.get('seconds', 0):.1f} s "
             f"({s.get('node_epochs_per_s', 0):,} node-epochs/s)"]
-
-
-def _md_table(rows: list[dict]) -> list[str]:
-    return (["| " + " | ".join(TABLE_COLUMNS) + " |", "|" + "|".join("---" for _ in
-                                                               TABLE_COLUMNS) + "|"]
-            + ["| " + " | ".join(str(r[c]) for c in TABLE_COLUMNS) + " |" for r in rows])
 
 
 def write_comparison(title: str, runs: list[ReceiverRun], md_path: Path,
@@ -76,7 +62,7 @@ def write_comparison(title: str, runs: list[ReceiverRun], md_path: Path,
     """
     md = [f"# {title}: receivers compared", ""]
     for r in runs:
-        md += [f"## {r.label}", "", f"**{r.verdict}**", "", *_md_table(r.rows), "",
+        md += [f"## {r.label}", "", f"**{r.verdict}**", "", markdown_table(r.rows), "",
                *(f"- {ln}" for ln in integrity_lines(r.integrity)), "",
                f"Full report: {r.report}", ""]
     text = "\n".join(md)

@@ -101,12 +101,17 @@ def write_table(rows: list[dict], md_path: Path, csv_path: Path) -> str:
         w = csv.DictWriter(fh, fieldnames=TABLE_COLUMNS)
         w.writeheader()
         w.writerows(rows)
+    md = markdown_table(rows) + "\n"
+    md_path.write_text(md)
+    return md
+
+
+def markdown_table(rows: list[dict]) -> str:
+    """Table 2 rows (:func:`table_rows`) as a markdown table."""
     lines = ["| " + " | ".join(TABLE_COLUMNS) + " |",
              "|" + "|".join("---" for _ in TABLE_COLUMNS) + "|"]
     lines += ["| " + " | ".join(str(r[c]) for c in TABLE_COLUMNS) + " |" for r in rows]
-    md = "\n".join(lines) + "\n"
-    md_path.write_text(md)
-    return md
+    return "\n".join(lines)
 
 
 def paths_geojson(paths: list[dict], lonlat_of_path: dict, path: Path) -> None:

@@ -499,3 +499,14 @@ def test_add_ill_conditioned_geometry_is_unavailable_past_the_tolerance():
             assert r["p_nm"] > tail * 1.5, cond
             seen.add("inside")
     assert seen == {"past", "inside"}
+
+
+def test_the_araim_baseline_attributes_no_fault_and_fault_kinds_stay_empty():
+    """The ADD baseline's modes exclude whole constellations: no three-measurement attribution,
+    so its faulty epochs carry no fault kinds (and nothing fails on the way)."""
+    G, s = _good_geometry(10)
+    bias = np.zeros(10)
+    bias[3] = 80.0
+    r = solve(G, s, bias, params=IntegrityParams(method="araim-add"))
+    assert r.fault and (r.fault_excluded == -1).all() and np.isnan(r.fault_ratio)
+    assert fault_kinds(r, np.array(["G"] * 10), bias) == 0

@@ -43,18 +43,6 @@ def gnss_receiver(cfg: Config) -> reception_mod.GnssReceiver:
         g.dll_spacing_chips, sigma_ura_m=g.sigma_ura_m)
 
 
-def measure_and_solve(atlas, enu_m: np.ndarray, sky: mhss_mod.SatelliteSky,
-                      lte: mhss_mod.LteRanging, receiver: reception_mod.GnssReceiver,
-                      params: mhss_mod.IntegrityParams, clock: str = "per_constellation"):
-    """(Measurements, MHSSResult, fault kinds) of the K receivers ``enu_m`` whose atlas rows
-    are ``atlas``; the kinds are :func:`stages.mhss.fault_kinds`'s bit masks [K, T]."""
-    m = mhss_mod.build_measurements(atlas, np.arange(len(enu_m)), enu_m, sky, lte, receiver,
-                                    clock)
-    r = mhss_mod.solve(m.G, m.sigma_m, m.bias_m, m.valid, params,
-                       system=mhss_mod.event_systems(m.kinds))
-    return m, r, mhss_mod.fault_kinds(r, m.kinds, m.bias_m)
-
-
 def _lte_ranging(lte_dir: str, i0: int, i1: int) -> mhss_mod.LteRanging:
     import zarr
 
@@ -75,8 +63,9 @@ def _chunk(i0: int, i1: int, zarr_path: str, atlas_dir: str, lte_dir: str,
                            full.reflection_loss_db[i0:i1], full.co_loss_db[i0:i1],
                            full.cross_loss_db[i0:i1])  # decoded to numpy
     nodes = worker_cached(("nodes", nodes_dir), lambda: node_positions(Path(nodes_dir)))
-    m, r, kinds = measure_and_solve(part, nodes[i0:i1], sky, _lte_ranging(lte_dir, i0, i1),
-                                    receiver, params, clock)
+    m, r, kinds = mhss_mod.measure_and_solve(part, nodes[i0:i1], sky,
+                                             _lte_ranging(lte_dir, i0, i1), receiver, params,
+                                             clock)
     root = zarr.open_group(zarr_path, mode="r+")
     for name, arr in (("hpl_m", r.hpl_m), ("fault", r.fault), ("available", r.available),
                       ("n_modes", r.n_modes), ("kmd_clamped", r.kmd_clamped),
@@ -189,11 +178,8 @@ def _metres(x) -> str:
 def describe(s: dict) -> str:
     """The summary line: availability, faulty share and HPL; the measurements per node-epoch
     (medians), per constellation LOS / NLOS tracked / NLOS dropped; what detections rest on."""
-    per = ", ".join(f"{k} {v['los']:g}/{v['nlos']:g}/{v['dropped']:g}" for k, v in sorted(
-        s["per_system_median"].items(), key=lambda kv: mhss_mod.SYSTEM_ORDER.index(kv[0])))
-    order = mhss_mod.SYSTEM_ORDER + mhss_mod.LTE_KIND
-    rests = ", ".join(f"{'LTE' if k == mhss_mod.LTE_KIND else f'NLOS {k}'} {v:.0%}" for k, v in
-                      sorted(s["fault_attribution"].items(), key=lambda kv: order.index(kv[0])))
+    per = mhss_mod.per_system_text(s["per_system_median"])
+    rests = mhss_mod.fault_kinds_text(s["fault_attribution"])
     return (f"{s['node_epochs']:,} node-epochs ({s['node_epochs_per_s']:,}/s), available "
             f"{s['available_fraction']:.1%}, faulty {s['fault_fraction']:.1%}, HPL median "
             f"{_metres(s['hpl_median_m'])}, p95 {_metres(s['hpl_p95_m'])} (of available "
@@ -204,7 +190,7 @@ def describe(s: dict) -> str:
 
 
 STEP = Step("integrity", ("atlas", "lte", "sky", "nodes"), ("integrity", "gnss"),
-            step_sources(__name__, "mhss", "reception", "tracking", "frames",
+            step_sources(__name__, "mhss", "reception", "tracking", "frames", "sky",
                          helpers=("parallel",)),
             build, load_integrity, resumable=True, files=("integrity.zarr/zarr.json",),
             describe=describe)

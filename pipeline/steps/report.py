@@ -100,9 +100,8 @@ def _integrity_map(ctx: Context) -> None:
 def _receiver_line(ctx: Context) -> str:
     """The receiver and what its faulty node-epochs' detections rest on."""
     g, integ = ctx.cfg.gnss, ctx.upstream("integrity")
-    shares = mhss_mod.fault_kind_shares(integ.fault, integ.fault_kinds, integ.systems)
-    rests = ", ".join(f"{'LTE multipath' if k == mhss_mod.LTE_KIND else f'NLOS {k}'} "
-                      f"{float(v):.0%}" for k, v in shares.items())
+    rests = mhss_mod.fault_kinds_text(
+        mhss_mod.fault_kind_shares(integ.fault, integ.fault_kinds, integ.systems))
     return (f"receiver: {' + '.join(g.constellations)} + LTE, {g.clock.replace('_', ' ')} "
             f"clock, {g.reception} reception; {float(integ.fault.mean()):.0%} of node-epochs "
             f"faulty, their detections resting on {rests} (a detection may rest on several)")

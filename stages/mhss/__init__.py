@@ -6,7 +6,8 @@ ADD v3.0 baseline beside it.
   per constellation (or one in common), σ and predicted biases of every signal;
 - :mod:`~stages.mhss.solver` :func:`solve`, exact MHSS by the Woodbury identity over every
   fault mode;
-- :mod:`~stages.mhss.araim` the ADD baseline protection level.
+- :mod:`~stages.mhss.araim` the ADD baseline protection level;
+- :mod:`~stages.mhss.integrity` both at K receivers (:func:`measure_and_solve`).
 """
 
 from stages.mhss.araim import (
@@ -15,6 +16,7 @@ from stages.mhss.araim import (
     araim_add_pl,
     araim_baseline_pl,
 )
+from stages.mhss.integrity import measure_and_solve
 from stages.mhss.measurements import (
     CLOCKS,
     KIND_BITS,
@@ -28,7 +30,9 @@ from stages.mhss.measurements import (
     event_systems,
     fault_kind_shares,
     fault_kinds,
+    fault_kinds_text,
     geometry_rows,
+    per_system_text,
 )
 from stages.mhss.solver import (
     SOLVABLE_TOL,
@@ -45,6 +49,7 @@ __all__ = [
     "AddErrorModel", "IntegrityParams",
     "LteRanging", "MHSSResult", "Measurements", "SatelliteSky", "araim_add_pl",
     "araim_baseline_pl", "build_measurements", "clock_columns", "event_systems",
-    "fault_kind_shares", "fault_kinds", "fault_modes",
-    "geometry_rows", "k_tables", "mode_count_bound", "solve",
+    "fault_kind_shares", "fault_kinds", "fault_kinds_text", "fault_modes",
+    "geometry_rows", "k_tables", "measure_and_solve", "mode_count_bound", "per_system_text",
+    "solve",
 ]

@@ -207,7 +207,9 @@ def araim_add_pl(G, sigma, bias, valid, params: IntegrityParams,
     Returns
     -------
     MHSSResult
-        Fewer than 5 measurements: HPL +inf, unavailable.
+        Fewer than 5 measurements: HPL +inf, unavailable. No fault attribution
+        (``fault_excluded`` −1, ``fault_ratio`` NaN): the ADD's modes exclude whole
+        constellations.
     """
     lead = G.shape[:-2]
     g, s, b, v = (a.reshape(-1, *a.shape[len(lead):]) for a in (G, sigma, bias, valid))
@@ -232,6 +234,8 @@ def araim_add_pl(G, sigma, bias, valid, params: IntegrityParams,
                               np.nan_to_num(b[e, rows]), clock[e, rows])
         out["hpl"][e], out["pe"][e], out["pn"][e] = r["hpl"], r["pl"][0], r["pl"][1]
         out["modes"][e], fault[e], ok[e] = r["n_modes"], r["fault"], r["available"]
+    # the ADD's modes exclude whole constellations: no three-measurement attribution (−1, NaN)
     return MHSSResult(out["hpl"].reshape(lead), np.stack([out["pe"], out["pn"]], -1).reshape(
         *lead, 2), fault.reshape(lead), out["modes"].astype(int).reshape(lead),
-        ok.reshape(lead), np.zeros(lead, bool), v.sum(-1).reshape(lead))
+        ok.reshape(lead), np.zeros(lead, bool), v.sum(-1).reshape(lead),
+        np.full((*lead, 3), -1, np.int64), np.full(lead, np.nan))

@@ -16,9 +16,10 @@ import numpy as np
 
 from stages.frames import azel_from_enu, unit_from_azel
 from stages.reception import DEFAULT_RECEIVER, GnssReceiver, gnss_signals
+from stages.sky import SYSTEMS
 
 CLOCKS = ("per_constellation", "common")
-SYSTEM_ORDER = "GECRJ"  # GPS, Galileo, BeiDou, GLONASS, QZSS: the order of clock columns
+SYSTEM_ORDER = "".join(SYSTEMS)  # GPS, Galileo, BeiDou, GLONASS, QZSS: the clock columns' order
 LTE_KIND = "L"  # the kind letter of LTE rows beside the GNSS system letters
 # one bit per kind of signal a fault detection can rest on: NLOS of each constellation, LTE
 KIND_BITS = {**{s: 1 << i for i, s in enumerate(SYSTEM_ORDER)}, LTE_KIND: 1 << 5}
@@ -250,3 +251,21 @@ def fault_kind_shares(fault: np.ndarray, kinds_mask: np.ndarray, systems, axis=N
         hit = (fault & ((kinds_mask & KIND_BITS[kind]) > 0)).sum(axis=axis)
         out[kind] = np.where(n > 0, hit / np.maximum(n, 1), 0.0)
     return out
+
+
+def _in_order(d: dict) -> list:
+    """Items keyed by kind letter, in :data:`SYSTEM_ORDER` then LTE."""
+    order = SYSTEM_ORDER + LTE_KIND
+    return sorted(d.items(), key=lambda kv: order.index(kv[0]))
+
+
+def per_system_text(per_system: dict) -> str:
+    """'G 8/1/0, E 6/1/0': per constellation, LOS / NLOS tracked / NLOS dropped."""
+    return ", ".join(f"{k} {v['los']:g}/{v['nlos']:g}/{v['dropped']:g}"
+                     for k, v in _in_order(per_system))
+
+
+def fault_kinds_text(shares: dict) -> str:
+    """'NLOS G 32%, …, LTE multipath 47%' of :func:`fault_kind_shares`."""
+    return ", ".join(f"{'LTE multipath' if k == LTE_KIND else f'NLOS {k}'} {float(v):.0%}"
+                     for k, v in _in_order(shares))

@@ -87,8 +87,8 @@ class MHSSResult:
     available: np.ndarray
     kmd_clamped: np.ndarray
     n_valid: np.ndarray
-    fault_excluded: np.ndarray | None = None
-    fault_ratio: np.ndarray | None = None
+    fault_excluded: np.ndarray
+    fault_ratio: np.ndarray
 
 
 @lru_cache(maxsize=64)

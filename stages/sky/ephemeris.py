@@ -241,22 +241,14 @@ class MultiEphemeris(Ephemeris):
 
 
 def joined(parts: list[Ephemeris], source: str) -> Ephemeris:
-    """One ephemeris of ``parts`` (the part itself when there is one)."""
+    """One ephemeris of the parts of one file (the part itself when there is one); the parts
+    share the file's record counts, and the join keeps them."""
     parts = [p for p in parts if p.ids]
     if len(parts) == 1:
         return parts[0]
-    skipped: dict = {}
-    dropped: dict = {}
-    systems: dict = {}
-    for p in parts:
-        for k, v in p.skipped.items():
-            skipped[k] = skipped.get(k, 0) + v
-        for k, v in p.dropped.items():
-            dropped[k] = dropped.get(k, []) + list(v)
-        for k, v in p.skipped_systems.items():
-            systems[k] = max(systems.get(k, 0), v)
-    return MultiEphemeris(source, sorted(i for p in parts for i in p.ids), skipped, dropped,
-                          systems, parts=parts)
+    first = parts[0]
+    return MultiEphemeris(source, sorted(i for p in parts for i in p.ids), first.skipped,
+                          first.dropped, first.skipped_systems, parts=parts)
 
 
 def counted(reasons: dict) -> dict:
@@ -264,12 +256,15 @@ def counted(reasons: dict) -> dict:
     return {k: len(v) for k, v in reasons.items()}
 
 
-def record_columns(source, rows: list[dict], dropped: dict, skipped_systems: dict) -> dict:
+def record_columns(source, rows: list[dict], dropped: dict, skipped_systems: dict,
+                   skipped: dict | None = None) -> dict:
     """The :class:`RecordEphemeris` fields of parsed rows (keys ``sat``, ``toe_gps_s``,
-    ``fit_s``, ``healthy``), as keyword arguments."""
+    ``fit_s``, ``healthy``), as keyword arguments; ``skipped`` defaults to the counts of
+    ``dropped``."""
     ids = sorted({r["sat"] for r in rows})
     index = {p: i for i, p in enumerate(ids)}
-    return {"source": str(source), "ids": ids, "skipped": counted(dropped), "dropped": dropped,
+    return {"source": str(source), "ids": ids,
+            "skipped": counted(dropped) if skipped is None else skipped, "dropped": dropped,
             "skipped_systems": dict(skipped_systems),
             "prn_index": np.array([index[r["sat"]] for r in rows], dtype=np.int64),
             "toe_gps_s": np.array([r["toe_gps_s"] for r in rows], dtype=float),
@@ -278,13 +273,13 @@ def record_columns(source, rows: list[dict], dropped: dict, skipped_systems: dic
 
 
 def kepler_ephemeris(source, rows: list[dict], dropped: dict, skipped_systems: dict,
-                     constellations: dict) -> KeplerEphemeris:
+                     constellations: dict, skipped: dict | None = None) -> KeplerEphemeris:
     """A :class:`KeplerEphemeris` of parsed rows (:func:`record_columns`' keys and
     ``elements``), each with its system's constants (``constellations``: letter →
     :class:`stages.sky.constellations.Constellation`)."""
     system = [constellations[r["sat"][0]] for r in rows]
     return KeplerEphemeris(
-        **record_columns(source, rows, dropped, skipped_systems),
+        **record_columns(source, rows, dropped, skipped_systems, skipped),
         elements=np.array([r["elements"] for r in rows], dtype=float).reshape(-1, 16),
         gm_m3_s2=np.array([c.gm_m3_s2 for c in system], dtype=float),
         omega_e_rad_s=np.array([c.omega_e_rad_s for c in system], dtype=float),

@@ -35,8 +35,8 @@ from stages.sky.timescales import (
 KEPLER_LINES = 8  # epoch line + 7 broadcast-orbit lines (G, E, C, J, I)
 STATE_LINES = 4  # epoch line + 3 (GLONASS, SBAS; RINEX 3.05 and 4 add a fourth for GLONASS)
 # RINEX 4 message types the readers know (others are read past, counted as ``message_type``)
-V4_MESSAGES = {"G": "LNAV", "J": "LNAV", "E": ("INAV", "FNAV"), "C": ("D1", "D2"),
-               "R": "FDMA"}
+V4_MESSAGES = {"G": ("LNAV",), "J": ("LNAV",), "E": ("INAV", "FNAV"), "C": ("D1", "D2"),
+               "R": ("FDMA",)}
 GALILEO_INAV_BITS = 0b101  # data sources bit 0 (I/NAV E1-B) or bit 2 (I/NAV E5b-I)
 GALILEO_FNAV_BIT = 0b10
 GALILEO_E1B_HEALTH_BITS = 0b111  # E1-B data validity (bit 0) and signal health (bits 1-2)
@@ -157,7 +157,7 @@ def parse_rinex_nav(path: Path, lines: list[str], constellations: tuple[str, ...
             dropped["corrupt"].append(where)
             continue
         sat = f"{system}{prn:02d}"
-        if version >= 4 and message not in np.atleast_1d(V4_MESSAGES[system]):
+        if version >= 4 and message not in V4_MESSAGES[system]:
             other_messages[message] = other_messages.get(message, 0) + 1
             continue
         size = STATE_LINES if system == "R" else KEPLER_LINES
@@ -186,24 +186,14 @@ def parse_rinex_nav(path: Path, lines: list[str], constellations: tuple[str, ...
             duplicates += 1
             continue
         table[key] = row
-    skipped = counted(dropped)
-    parts = []
-    if kepler:
-        eph = kepler_ephemeris(path, list(kepler.values()), dropped, skipped_systems,
-                               CONSTELLATIONS)
-        parts.append(eph)
+    skipped = {**counted(dropped), "same_satellite_and_time": duplicates,
+               **{f"message_{m}": c for m, c in other_messages.items()}}
+    parts = [kepler_ephemeris(path, list(kepler.values()), dropped, skipped_systems,
+                              CONSTELLATIONS, skipped)]
     if glonass:
         parts.append(_glonass_ephemeris(path, list(glonass.values()), dropped,
-                                        skipped_systems))
-    if not parts:
-        return kepler_ephemeris(path, [], dropped, skipped_systems, CONSTELLATIONS)
-    eph = joined(parts, str(path))
-    eph.skipped = {**skipped, "same_satellite_and_time": duplicates,
-                   **{f"message_{m}": c for m, c in other_messages.items()}}
-    eph.dropped, eph.skipped_systems = dropped, skipped_systems
-    for p in parts:
-        p.skipped, p.dropped = eph.skipped, dropped
-    return eph
+                                        skipped_systems, skipped))
+    return joined(parts, str(path)) if kepler or glonass else parts[0]
 
 
 def _kepler_row(sat: str, vals: list[float], message: str) -> dict | None:
@@ -257,9 +247,9 @@ def _glonass_row(path, where, sat, rec, vals, t_epoch_utc, version) -> dict | No
             "channel": int(k)}
 
 
-def _glonass_ephemeris(path, rows, dropped, skipped_systems) -> GlonassEphemeris:
+def _glonass_ephemeris(path, rows, dropped, skipped_systems, skipped) -> GlonassEphemeris:
     return GlonassEphemeris(
-        **record_columns(path, rows, dropped, skipped_systems),
+        **record_columns(path, rows, dropped, skipped_systems, skipped),
         state=np.array([r["state"] for r in rows], dtype=float),
         acc_ls=np.array([r["acc"] for r in rows], dtype=float),
         channel=np.array([r["channel"] for r in rows], dtype=np.int64))
