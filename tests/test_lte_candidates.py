@@ -7,15 +7,18 @@ import numpy as np
 import pytest
 import shapely
 
-from stages.lte import SceneGeometry
+from stages.frames import C_M_S
+from stages.lte import Interaction, SceneGeometry, path_gain
 from stages.lte.diffraction import diffraction_paths
 from stages.lte.mirrors import edges_seen_in_walls
 from stages.lte.settings import ChannelSettings
 from stages.lte.specular import specular_paths
+from stages.lte.utd import gain_bounds
 from stages.lte.wall_edge import near_walls_and_wedges
 from stages.scene import scene_from_footprints
 
 MARGIN_M = 1e-3  # decisions this close to a wall's or an edge's end may go either way
+F_HZ = 2.1e9
 
 
 @pytest.fixture(scope="module")
@@ -190,3 +193,51 @@ def test_edges_seen_in_a_walls_mirror():
     behind = edges_seen_in_walls(scene, quads, wedges, np.array([[-10.0, 0.0, 1.5]]),
                                  np.array([mirror]))
     assert behind[0].tolist() == [0, 0] and len(behind[1]) == 0
+
+
+@pytest.mark.parametrize("floor_db", [-200.0, -95.0])
+def test_the_diffraction_gain_bound_holds_and_loses_no_path_over_the_floor(city, floor_db):
+    """Every D, GD, DG, WD and DW candidate's exact gain (both polarisations, concrete faces)
+    lies under :func:`stages.lte.utd.gain_bounds` of its unfolded path, and screening the
+    candidates by it at a floor leaves exactly the unscreened candidates whose gain reaches the
+    floor in either polarisation, and more (the bound is not exact, it must not be loose
+    either: the largest exact-to-bound ratio is over one half)."""
+    geometry, tx, rx, seen, lit, ground = city
+    wedges = geometry.wedges
+    near = near_walls_and_wedges(geometry.planes, wedges, 0.0)
+    args = (tx, rx, wedges, seen, True, ground, geometry.planes, lit, near)
+    plain = diffraction_paths(*args)
+    screened = diffraction_paths(*args, frequency_hz=F_HZ, floor_db=floor_db)
+    k = 2 * np.pi * F_HZ / C_M_S
+    worst = 0.0
+    for every, kept in zip(plain, screened, strict=True):
+        gain = np.max([np.abs(path_gain(every, F_HZ, wedges, p, p)) for p in ("V", "H")], 0)
+        b = int(np.flatnonzero(every.interaction[0] == Interaction.EDGE)[0])
+        src, dst = _unfolded_ends(every, b, tx, rx[every.node], geometry.planes, ground)
+        bound = gain_bounds(src, dst, np.ascontiguousarray(every.points_m[:, b + 1]),
+                            every.wedge[:, b], wedges.e, wedges.t0, wedges.n0, wedges.n, k)
+        assert (gain <= bound * (1 + 1e-9)).all(), every.label[0]
+        worst = max(worst, (gain / bound).max())
+        over = 20 * np.log10(gain) >= floor_db
+        keys = {(int(n), int(w), tuple(np.round(p.ravel(), 6)))
+                for n, w, p in zip(kept.node, kept.wedge[:, b], kept.points_m, strict=True)}
+        wanted = {(int(n), int(w), tuple(np.round(p.ravel(), 6))) for n, w, p in
+                  zip(every.node[over], every.wedge[over, b], every.points_m[over], strict=True)}
+        assert wanted <= keys and len(kept) <= len(every)
+    assert worst > 0.5
+    assert floor_db < -150 or sum(map(len, screened)) < 0.5 * sum(map(len, plain))
+
+
+def _unfolded_ends(group, b, tx, rx, planes, ground):
+    """The unfolded ends of a one-edge path: the transmitter, or its image in the bounce
+    before the edge; the receiver, or its image in the bounce after it."""
+    src, dst = np.broadcast_to(tx, rx.shape).copy(), rx.copy()
+    for c in range(group.interaction.shape[1]):
+        kind = group.interaction[0, c]
+        if kind == Interaction.EDGE:
+            continue
+        normal = group.normal[:, c]
+        point = group.points_m[:, c + 1]
+        end = src if c < b else dst
+        end -= 2 * np.einsum("ij,ij->i", end - point, normal)[:, None] * normal
+    return np.ascontiguousarray(src), np.ascontiguousarray(dst)

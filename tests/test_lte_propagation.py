@@ -34,7 +34,7 @@ from stages.lte.reference import wedge_scattered_field
 from stages.lte.settings import ChannelSettings
 from stages.lte.solver import validation_points
 from stages.lte.specular import Planes
-from stages.lte.utd import diffract_field
+from stages.lte.utd import diffract_field, gain_bounds
 from stages.lte.vogler import vogler_loss_db
 from stages.lte.wall_edge import _csr_subset, near_walls_and_wedges, walls_seen_from_wedges
 from stages.lte.wedges import VALIDATION_OFFSET_M
@@ -233,6 +233,29 @@ def test_utd_beside_and_on_every_boundary(phi_p_deg, boundary_deg):
     on = utd(0.0)
     assert ((0.4 < np.abs(on)) & (np.abs(on) < 0.6)).all()
     assert min(np.abs(on - utd(side)).max() for side in (-1e-3, 1e-3)) < 0.01 * np.abs(on).min()
+
+
+@pytest.mark.parametrize(("phi_p_deg", "boundary_deg"), BOUNDARIES_DEG)
+def test_the_gain_bound_holds_on_and_beside_every_boundary(phi_p_deg, boundary_deg):
+    """:func:`stages.lte.utd.gain_bound` over the exact gain of a diffracted path around a
+    concrete 90° wedge, both polarisations, at and within 0.001°–5° of each shadow and
+    reflection boundary (where F and the cotangent cancel) and at oblique incidence."""
+    wedge, s_p, s = _square_wedge(), 300.0, 40.0
+    offsets = np.array([0.0, 1e-3, -1e-3, 0.05, -0.05, 0.5, -0.5, 5.0, -5.0])
+    phi = np.radians(boundary_deg + offsets)
+    phi_p = np.full_like(phi, np.radians(phi_p_deg))
+    for along in (0.0, 0.7):  # the ends' run along the edge per metre from it (Keller's cone)
+        src = s_p * (wedge.direction(np.zeros(len(phi), int), phi_p) + [0.0, -along, 0.0])
+        dst = s * (wedge.direction(np.zeros(len(phi), int), phi) + [0.0, along, 0.0])
+        group = PathGroup(np.arange(len(phi)), np.stack([src, np.zeros_like(src), dst], 1),
+                          np.full((len(phi), 1), Interaction.EDGE), np.full((len(phi), 1, 3),
+                                                                            np.nan),
+                          np.zeros((len(phi), 1), int))
+        bound = gain_bounds(src, dst, np.zeros_like(src), np.zeros(len(phi), int), wedge.e,
+                            wedge.t0, wedge.n0, wedge.n, K)
+        for pol in ("V", "H"):
+            gain = np.abs(path_gain(group, F_HZ, wedge, pol, pol))
+            np.testing.assert_array_less(gain, bound * (1 + 1e-9))
 
 
 def _square_wedge() -> Wedges:

@@ -16,20 +16,22 @@ import numpy as np
 from stages.lte.ground import crossing, mirror
 from stages.lte.paths import Interaction, PathGroup, diffracted_group
 from stages.lte.specular import Planes
+from stages.lte.utd import bound_floor, gain_bound
 from stages.lte.wall_edge import wall_edge_paths
 from stages.lte.walls import empty_rows
 from stages.lte.wedges import Wedges, edge_point, lit_wedges_of
 
 
 @numba.njit(cache=True, nogil=True)
-def _edge_kernel(src, rx, offsets, seen, q_off, q_wedges, a, e, length, n0, nn, lit_row,
-                 sight_off, sight, mid, radius_m):  # pragma: no cover (compiled)
+def _edge_kernel(src, rx, offsets, seen, q_off, q_wedges, a, e, length, n0, nn, t0, n, lit_row,
+                 sight_off, sight, mid, radius_m, wavenumber, floor):  # pragma: no cover
     """Diffraction points on the wedges of the walls each receiver sees: (node, wedge, D [3]).
 
     ``src`` [N, 3] (a transmitter or its image, per receiver) and ``rx`` [N, 3] (a receiver or
     its image). Of the wedges of row ``lit_row`` (the lit ones), those whose midpoint ``mid``
     [W, 2] lies within ``radius_m`` of the receiver in plan are tried only when in its sight
-    (``sight`` CSR; ``radius_m`` < 0: all tried)."""
+    (``sight`` CSR; ``radius_m`` < 0: all tried). A point whose path's :func:`gain_bound` at
+    ``wavenumber`` lies under ``floor`` (amplitude; 0: none) is dropped."""
     stamp = np.full(len(length), -1, np.int64)
     in_sight = np.full(len(length), -1, np.int64)
     out_k = []
@@ -50,6 +52,9 @@ def _edge_kernel(src, rx, offsets, seen, q_off, q_wedges, a, e, length, n0, nn, 
                     continue
                 stamp[w] = k
                 kept, dx, dy, dz = edge_point(src[k], rx[k], w, a, e, length, n0, nn)
+                if kept and floor > 0.0:
+                    kept = gain_bound(src[k], rx[k], dx, dy, dz, w, e, t0, n0, n,
+                                      wavenumber) >= floor
                 if kept:
                     out_k.append(k)
                     out_w.append(w)
@@ -61,7 +66,8 @@ def _edge_kernel(src, rx, offsets, seen, q_off, q_wedges, a, e, length, n0, nn, 
 def edge_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen, with_ground: bool,
                ground: tuple[np.ndarray, np.ndarray], lit: np.ndarray | None = None,
                lit_wedges: np.ndarray | None = None, in_sight: tuple | None = None,
-               sight_radius_m: float = 0.0) -> list[PathGroup]:
+               sight_radius_m: float = 0.0, frequency_hz: float | None = None,
+               floor_db: float | None = None) -> list[PathGroup]:
     """Candidate D, GD and DG paths (not yet checked for occlusion).
 
     D and, with ``with_ground``, GD (ground bounce before the edge) and DG (after it); ground
@@ -102,6 +108,9 @@ def edge_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen, with_gr
         The radius ``in_sight`` was aimed within: of the lit wedges, those this close to the
         receiver (their midpoint, in plan) are tried only when in its sight; 0: all lit
         wedges are tried.
+    frequency_hz, floor_db : float, optional
+        With both, the candidates whose gain is certainly under ``floor_db`` (dB,
+        :func:`stages.lte.utd.gain_bound`) are not returned.
 
     Returns
     -------
@@ -132,10 +141,11 @@ def edge_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen, with_gr
     mid = np.ascontiguousarray(0.5 * (wedges.a_m + wedges.b_m)[:, :2])
     groups = []
     radius = sight_radius_m if sight_radius_m > 0 else -1.0
+    wavenumber, floor = bound_floor(frequency_hz, floor_db)
     for kinds, src, dst in cases:
         k, w, d = _edge_kernel(np.ascontiguousarray(src), np.ascontiguousarray(dst),
-                               edge_offsets, edge_walls, *edge_arrays, pseudo, *in_sight,
-                               mid, radius)
+                               edge_offsets, edge_walls, *edge_arrays, wedges.t0, wedges.n,
+                               pseudo, *in_sight, mid, radius, wavenumber, floor)
         k, w = np.array(k, np.int64), np.array(w, np.int64)
         d = np.array(d, float).reshape(-1, 3)
         if kinds == (edge,):
@@ -154,13 +164,14 @@ def diffraction_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen,
                       planes: Planes | None = None, lit: np.ndarray | None = None,
                       near: tuple | None = None, lit_wedges: np.ndarray | None = None,
                       mirrored: tuple | None = None, in_sight: tuple | None = None,
-                      sight_radius_m: float = 0.0) -> list[PathGroup]:
+                      sight_radius_m: float = 0.0, frequency_hz: float | None = None,
+                      floor_db: float | None = None) -> list[PathGroup]:
     """Every first-order diffracted candidate: :func:`edge_paths` (D, GD, DG) and, with
     ``with_ground``, ``planes`` and ``lit``, :func:`stages.lte.wall_edge.wall_edge_paths`
     (WD, DW; ``near`` and ``mirrored`` its extra pairs). Arguments as theirs."""
     groups = edge_paths(tx_m, rx_m, wedges, seen, with_ground, ground, lit, lit_wedges,
-                        in_sight, sight_radius_m)
+                        in_sight, sight_radius_m, frequency_hz, floor_db)
     if with_ground and planes is not None and lit is not None:
         groups += wall_edge_paths(tx_m, rx_m, wedges, planes, seen, lit, lit_wedges, near,
-                                  mirrored, in_sight)
+                                  mirrored, in_sight, frequency_hz, floor_db)
     return groups

@@ -51,8 +51,10 @@ class Link:
     ``seen`` and ``in_sight`` the receivers' walls and edges (CSR, :func:`seen_from`), ``lit``
     and ``lit_wedges`` the transmitter's (:func:`lit_from`; None: not needed at this depth),
     ``mirrored_dw`` the edges in the mirror of each seen wall (per position of ``seen``,
-    :func:`~stages.lte.mirrors.edges_seen_in_walls`; None: found when needed), and
-    ``ground_rx`` each receiver's ground plane (normal [N, 3], offset [N])."""
+    :func:`~stages.lte.mirrors.edges_seen_in_walls`; None: found when needed),
+    ``ground_rx`` each receiver's ground plane (normal [N, 3], offset [N]), and the carrier
+    ``frequency_hz`` (a generator may leave out candidates certainly under the path floor
+    there)."""
 
     tx_m: np.ndarray
     rx_m: np.ndarray
@@ -62,6 +64,7 @@ class Link:
     lit_wedges: np.ndarray | None
     mirrored_dw: tuple | None
     ground_rx: tuple
+    frequency_hz: float
 
 
 @dataclass(frozen=True)
@@ -84,19 +87,24 @@ def _specular(solver: PathSolver, link: Link) -> list[PathGroup]:
 
 
 def _edge(solver: PathSolver, link: Link) -> list[PathGroup]:
-    """First-order UTD diffraction: D, and GD, DG with one bounce allowed."""
+    """First-order UTD diffraction: D, and GD, DG with one bounce allowed (those certainly
+    under the path floor left out: :func:`stages.lte.utd.gain_bound`)."""
+    s = solver.settings
     return edge_paths(link.tx_m, link.rx_m, solver.geometry.wedges, link.seen,
-                      solver.settings.max_reflections >= 1, link.ground_rx, link.lit,
-                      link.lit_wedges, link.in_sight, solver.settings.edge_sight_radius_m)
+                      s.max_reflections >= 1, link.ground_rx, link.lit, link.lit_wedges,
+                      link.in_sight, s.edge_sight_radius_m, link.frequency_hz,
+                      s.path_loss_threshold_db)
 
 
 def _wall_edge(solver: PathSolver, link: Link) -> list[PathGroup]:
-    """A wall bounce and a diffraction: WD, DW (with the pairs seen in mirrors)."""
-    g = solver.geometry
+    """A wall bounce and a diffraction: WD, DW (with the pairs seen in mirrors; those certainly
+    under the path floor left out)."""
+    g, s = solver.geometry, solver.settings
     mirrored = mirrored_pairs(solver.scene, g.quads, g.wedges, link.tx_m, link.rx_m, link.seen,
-                              link.lit, solver.settings.mirror_grid, link.mirrored_dw)
+                              link.lit, s.mirror_grid, link.mirrored_dw)
     return wall_edge_paths(link.tx_m, link.rx_m, g.wedges, g.planes, link.seen, link.lit,
-                           link.lit_wedges, g.near, mirrored, link.in_sight)
+                           link.lit_wedges, g.near, mirrored, link.in_sight, link.frequency_hz,
+                           s.path_loss_threshold_db)
 
 
 def _rooftop(solver: PathSolver, link: Link) -> list[PathGroup]:
@@ -197,7 +205,7 @@ class PathSolver:
         if lit is None and (s.max_reflections >= 2 or (s.diffraction and s.max_reflections >= 1)):
             lit, lit_wedges = self.lit_from(tx)
         link = Link(tx, rx, seen, in_sight, lit, lit_wedges, mirrored_dw,
-                    g.ground.plane_under(rx[:, :2]))
+                    g.ground.plane_under(rx[:, :2]), float(frequency_hz))
         kept = []
         for mechanism in MECHANISMS:
             if not mechanism.enabled(s):

@@ -19,9 +19,11 @@ Wedges, their faces and the angles φ: :mod:`stages.lte.wedges`.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from scipy.special import fresnel
 
+from stages.frames import C_M_S
 from stages.lte.wedges import Wedges
 
 
@@ -193,3 +195,72 @@ def diffract_field(field: np.ndarray, k_in: np.ndarray, k_out: np.ndarray, wedge
     e_beta = np.einsum("ij,ij->i", field, beta_p)
     e_phi = np.einsum("ij,ij->i", field, phi_hat_p)
     return -(d_s * e_beta)[:, None] * beta - (d_h * e_phi)[:, None] * phi_hat
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _term_bound(arg, beta, sign, n, kl):  # pragma: no cover (compiled)
+    """|cot(arg) F(kL a^±(β))| ≤ |cot arg| · min(1, √(π kL a)) (|F(x)| ≤ 1 and ≤ √(πx) for
+    x ≥ 0: F rises monotonically from its small-argument form √(πx) e^{jπ/4}); on a boundary
+    its limit n √(2πkL) (:func:`_cot_f`)."""
+    sin_arg = np.sin(arg)
+    if abs(sin_arg) < 1e-9:
+        return n * np.sqrt(2 * np.pi * kl)
+    big_n = np.round((beta + sign * np.pi) / (2 * np.pi * n))
+    a = 2.0 * np.cos((2 * np.pi * n * big_n - beta) / 2.0) ** 2
+    return abs(np.cos(arg) / sin_arg) * min(1.0, np.sqrt(np.pi * kl * a))
+
+
+@numba.njit(cache=True, nogil=True)
+def gain_bound(src, dst, dx, dy, dz, w, e, t0, n0, n, wavenumber):  # pragma: no cover
+    """An upper bound of |gain| of a path with one edge diffraction, at (dx, dy, dz) on wedge
+    ``w``, from ``src`` to ``dst`` (the unfolded ends [3]: a bounce's image), for any
+    polarisation and face material: λ/(4π) · |D| / √(s s′(s + s′)) (the spreading of
+    :func:`stages.lte.channel.path_gain`) with |D_s|, |D_h| ≤ Σ of the four terms' moduli
+    (|Γ| ≤ 1 on a passive face, and a unit incident field: a bounce does not raise it). The
+    candidate generators drop candidates whose bound lies under the path floor: no path the
+    solver would keep is lost.
+
+    ``e``, ``t0``, ``n0`` [W, 3] and ``n`` [W] as :class:`~stages.lte.wedges.Wedges`'."""
+    s_p = np.sqrt((dx - src[0]) ** 2 + (dy - src[1]) ** 2 + (dz - src[2]) ** 2)
+    s = np.sqrt((dst[0] - dx) ** 2 + (dst[1] - dy) ** 2 + (dst[2] - dz) ** 2)
+    if s_p <= 0.0 or s <= 0.0:
+        return np.inf
+    ki = ((dx - src[0]) / s_p, (dy - src[1]) / s_p, (dz - src[2]) / s_p)
+    ko = ((dst[0] - dx) / s, (dst[1] - dy) / s, (dst[2] - dz) / s)
+    cx = ki[1] * e[w, 2] - ki[2] * e[w, 1]
+    cy = ki[2] * e[w, 0] - ki[0] * e[w, 2]
+    cz = ki[0] * e[w, 1] - ki[1] * e[w, 0]
+    sin_b0 = np.sqrt(cx * cx + cy * cy + cz * cz)
+    if sin_b0 < 1e-9:
+        return np.inf
+    phi_p = np.arctan2(-(ki[0] * n0[w, 0] + ki[1] * n0[w, 1] + ki[2] * n0[w, 2]),
+                       -(ki[0] * t0[w, 0] + ki[1] * t0[w, 1] + ki[2] * t0[w, 2])) % (2 * np.pi)
+    phi = np.arctan2(ko[0] * n0[w, 0] + ko[1] * n0[w, 1] + ko[2] * n0[w, 2],
+                     ko[0] * t0[w, 0] + ko[1] * t0[w, 1] + ko[2] * t0[w, 2]) % (2 * np.pi)
+    nw = n[w]
+    kl = wavenumber * s * s_p * sin_b0 ** 2 / (s + s_p)
+    dif, tot = phi - phi_p, phi + phi_p
+    terms = (_term_bound((np.pi + dif) / (2 * nw), dif, 1, nw, kl)
+             + _term_bound((np.pi - dif) / (2 * nw), dif, -1, nw, kl)
+             + _term_bound((np.pi - tot) / (2 * nw), tot, -1, nw, kl)
+             + _term_bound((np.pi + tot) / (2 * nw), tot, 1, nw, kl))
+    d_max = terms / (2 * nw * np.sqrt(2 * np.pi * wavenumber) * sin_b0)
+    return (0.5 / wavenumber) * d_max / np.sqrt(s * s_p * (s + s_p))
+
+
+@numba.njit(cache=True, nogil=True)
+def gain_bounds(src, dst, d_m, w, e, t0, n0, n, wavenumber):  # pragma: no cover (compiled)
+    """:func:`gain_bound` of M paths: ends ``src``, ``dst`` and diffraction points ``d_m``
+    [M, 3] on wedges ``w`` [M]; [M]."""
+    out = np.empty(len(w))
+    for i in range(len(w)):
+        out[i] = gain_bound(src[i], dst[i], d_m[i, 0], d_m[i, 1], d_m[i, 2], w[i], e, t0, n0,
+                            n, wavenumber)
+    return out
+
+
+def bound_floor(frequency_hz: float | None, floor_db: float | None) -> tuple[float, float]:
+    """(wavenumber rad/m, floor amplitude) for :func:`gain_bound`'s screen; (0, 0): none."""
+    if frequency_hz is None or floor_db is None:
+        return 0.0, 0.0
+    return 2 * np.pi * frequency_hz / C_M_S, 10.0 ** (floor_db / 20.0)

@@ -14,6 +14,7 @@ import numpy as np
 from stages.lte.paths import Interaction, PathGroup, diffracted_group
 from stages.lte.settings import ChannelSettings
 from stages.lte.specular import Planes, _on_plane_patch, _side
+from stages.lte.utd import bound_floor, gain_bound
 from stages.lte.walls import (
     WallQuads,
     _first_hit_quads,
@@ -55,13 +56,16 @@ def _may_cross_wall(gx, gy, gz, d_m, i, w, nrm, off, p, q, z0, z1, a, b):  # pra
 
 @numba.njit(cache=True, nogil=True, inline="always")
 def _wall_edge_solve(i, w, wall_first, src_k, rx_k, img, d_m, nrm, off, p, q, z0, z1, a, b, e,
-                     length, n0, nn):  # pragma: no cover (compiled)
+                     length, n0, nn, t0, n, wavenumber, floor):  # pragma: no cover (compiled)
     """The WD (``wall_first``: ``img`` the transmitter's image in wall i) or DW (``img`` the
     receiver's) path through wedge w, a pair :func:`_may_cross_wall` kept: (kept, Q [3] on the
-    wall, D [3] on the edge)."""
+    wall, D [3] on the edge); not kept where its :func:`~stages.lte.utd.gain_bound` at
+    ``wavenumber`` lies under ``floor`` (amplitude; 0: none)."""
     none = (0.0, 0.0, 0.0)
-    kept, dx, dy, dz = edge_point(img if wall_first else src_k, rx_k if wall_first else img,
-                                   w, a, e, length, n0, nn)
+    start, end = (img, rx_k) if wall_first else (src_k, img)
+    kept, dx, dy, dz = edge_point(start, end, w, a, e, length, n0, nn)
+    if kept and floor > 0.0:
+        kept = gain_bound(start, end, dx, dy, dz, w, e, t0, n0, n, wavenumber) >= floor
     if not kept:
         return False, none, none
     d_d = nrm[i, 0] * dx + nrm[i, 1] * dy + nrm[i, 2] * dz - off[i]
@@ -97,7 +101,7 @@ def _emit(out, wall_first, k, i, w, qp, dp):  # pragma: no cover (compiled)
 def _wall_edge_kernel(tx, rx, offsets, seen, sight_off, sight, lit, lit_wedge, near_off,
                       near_wedges, near_walls_off, near_walls, dw_off, dw_wedges, wd_off,
                       wd_walls, nrm, off, p, q, z0, z1, q_off, q_wedges, a, b, e, length, n0,
-                      nn):  # pragma: no cover (compiled)
+                      nn, t0, n, wavenumber, floor):  # pragma: no cover (compiled)
     """One wall bounce and one diffraction: WD (tx → wall → edge → rx, tx imaged in the wall)
     and DW (tx → edge → wall → rx, rx imaged in the wall). The edges receiver k sees: those on
     the walls it sees (``seen`` CSR) and those in its sight (``sight`` CSR); seen and lit, those
@@ -108,8 +112,9 @@ def _wall_edge_kernel(tx, rx, offsets, seen, sight_off, sight, lit, lit_wedge, n
     each order: DW's edge lit and its wall seen, WD's wall lit and its edge seen; and the same
     needs for the pairs seen in mirrors (``dw_*``: per position of ``seen``, the edges in that
     wall's mirror from the receiver; ``wd_*``: per wedge, the walls in whose mirror the
-    transmitter sees it). Returns (wall first, node, wall, wedge, Q [3] on the wall, D [3] on
-    the edge)."""
+    transmitter sees it). Paths certainly under ``floor`` are left out
+    (:func:`_wall_edge_solve`). Returns (wall first, node, wall, wedge, Q [3] on the wall,
+    D [3] on the edge)."""
     n_walls = len(q_off) - 1
     wedge_stamp = np.full(len(length), -1, np.int64)
     wall_stamp = np.full(n_walls, -1, np.int64)
@@ -175,7 +180,8 @@ def _wall_edge_kernel(tx, rx, offsets, seen, sight_off, sight, lit, lit_wedge, n
                 if not hit[c]:
                     continue
                 kept, qp, dp = _wall_edge_solve(i, cand[c], False, tx, rx[k], img, d_m, nrm,
-                                                off, p, q, z0, z1, a, b, e, length, n0, nn)
+                                                off, p, q, z0, z1, a, b, e, length, n0, nn,
+                                                t0, n, wavenumber, floor)
                 if kept:
                     _emit(out, False, k, i, cand[c], qp, dp)
         for edx in range(n_seen):  # WD: edge w seen; lit walls near it, or seen and lit
@@ -199,7 +205,7 @@ def _wall_edge_kernel(tx, rx, offsets, seen, sight_off, sight, lit, lit_wedge, n
                 i = cand[c]
                 kept, qp, dp = _wall_edge_solve(i, w, True, tx, rx[k], tx_img[i], tx_side[i],
                                                 nrm, off, p, q, z0, z1, a, b, e, length, n0,
-                                                nn)
+                                                nn, t0, n, wavenumber, floor)
                 if kept:
                     _emit(out, True, k, i, w, qp, dp)
     return out
@@ -292,7 +298,8 @@ def near_walls_and_wedges(planes: Planes, wedges: Wedges, radius_m: float,
 def wall_edge_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, planes: Planes, seen,
                     lit: np.ndarray, lit_wedges: np.ndarray | None = None,
                     near: tuple | None = None, mirrored: tuple | None = None,
-                    in_sight: tuple | None = None) -> list[PathGroup]:
+                    in_sight: tuple | None = None, frequency_hz: float | None = None,
+                    floor_db: float | None = None) -> list[PathGroup]:
     """Candidate WD and DW paths (not yet checked for occlusion), from
     :func:`_wall_edge_kernel`'s rules: the wall and the edge both seen by the receiver and lit
     by the transmitter (an edge seen: on a seen wall or in sight, ``in_sight``), and, for
@@ -326,6 +333,9 @@ def wall_edge_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, planes: 
     in_sight : tuple, optional
         CSR (offsets [N + 1], wedge ids) of the edges each receiver has in sight; default:
         none.
+    frequency_hz, floor_db : float, optional
+        With both, the candidates whose gain is certainly under ``floor_db`` (dB,
+        :func:`stages.lte.utd.gain_bound`) are not returned.
 
     Returns
     -------
@@ -351,7 +361,8 @@ def wall_edge_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, planes: 
                                           lit_wedge, *near, *mirrored, *walls,
                                           wedges.quad_offsets, wedges.quad_wedges, wedges.a_m,
                                           wedges.b_m, wedges.e, wedges.length_m, wedges.n0,
-                                          wedges.nn)
+                                          wedges.nn, wedges.t0, wedges.n,
+                                          *bound_floor(frequency_hz, floor_db))
     f, k, i, w = (np.array(x, np.int64) for x in (f, k, i, w))
     qp, d = (np.array(x, float).reshape(-1, 3) for x in (qp, d))
     groups = []
