@@ -16,7 +16,8 @@ Expanding e^{2f} in powers of its N − 1 terms turns the integral into a sum ov
 0 of Π_m (2α_m)^{k_m}/k_m! · Π_j J(k_{j−1} + k_j, β_j) (k_0 = k_N = 0), with
 J(n, β) = ∫_β^∞ (x − β)^n e^{−x²} dx = (√π/2) n! iⁿerfc(β), the repeated error-function
 integrals Vogler's series uses. The sum is a chain: it is evaluated as N − 1 products of
-(K + 1) × (K + 1) matrices, O(N K²), where Vogler's nested loops are O(K^{N−1}), for a batch of
+(K + 1) × (K + 1) matrices with a vector, O(N K²), where Vogler's nested loops are
+O(K^{N−1}), string by string in a compiled loop (the matrices never stored), for a batch of
 strings with N edges at once. The factorial growth is taken out of the matrices: with
 J(n) = Ĵ(n) Γ((n+1)/2) and Γ((k'+k+1)/2) = T(k', k) √(Γ(k'+½) Γ(k+½)) (T ≤ 1, log-convexity of
 Γ, fixed), each step multiplies by the Hankel matrix Ĵ(k' + k) T(k', k) and a diagonal, and
@@ -31,13 +32,15 @@ is unstable where Re β > 0, the shadow) and normalised to J(0), upward for a li
 
 from __future__ import annotations
 
+import functools
+
 import numba
 import numpy as np
 from scipy.special import erfcx, gammaln
 
 SERIES_TOL = 1e-6  # one index's tail α^K below this share of its sum: converged (≪ 0.01 dB)
 MAX_TERMS = 400  # most terms per index (α = 0.966, edges 24 m apart between 700 m spans: 400)
-BATCH_ENTRIES = 4e6  # strings × (K + 1)² per chain batch (≈ 64 MB of complex)
+BATCH_ENTRIES = 4e6  # strings × (K + 1)² per chain batch (bounds the batch's J tables)
 TERMS_PER_EDGE = 8  # and the chain's weight moves up this many orders per edge
 LIT_BETA_MAX = 0.5  # a lit edge (θ < 0) beyond this |β|: the series' terms cancel (measured: a
 # row of screens lit at g_p = 0.4, |β| = 0.71, gives |A| ≫ 1)
@@ -88,11 +91,19 @@ def _log_j0(beta: np.ndarray) -> np.ndarray:
 
 def _by_series(beta: np.ndarray, n_max: int) -> np.ndarray:
     """The power series in β: Σ_j x^j e^{b(j, n)}, x = −2β, as one matrix product."""
+    weights, top = _series_weights(n_max)
+    powers = (-2 * beta[:, None]) ** np.arange(SERIES_TERMS)[None, :]
+    return np.log(powers @ weights) + top - (beta * beta)[:, None]
+
+
+@functools.lru_cache(maxsize=64)
+def _series_weights(n_max: int) -> tuple[np.ndarray, np.ndarray]:
+    """e^{b(j, n) − top(n)} [SERIES_TERMS, n_max + 1] and top(n) of :func:`_by_series`,
+    b(j, n) = ln Γ((n + j + 1)/2) − ln 2 − ln j!."""
     j = np.arange(SERIES_TERMS)[:, None]
     base = gammaln((np.arange(n_max + 1)[None, :] + j + 1) / 2) - np.log(2.0) - gammaln(j + 1)
     top = base.max(axis=0)
-    powers = (-2 * beta[:, None]) ** np.arange(SERIES_TERMS)[None, :]
-    return np.log(powers @ np.exp(base - top)) + top - (beta * beta)[:, None]
+    return np.exp(base - top), top
 
 
 def _miller(beta: np.ndarray, n_max: int) -> np.ndarray:
@@ -188,25 +199,58 @@ def vogler_attenuation(r_m: np.ndarray, theta_rad: np.ndarray, wavelength_m: flo
 def _log_chain(beta: np.ndarray, alpha: np.ndarray, terms: int) -> np.ndarray:
     """log Σ_k Π (2α_m)^{k_m}/k_m! Π J(k_{j−1} + k_j, β_j) [P] (module docstring) for β [P, N],
     α [P, N − 1], ``terms`` + 1 orders per index."""
-    n_edges = beta.shape[1]
     kk = np.arange(terms + 1)
-    nn = np.arange(2 * terms + 1)
     log_j = log_repeated_integrals(beta, 2 * terms)  # [P, N, 2K + 1]
-    j_hat = np.exp(log_j - gammaln((nn + 1) / 2))  # |Ĵ| ≤ 1/2 for Re β ≥ 0
+    log_gamma_j, half, log_factorial, t = _chain_constants(terms)
+    j_hat = np.exp(log_j - log_gamma_j)  # |Ĵ| ≤ 1/2 for Re β ≥ 0
+    log_a = kk[None, :] * np.log(2 * alpha[..., None]) - log_factorial  # [P, N − 1, K + 1]
+    # u(k) = v(k) Γ(k + ½)^{1/2}: v_1(k) = J_1(k) a_1(k); then u ← (u · Ĵ_m(k' + k) T) · diag
+    u = j_hat[:, 0, :terms + 1] * np.exp(log_gamma_j[:terms + 1] + log_a[:, 0] + half)
+    diag = np.exp(2 * half + log_a[:, 1:])  # [P, N − 2, K + 1]
+    closing = np.exp(log_gamma_j[:terms + 1] - half)
+    return _chain_kernel(np.ascontiguousarray(u), np.ascontiguousarray(j_hat), t, diag, closing)
+
+
+@functools.lru_cache(maxsize=64)
+def _chain_constants(terms: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """ln Γ((n + 1)/2) [2K + 1], ½ ln Γ(k + ½) [K + 1], ln k! [K + 1] and T(k′, k) [K + 1,
+    K + 1] of :func:`_log_chain` for K = ``terms``."""
+    kk = np.arange(terms + 1)
     half = 0.5 * gammaln(kk + 0.5)
     t = np.exp(gammaln((kk[:, None] + kk[None, :] + 1) / 2) - half[:, None] - half[None, :])
-    log_a = kk[None, :] * np.log(2 * alpha[..., None]) - gammaln(kk + 1)  # [P, N − 1, K + 1]
-    # u(k) = v(k) Γ(k + ½)^{1/2}: v_1(k) = J_1(k) a_1(k); then u ← (u · Ĵ_m(k' + k) T) · diag
-    u = j_hat[:, 0, :terms + 1] * np.exp(gammaln((kk + 1) / 2) + log_a[:, 0] + half)
-    log_scale = np.zeros(len(beta))
-    for m in range(1, n_edges - 1):
-        u = np.einsum("pi,pij->pj", u, j_hat[:, m, kk[:, None] + kk[None, :]] * t)
-        u *= np.exp(2 * half + log_a[:, m])
-        size = np.abs(u).max(axis=1)
-        u /= size[:, None]
-        log_scale += np.log(size)
-    last = np.sum(u * j_hat[:, -1, :terms + 1] * np.exp(gammaln((kk + 1) / 2) - half), axis=1)
-    return np.log(last) + log_scale
+    return gammaln((np.arange(2 * terms + 1) + 1) / 2), half, gammaln(kk + 1), t
+
+
+@numba.njit(cache=True, nogil=True)
+def _chain_kernel(u0, j_hat, t, diag, closing):  # pragma: no cover (compiled)
+    """The chain of :func:`_log_chain`, string by string: u ← (Σ_i u_i Ĵ_m(i + j) T(i, j))
+    diag_m(j) for the middle edges m, rescaled to its largest entry, closed by Σ_j u_j
+    Ĵ_N(j) closing(j); log of the sum [P]."""
+    n_str, size = u0.shape
+    n_mid = j_hat.shape[1] - 2
+    out = np.empty(n_str, np.complex128)
+    nxt = np.empty(size, np.complex128)
+    for p in range(n_str):
+        u = u0[p].copy()
+        log_scale = 0.0
+        for m in range(n_mid):
+            jh = j_hat[p, m + 1]
+            top = 0.0
+            for j in range(size):
+                acc = 0j
+                for i in range(size):
+                    acc += u[i] * jh[i + j] * t[j, i]  # T symmetric: row j contiguous
+                acc *= diag[p, m, j]
+                nxt[j] = acc
+                top = max(top, abs(acc))
+            for j in range(size):
+                u[j] = nxt[j] / top
+            log_scale += np.log(top)
+        last = 0j
+        for j in range(size):
+            last += u[j] * j_hat[p, -1, j] * closing[j]
+        out[p] = np.log(last) + log_scale
+    return out
 
 
 def _terms_needed(alpha: np.ndarray) -> np.ndarray:
