@@ -9,6 +9,7 @@ Open3D ``RaycastingScene`` (Embree BVH, float32) built on first use.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -58,7 +59,7 @@ class Scene:
         """Number of triangles T."""
         return len(self.triangles)
 
-    @property
+    @functools.cached_property
     def origin_m(self) -> np.ndarray:
         """Local origin [3] (m) of the float32 ray-casting copy: the centre of the vertices'
         bounding box rounded to :data:`ORIGIN_STEP_M` (0 for a scene already centred), so that

@@ -79,7 +79,7 @@ def wedges_in_sight(scene: Scene, wedges: Wedges, points_m: np.ndarray,
     clear = np.zeros(len(row), bool)
     for lo in range(0, len(row), _BATCH_RAYS):
         sl = slice(lo, lo + _BATCH_RAYS)
-        clear[sl] = legs_clear(scene, [points_m[row[sl]]], [aim[target[sl]]])
+        clear[sl] = legs_clear(scene, [points_m], [aim], row[sl], target[sl])
     return csr_from_pairs(row[clear], w[clear], n)
 
 

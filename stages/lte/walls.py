@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from stages.frames import unit_from_azel
@@ -304,7 +305,9 @@ def triangles_lit_from(scene: Scene, tx_m: np.ndarray, n_rays: int) -> np.ndarra
     return np.unique(tri[tri >= 0])
 
 
-def legs_clear(scene: Scene, starts: list[np.ndarray], ends: list[np.ndarray]) -> np.ndarray:
+def legs_clear(scene: Scene, starts: list[np.ndarray], ends: list[np.ndarray],
+               start_rows: np.ndarray | None = None, end_rows: np.ndarray | None = None
+               ) -> np.ndarray:
     """Whether every leg of each path is unobstructed (one batched occlusion call).
 
     Parameters
@@ -313,6 +316,9 @@ def legs_clear(scene: Scene, starts: list[np.ndarray], ends: list[np.ndarray]) -
         The city mesh.
     starts, ends : list of ndarray [M, 3]
         Leg end points, one array per leg.
+    start_rows, end_rows : ndarray of int [M], optional
+        With one leg: its ends are ``starts[0][start_rows]`` and ``ends[0][end_rows]`` (a
+        gather left to the compiled ray builder).
 
     Returns
     -------
@@ -323,15 +329,36 @@ def legs_clear(scene: Scene, starts: list[np.ndarray], ends: list[np.ndarray]) -
     if not starts or len(starts[0]) == 0:
         return np.zeros(len(starts[0]) if starts else 0, dtype=bool)
     a = np.concatenate(starts) if len(starts) > 1 else np.asarray(starts[0], float)
-    vec = (np.concatenate(ends) if len(ends) > 1 else np.asarray(ends[0], float)) - a
-    length = np.sqrt(np.einsum("ij,ij->i", vec, vec))[:, None]
-    unit = vec / np.maximum(length, 1e-9)
-    rays = np.empty((len(a), 6), dtype=np.float32)
-    rays[:, :3] = scene.local(a + EPS_LEG_M * unit)
-    rays[:, 3:] = unit * np.maximum(length - 2 * EPS_LEG_M, 0.0)
+    b = np.concatenate(ends) if len(ends) > 1 else np.asarray(ends[0], float)
+    rows_a = np.arange(len(a)) if start_rows is None else np.asarray(start_rows, np.int64)
+    rows_b = np.arange(len(b)) if end_rows is None else np.asarray(end_rows, np.int64)
+    if len(rows_a) == 0:
+        return np.zeros(0, dtype=bool)
+    rays = _leg_rays(np.ascontiguousarray(a, dtype=float), rows_a,
+                     np.ascontiguousarray(b, dtype=float), rows_b, scene.origin_m, EPS_LEG_M)
     hit = scene.raycasting.test_occlusions(o3d.core.Tensor.from_numpy(rays), tnear=0.0,
                                            tfar=1.0).numpy().astype(bool)
     return ~hit.reshape(len(starts), -1).any(axis=0)
+
+
+@numba.njit(cache=True, nogil=True)
+def _leg_rays(a, rows_a, b, rows_b, origin, eps):  # pragma: no cover (compiled)
+    """Occlusion rays [M, 6] (float32, relative to ``origin``) of the segments a[rows_a[i]] →
+    b[rows_b[i]], each trimmed by ``eps`` at both ends; the direction scaled to the trimmed
+    length (test_occlusions with tfar = 1)."""
+    rays = np.empty((len(rows_a), 6), np.float32)
+    for i in range(len(rows_a)):
+        p, q = a[rows_a[i]], b[rows_b[i]]
+        dx, dy, dz = q[0] - p[0], q[1] - p[1], q[2] - p[2]
+        length = np.sqrt(dx * dx + dy * dy + dz * dz)
+        inv = 1.0 / max(length, 1e-9)
+        dx, dy, dz = dx * inv, dy * inv, dz * inv
+        span = max(length - 2.0 * eps, 0.0)
+        rays[i, 0] = p[0] + eps * dx - origin[0]
+        rays[i, 1] = p[1] + eps * dy - origin[1]
+        rays[i, 2] = p[2] + eps * dz - origin[2]
+        rays[i, 3], rays[i, 4], rays[i, 5] = dx * span, dy * span, dz * span
+    return rays
 
 
 def empty_rows(n_rows: int) -> tuple[np.ndarray, np.ndarray]:
