@@ -104,10 +104,11 @@ def edges_seen_in_walls(scene: Scene, quads: WallQuads, wedges: Wedges, points_m
 def mirrored_pairs(scene: Scene, quads: WallQuads, wedges: Wedges, tx_m: np.ndarray,
                    rx_m: np.ndarray, seen, lit: np.ndarray,
                    n_grid: int = ChannelSettings.mirror_grid,
-                   dw: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, ...]:
+                   dw: tuple[np.ndarray, np.ndarray] | None = None,
+                   wd: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, ...]:
     """The WD / DW candidates seen in mirrors (:func:`edges_seen_in_walls`): for DW, per wall
     each receiver sees, the wedges in its mirror from that receiver; for WD, per wedge, the lit
-    walls in whose mirror the transmitter sees it.
+    walls in whose mirror the transmitter sees it (:func:`walls_mirroring_edges`).
 
     Parameters
     ----------
@@ -126,6 +127,9 @@ def mirrored_pairs(scene: Scene, quads: WallQuads, wedges: Wedges, tx_m: np.ndar
     dw : tuple, optional
         The DW part (:func:`edges_seen_in_walls` over the positions of ``seen``), when the
         caller reuses it for several transmitters: it does not depend on them.
+    wd : tuple, optional
+        The WD part (:func:`walls_mirroring_edges`), when the caller reuses it for several
+        sets of receivers: it depends on the transmitter alone.
 
     Returns
     -------
@@ -136,11 +140,22 @@ def mirrored_pairs(scene: Scene, quads: WallQuads, wedges: Wedges, tx_m: np.ndar
     if dw is None:
         rx_m = np.asarray(rx_m, dtype=float).reshape(-1, 3)
         dw = edges_seen_in_walls(scene, quads, wedges, rx_m[row_ids(seen[0])], seen[1], n_grid)
+    if wd is None:
+        wd = walls_mirroring_edges(scene, quads, wedges, tx_m, lit, n_grid)
+    return (*dw, *wd)
+
+
+def walls_mirroring_edges(scene: Scene, quads: WallQuads, wedges: Wedges, tx_m: np.ndarray,
+                          lit: np.ndarray, n_grid: int = ChannelSettings.mirror_grid
+                          ) -> tuple[np.ndarray, np.ndarray]:
+    """Per wedge, the lit walls in whose mirror the transmitter sees its edge
+    (:func:`edges_seen_in_walls` from the transmitter through each of its ``lit`` walls):
+    CSR (offsets [E + 1], wall ids)."""
     lit = np.asarray(lit, dtype=np.int64)
     wd_off, wd_wedges = edges_seen_in_walls(
         scene, quads, wedges, np.broadcast_to(np.asarray(tx_m, float), (len(lit), 3)), lit,
         n_grid)
     wall = np.repeat(lit, np.diff(wd_off))
     order = np.lexsort((wall, wd_wedges))
-    return (*dw, np.searchsorted(wd_wedges[order], np.arange(len(wedges) + 1)).astype(np.int64),
+    return (np.searchsorted(wd_wedges[order], np.arange(len(wedges) + 1)).astype(np.int64),
             wall[order])

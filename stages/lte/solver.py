@@ -30,7 +30,7 @@ from stages.lte.channel import (
 )
 from stages.lte.diffraction import edge_paths
 from stages.lte.ground import Ground
-from stages.lte.mirrors import edges_seen_in_walls, mirrored_pairs
+from stages.lte.mirrors import edges_seen_in_walls, mirrored_pairs, walls_mirroring_edges
 from stages.lte.paths import Interaction, PathGroup, Paths, labels_of
 from stages.lte.settings import ChannelSettings
 from stages.lte.specular import specular_paths
@@ -101,7 +101,8 @@ def _wall_edge(solver: PathSolver, link: Link) -> list[PathGroup]:
     under the path floor left out)."""
     g, s = solver.geometry, solver.settings
     mirrored = mirrored_pairs(solver.scene, g.quads, g.wedges, link.tx_m, link.rx_m, link.seen,
-                              link.lit, s.mirror_grid, link.mirrored_dw)
+                              link.lit, s.mirror_grid, link.mirrored_dw,
+                              solver.mirrors_from(link.tx_m, link.lit))
     return wall_edge_paths(link.tx_m, link.rx_m, g.wedges, g.planes, link.seen, link.lit,
                            link.lit_wedges, g.near, mirrored, link.in_sight, link.frequency_hz,
                            s.path_loss_threshold_db)
@@ -153,7 +154,9 @@ class PathSolver:
 
     Owns the scene's derived geometry (:class:`SceneGeometry`, built here unless given), the
     lit faces of every transmitter it has traced (computed once per position), and the
-    registered :data:`MECHANISMS`.
+    registered :data:`MECHANISMS`; and the edges each transmitter sees in the mirrors of the
+    walls it lights (the WD pairs of :func:`~stages.lte.mirrors.walls_mirroring_edges`), once
+    per position and lit set.
 
     Parameters
     ----------
@@ -175,6 +178,7 @@ class PathSolver:
         if differ:
             raise ValueError(f"the scene geometry was derived with other {', '.join(differ)}")
         self._lit: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+        self._mirrors: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 
     def lit_from(self, tx_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The walls and wedges a transmitter lights (:func:`lit_from`), once per position."""
@@ -182,6 +186,17 @@ class PathSolver:
         if key not in self._lit:
             self._lit[key] = lit_from(self.scene, self.geometry, tx_m, self.settings.rays)
         return self._lit[key]
+
+    def mirrors_from(self, tx_m: np.ndarray, lit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The lit walls in whose mirror a transmitter sees each edge
+        (:func:`~stages.lte.mirrors.walls_mirroring_edges`), once per position and lit set."""
+        lit = np.asarray(lit, np.int64)
+        key = (*np.asarray(tx_m, float).ravel(), lit.tobytes())
+        if key not in self._mirrors:
+            g = self.geometry
+            self._mirrors[key] = walls_mirroring_edges(self.scene, g.quads, g.wedges, tx_m, lit,
+                                                       self.settings.mirror_grid)
+        return self._mirrors[key]
 
     def paths(self, tx_m: np.ndarray, rx_m: np.ndarray, frequency_hz: float, seen=None,
               lit: np.ndarray | None = None, lit_wedges: np.ndarray | None = None,
