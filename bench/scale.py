@@ -4,8 +4,10 @@ Sizes from ``INTEGROUTE_SCALE_NODES`` (comma-separated road-node targets; defaul
 10000,30000,100000). Each size runs city → report in a fresh cache and a fresh process (so no
 size inherits another's memory), the default threaded scheduler; per stage its wall seconds
 and its own peak RSS (the runner's ``peak_rss_gb``: ``VmHWM`` reset before the stage).
-``exponent``: the least-squares slope of log(total seconds) on log(nodes). Results:
-``bench/results/scale.json``.
+``exponent``: the least-squares slope of log(total seconds) on log(nodes).
+``INTEGROUTE_SCALE_CONSTELLATIONS`` (comma-separated, e.g. ``G,E,C,R,J``; default: the
+scenario's, GPS): the receiver's constellations, from the demo's mixed TLE set. The record
+names the commit it ran on. Results: ``bench/results/scale.json``.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.city_gen import write_city
+from bench.common import revision
 from pipeline.config import load_config
 from pipeline.runner import Runner
 
@@ -28,12 +31,15 @@ ROOT = Path(__file__).resolve().parents[1]
 
 SIZES = tuple(int(n) for n in os.environ.get("INTEGROUTE_SCALE_NODES",
                                              "10000,30000,100000").split(","))
+CONSTELLATIONS = [c for c in os.environ.get("INTEGROUTE_SCALE_CONSTELLATIONS", "").split(",")
+                  if c]
 
 
 def one_run(nodes: int, tmp: Path) -> dict:
     """City → report on a procedural city of about ``nodes`` road nodes."""
     made = write_city(tmp / f"city{nodes}", nodes)
-    runner = Runner(load_config(made["scenario"]), tmp / f"cache{nodes}", echo=print)
+    sets = [f"gnss.constellations={json.dumps(CONSTELLATIONS)}"] if CONSTELLATIONS else []
+    runner = Runner(load_config(made["scenario"], sets), tmp / f"cache{nodes}", echo=print)
     t0 = time.perf_counter()
     reports = runner.run("report")
     total = time.perf_counter() - t0
@@ -57,5 +63,6 @@ def run() -> dict:
     x = np.log([r["nodes"] for r in runs])
     y = np.log([r["total_s"] for r in runs])
     exponent = float(np.polyfit(x, y, 1)[0]) if len(runs) > 1 else None
-    return {"runs": runs, "exponent": None if exponent is None else round(exponent, 3),
+    return {"commit": revision(), "constellations": CONSTELLATIONS or ["G"], "runs": runs,
+            "exponent": None if exponent is None else round(exponent, 3),
             "scheduler": "threads (default)"}

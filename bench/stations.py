@@ -1,21 +1,26 @@
 """Many base stations: the Helsinki demo with 70 stations in range (seeded random 30 m masts
 within 2.5 km of the centre, a project CSV), lte and integrity timed with the default
-``lte.max_stations_per_node`` (8), side by side with the demo's own 4 stations.
+``lte.max_stations_per_node`` (8), side by side with the demo's own 4 stations; and the same
+on the 10k-node procedural city (bench/city_gen.py, its own 4 stations against 70 within
+2.5 km of its centre). ``STATIONS_CITY_NODES`` (10000; 0: the demo only).
 Results: ``bench/results/stations.json``.
 """
 
 from __future__ import annotations
 
+import os
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from bench.city_gen import write_city
 from pipeline.config import load_config
 from pipeline.runner import Runner
 
 ROOT = Path(__file__).resolve().parents[1]
 N_STATIONS = 70
+CITY_NODES = int(os.environ.get("STATIONS_CITY_NODES", "10000"))
 
 
 def _stations_csv(path: Path, frame) -> Path:
@@ -45,13 +50,24 @@ def _timed(cfg, cache: Path) -> dict:
             "integrity_peak_rss_gb": integ.summary["peak_rss_gb"]}
 
 
+def _own_and_many(scenario: Path, tmp: Path) -> tuple[dict, dict]:
+    """The scenario with its own stations, then with :data:`N_STATIONS` (one cache)."""
+    cache = tmp / "cache"
+    own = load_config(scenario)
+    frame = Runner(own, cache, echo=lambda s: None).artifact("city").frame
+    csv = _stations_csv(tmp / "s.csv", frame)
+    many = load_config(scenario, [f"lte.base_stations={csv}"])
+    return _timed(own, cache), _timed(many, cache)
+
+
 def run() -> dict:
-    scenario = ROOT / "data/scenarios/helsinki.toml"
+    out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        cache = Path(tmp) / "cache"
-        demo = load_config(scenario)
-        frame = Runner(demo, cache, echo=lambda s: None).artifact("city").frame
-        csv = _stations_csv(Path(tmp) / "s.csv", frame)
-        many = load_config(scenario, [f"lte.base_stations={csv}"])
-        return {"demo_4_stations": _timed(demo, cache),
-                f"{N_STATIONS}_stations_cap_8": _timed(many, cache)}
+        demo, many = _own_and_many(ROOT / "data/scenarios/helsinki.toml", Path(tmp) / "demo")
+        out |= {"demo_4_stations": demo, f"{N_STATIONS}_stations_cap_8": many}
+        if CITY_NODES:
+            made = write_city(Path(tmp) / "city", CITY_NODES)
+            own, many = _own_and_many(Path(made["scenario"]), Path(tmp) / "city")
+            out |= {"city": {"nodes_target": CITY_NODES, "buildings": made["buildings"]},
+                    "city_4_stations": own, f"city_{N_STATIONS}_stations_cap_8": many}
+    return out

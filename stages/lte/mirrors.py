@@ -13,10 +13,11 @@ step from the edge), the grid spans the window whatever its distance.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from stages.lte.settings import ChannelSettings
-from stages.lte.walls import WallQuads, _first_hits, empty_rows, row_ids, subset_rows
+from stages.lte.walls import WallQuads, _first_hits, empty_rows, row_ids
 from stages.lte.wedges import Wedges
 from stages.scene import Scene
 
@@ -73,8 +74,9 @@ def edges_seen_in_walls(scene: Scene, quads: WallQuads, wedges: Wedges, points_m
     u, v = np.meshgrid((np.arange(n_grid) + 0.5) / n_grid, (np.arange(n_grid) + 0.5) / n_grid)
     u, v = u.ravel(), v.ravel()  # [G] along the base, up the wall
     tri_off, tri_wedges = _triangle_wedges(wedges, len(scene.triangles))
-    n_tri = len(scene.triangles)
-    found = []
+    stamps = (np.full(len(scene.triangles), -1, np.int64), np.full(len(quads), -1, np.int64),
+              np.full(len(wedges), -1, np.int64))
+    found_rows, found_wedges = [], []
     step = max(1, _BATCH_RAYS // len(u))
     for lo in range(0, len(rows), step):
         r, img = rows[lo:lo + step], image[lo:lo + step]
@@ -85,20 +87,51 @@ def edges_seen_in_walls(scene: Scene, quads: WallQuads, wedges: Wedges, points_m
         d = window - np.repeat(img, len(u), 0)
         d /= np.linalg.norm(d, axis=1, keepdims=True)
         tri, _ = _first_hits(scene, window + _START_M * d, d)
-        hit = tri >= 0
-        key = np.unique(np.repeat(r, len(u))[hit] * n_tri + tri[hit])  # distinct (row, face)
-        ray_row, tri = key // n_tri, key % n_tri
-        quad = quads.of_triangle[tri]
-        on_wall = quad >= 0  # a wall brings every wedge on it, another face its own
-        off_q, from_walls = subset_rows(wedges.quad_offsets, wedges.quad_wedges, quad[on_wall])
-        off_t, from_faces = subset_rows(tri_off, tri_wedges, tri[~on_wall])
-        pair_row = np.concatenate([np.repeat(ray_row[on_wall], np.diff(off_q)),
-                                   np.repeat(ray_row[~on_wall], np.diff(off_t))])
-        found.append(np.unique(pair_row * len(wedges) + np.concatenate([from_walls,
-                                                                         from_faces])))
-    key = np.unique(np.concatenate(found))
-    return (np.searchsorted(key // len(wedges), np.arange(n_rows + 1)).astype(np.int64),
-            key % len(wedges))
+        row, wedge = _wedges_of_hits(tri, len(u), r, quads.of_triangle, wedges.quad_offsets,
+                                     wedges.quad_wedges, tri_off, tri_wedges, *stamps)
+        found_rows.append(row)
+        found_wedges.append(wedge)
+    row = np.concatenate(found_rows)
+    return (np.searchsorted(row, np.arange(n_rows + 1)).astype(np.int64),
+            np.concatenate(found_wedges))
+
+
+@numba.njit(cache=True, nogil=True)
+def _wedges_of_hits(tri, n_rays, rows, of_triangle, quad_off, quad_wedges, tri_off, tri_wedges,
+                    tri_stamp, quad_stamp, wedge_stamp):  # pragma: no cover (compiled)
+    """The distinct wedges the rays of each row hit, sorted per row: ``tri`` [len(rows) ·
+    n_rays] the first-hit triangle of each ray (−1: none), row by row; a wall brings every
+    wedge on it (``quad_*`` CSR), another face its own (``tri_*`` CSR). The stamps [T], [Q],
+    [E] hold the last row that met each (rows ascending across calls). Returns (row, wedge)."""
+    out_row = []
+    out_wedge = []
+    picked = np.empty(len(wedge_stamp), np.int64)
+    for b in range(len(rows)):
+        row = rows[b]
+        m = 0
+        for j in range(b * n_rays, (b + 1) * n_rays):
+            t = tri[j]
+            if t < 0 or tri_stamp[t] == row:
+                continue
+            tri_stamp[t] = row
+            quad = of_triangle[t]
+            if quad >= 0:
+                if quad_stamp[quad] == row:
+                    continue
+                quad_stamp[quad] = row
+                lo, hi, ids = quad_off[quad], quad_off[quad + 1], quad_wedges
+            else:
+                lo, hi, ids = tri_off[t], tri_off[t + 1], tri_wedges
+            for k in range(lo, hi):
+                w = ids[k]
+                if wedge_stamp[w] != row:
+                    wedge_stamp[w] = row
+                    picked[m] = w
+                    m += 1
+        for w in np.sort(picked[:m]):
+            out_row.append(row)
+            out_wedge.append(w)
+    return np.array(out_row, np.int64), np.array(out_wedge, np.int64)
 
 
 def mirrored_pairs(scene: Scene, quads: WallQuads, wedges: Wedges, tx_m: np.ndarray,

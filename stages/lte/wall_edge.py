@@ -20,7 +20,6 @@ from stages.lte.walls import (
     _first_hit_quads,
     empty_rows,
     fibonacci_sphere,
-    row_ids,
 )
 from stages.lte.wedges import Wedges, edge_point, lit_wedges_of
 from stages.scene import Scene
@@ -212,12 +211,20 @@ def _wall_edge_kernel(tx, rx, offsets, seen, sight_off, sight, lit, lit_wedge, n
 
 
 
+@numba.njit(cache=True, nogil=True)
 def _csr_subset(offsets: np.ndarray, ids: np.ndarray, keep: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray]:
+                ) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover (compiled)
     """The CSR rows (``offsets`` [R+1], ``ids``) with only the ids where ``keep[id]``."""
-    kept = keep[ids]
-    counts = np.bincount(row_ids(offsets)[kept], minlength=len(offsets) - 1)
-    return np.concatenate([[0], np.cumsum(counts)]).astype(np.int64), ids[kept]
+    out_offsets = np.zeros(len(offsets), np.int64)
+    out_ids = np.empty(len(ids), np.int64)
+    m = 0
+    for r in range(len(offsets) - 1):
+        for j in range(offsets[r], offsets[r + 1]):
+            if keep[ids[j]]:
+                out_ids[m] = ids[j]
+                m += 1
+        out_offsets[r + 1] = m
+    return out_offsets, out_ids[:m]
 
 
 def walls_seen_from_wedges(scene: Scene, quads: WallQuads, wedges: Wedges,

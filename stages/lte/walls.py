@@ -90,8 +90,8 @@ def _first_hits(scene: Scene, origins: np.ndarray, directions: np.ndarray
     in m (inf: none)."""
     import open3d as o3d
 
-    rays = np.empty((len(origins), 6), dtype=np.float32)
-    rays[:, :3], rays[:, 3:] = scene.local(origins), directions
+    rays = _rays(np.ascontiguousarray(origins, dtype=float),
+                 np.ascontiguousarray(directions, dtype=float), scene.origin_m)
     hit = scene.raycasting.cast_rays(o3d.core.Tensor.from_numpy(rays))
     t_m = hit["t_hit"].numpy().astype(float)
     return np.where(np.isfinite(t_m), hit["primitive_ids"].numpy().astype(np.int64), -1), t_m
@@ -339,6 +339,17 @@ def legs_clear(scene: Scene, starts: list[np.ndarray], ends: list[np.ndarray],
     hit = scene.raycasting.test_occlusions(o3d.core.Tensor.from_numpy(rays), tnear=0.0,
                                            tfar=1.0).numpy().astype(bool)
     return ~hit.reshape(len(starts), -1).any(axis=0)
+
+
+@numba.njit(cache=True, nogil=True)
+def _rays(origins, directions, origin):  # pragma: no cover (compiled)
+    """Rays [R, 6] (float32): ``origins`` [R, 3] relative to ``origin``, then ``directions``."""
+    rays = np.empty((len(origins), 6), np.float32)
+    for i in range(len(origins)):
+        for c in range(3):
+            rays[i, c] = origins[i, c] - origin[c]
+            rays[i, 3 + c] = directions[i, c]
+    return rays
 
 
 @numba.njit(cache=True, nogil=True)
