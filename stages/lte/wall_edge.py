@@ -258,16 +258,33 @@ def walls_seen_from_wedges(scene: Scene, quads: WallQuads, wedges: Wedges,
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     points, edge = wedges.points_along(spacing_m)
     fan = fibonacci_sphere(n_rays)
+    stamp = np.full(len(quads), -1, np.int64)
     found = []
     step = max(1, _VIEW_BATCH_RAYS // n_rays)
     for lo in range(0, len(edge), step):
         w = edge[lo:lo + step]
         row, ray = np.nonzero((wedges.n0[w] @ fan.T > 0) | (wedges.nn[w] @ fan.T > 0))
         quad = _first_hit_quads(scene, quads, points[lo:lo + step][row], fan[ray])
-        hit = quad >= 0
-        found.append(np.unique(quad[hit] * len(wedges) + w[row[hit]]))  # one key per pair
-    key = np.unique(np.concatenate(found))
-    return key // len(wedges), key % len(wedges)
+        found.append(_distinct_pairs(quad, w[row], stamp))
+    wall, wedge = (np.concatenate(x) for x in zip(*found, strict=True))
+    order = np.lexsort((wedge, wall))
+    return wall[order], wedge[order]
+
+
+@numba.njit(cache=True, nogil=True)
+def _distinct_pairs(quad, wedge, stamp):  # pragma: no cover (compiled)
+    """The distinct (quad, wedge) pairs of hits ``quad`` [R] (−1: none) from ``wedge`` [R]
+    (non-decreasing, also across calls), ``stamp`` [Q] the last wedge that met each quad."""
+    out_q = np.empty(len(quad), np.int64)
+    out_w = np.empty(len(quad), np.int64)
+    m = 0
+    for i in range(len(quad)):
+        q = quad[i]
+        if q >= 0 and stamp[q] != wedge[i]:
+            stamp[q] = wedge[i]
+            out_q[m], out_w[m] = q, wedge[i]
+            m += 1
+    return out_q[:m], out_w[:m]
 
 
 def near_walls_and_wedges(planes: Planes, wedges: Wedges, radius_m: float,
