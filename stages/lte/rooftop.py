@@ -37,8 +37,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
-import shapely
 
 from stages.frames import C_M_S
 from stages.lte.paths import Interaction, PathGroup, free_space_gain, run_starts
@@ -49,6 +49,8 @@ from stages.lte.walls import WallQuads
 NU_MIN = -0.78  # J(ν) = 0 below (ITU-R P.526-15 §4.1)
 SCREEN_MARGIN_DB = 20.0  # a string whose Bullington gain is this far under the floor: dropped
 # whatever Vogler gives (|Bullington − Vogler| ≤ 7.2 dB on the bench geometries)
+AZIMUTH_BINS = 4096  # a transmitter's walls binned by azimuth for the track crossings (a 15 m
+# wall 1.5 km away spans 0.6 of a bin)
 TERRAIN_PROFILE_STEP_M = 30.0  # SRTM1 post spacing: the profile misses no facet of SRTM3/GLO-30
 
 
@@ -105,17 +107,54 @@ def taut_string(d_m: np.ndarray, z_m: np.ndarray) -> np.ndarray:
     ndarray of int
         Indices of the hull points, both terminals included.
     """
-    hull: list[int] = []
-    for i in range(len(d_m)):
-        while len(hull) >= 2:
-            a, b = hull[-2], hull[-1]
-            cross = (d_m[b] - d_m[a]) * (z_m[i] - z_m[a]) - (z_m[b] - z_m[a]) * (d_m[i] - d_m[a])
-            if cross >= 0:  # b lies on or under the chord a → i
-                hull.pop()
+    d, z = np.asarray(d_m, float), np.asarray(z_m, float)
+    stack = np.empty(len(d), np.int64)
+    return stack[:_upper_hull(d, z, stack)].copy()
+
+
+@numba.njit(cache=True, nogil=True)
+def _upper_hull(d, z, stack):  # pragma: no cover (compiled)
+    """The upper convex hull of points (d, z) [P] sorted by d (Andrew's monotone chain): its
+    indices in ``stack[:size]``; returns size. A point on or under the chord is dropped."""
+    size = 0
+    for i in range(len(d)):
+        while size >= 2:
+            a, b = stack[size - 2], stack[size - 1]
+            if (d[b] - d[a]) * (z[i] - z[a]) - (z[b] - z[a]) * (d[i] - d[a]) >= 0:
+                size -= 1
             else:
                 break
-        hull.append(i)
-    return np.array(hull, dtype=np.int64)
+        stack[size] = i
+        size += 1
+    return size
+
+
+@numba.njit(cache=True, nogil=True)
+def _strings(bounds, t, top, track_m, tx_z, rx_z):  # pragma: no cover (compiled)
+    """The taut string of each receiver's profile — (0, tx_z), its crossings (t · track,
+    top) [bounds[r]:bounds[r + 1]], (track, rx_z) —: CSR (offsets [N + 1], the crossings on
+    the string, their indices into ``t``)."""
+    n = len(bounds) - 1
+    offsets = np.zeros(n + 1, np.int64)
+    inner = np.empty(len(t), np.int64)
+    longest = 0
+    for r in range(n):
+        longest = max(longest, bounds[r + 1] - bounds[r])
+    d, z, stack = np.empty(longest + 2), np.empty(longest + 2), np.empty(longest + 2, np.int64)
+    m = 0
+    for r in range(n):
+        a, b = bounds[r], bounds[r + 1]
+        if b > a:
+            d[0], z[0] = 0.0, tx_z
+            for j in range(a, b):
+                d[j - a + 1], z[j - a + 1] = t[j] * track_m[r], top[j]
+            d[b - a + 1], z[b - a + 1] = track_m[r], rx_z[r]
+            size = _upper_hull(d[:b - a + 2], z[:b - a + 2], stack)
+            for j in range(1, size - 1):
+                inner[m] = a + stack[j] - 1
+                m += 1
+        offsets[r + 1] = m
+    return offsets, inner[:m]
 
 
 def bullington_loss_db(d_m: np.ndarray, z_m: np.ndarray, wavelength_m: float) -> np.ndarray:
@@ -174,9 +213,11 @@ class RoofIndex:
         mid = 0.5 * (quads.p + quads.q)
         base = np.zeros(len(quads)) if ground is None else ground.height_m(mid)
         on_ground = quads.z0 - base < 1e-6
-        self.p, self.q, self.top_m = quads.p[on_ground], quads.q[on_ground], quads.z1[on_ground]
-        self.tree = shapely.STRtree(shapely.linestrings(np.stack([self.p, self.q], 1)))
+        self.p = np.ascontiguousarray(quads.p[on_ground], dtype=float)
+        self.q = np.ascontiguousarray(quads.q[on_ground], dtype=float)
+        self.top_m = quads.z1[on_ground]
         self.ground = ground
+        self._fans: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 
     def terrain_profile(self, tx_xy: np.ndarray, rx_xy: np.ndarray):
         """Ground samples strictly between the ends of each track, as (track, fraction,
@@ -208,17 +249,79 @@ class RoofIndex:
         (track, fraction, top_m) : tuple of ndarray [C]
             Track index, fraction along it from the transmitter, wall top height (m).
         """
-        tracks = shapely.linestrings(np.stack([np.broadcast_to(tx_xy, rx_xy.shape), rx_xy], 1))
-        k, w = self.tree.query(tracks, predicate="intersects")
-        a = np.broadcast_to(tx_xy, rx_xy.shape)[k]
-        u = rx_xy[k] - a
-        v = self.q[w] - self.p[w]
-        den = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
-        ok = np.abs(den) > 1e-12  # parallel overlaps carry no crossing edge
-        r = self.p[w] - a
-        t = np.where(ok, (r[:, 0] * v[:, 1] - r[:, 1] * v[:, 0]) / np.where(ok, den, 1.0), -1)
-        inside = ok & (t > 0) & (t < 1)
-        return k[inside], t[inside], self.top_m[w][inside]
+        tx = np.asarray(tx_xy, dtype=float).reshape(2)
+        key = tuple(tx)
+        if key not in self._fans:  # the walls by azimuth from this transmitter, once
+            self._fans[key] = _azimuth_bins(tx, self.p, self.q, AZIMUTH_BINS)
+        k, w, t = _track_crossings(tx, np.ascontiguousarray(rx_xy, dtype=float), self.p, self.q,
+                                   *self._fans[key])
+        return k, t, self.top_m[w]
+
+
+@numba.njit(cache=True, nogil=True)
+def _azimuth_bins(tx, p, q, n_bins):  # pragma: no cover (compiled)
+    """Walls (segments ``p`` → ``q`` [W, 2]) by the azimuth bins (of ``n_bins``) their arc from
+    ``tx`` [2] covers, widened by 1e-9 rad either side (a wall through ``tx``: every bin):
+    CSR (offsets [n_bins + 1], wall ids, ascending per bin)."""
+    width = 2 * np.pi / n_bins
+    first = np.empty(len(p), np.int64)
+    count = np.empty(len(p), np.int64)
+    for i in range(len(p)):
+        ax, ay, bx, by = p[i, 0] - tx[0], p[i, 1] - tx[1], q[i, 0] - tx[0], q[i, 1] - tx[1]
+        ex, ey = bx - ax, by - ay
+        seg2 = ex * ex + ey * ey
+        f = min(max(-(ax * ex + ay * ey) / seg2, 0.0), 1.0) if seg2 > 0 else 0.0
+        if (ax + f * ex) ** 2 + (ay + f * ey) ** 2 < 1e-18:
+            first[i], count[i] = 0, n_bins
+            continue
+        a0 = np.arctan2(ay, ax)
+        span = np.arctan2(ax * by - ay * bx, ax * bx + ay * by)  # signed, |span| < π
+        lo, hi = min(a0, a0 + span) - 1e-9, max(a0, a0 + span) + 1e-9
+        b0, b1 = int(np.floor(lo / width)), int(np.floor(hi / width))
+        first[i], count[i] = b0 % n_bins, min(b1 - b0 + 1, n_bins)
+    offsets = np.zeros(n_bins + 1, np.int64)
+    for i in range(len(p)):
+        for j in range(count[i]):
+            offsets[(first[i] + j) % n_bins + 1] += 1
+    for b in range(n_bins):
+        offsets[b + 1] += offsets[b]
+    fill = offsets[:-1].copy()
+    ids = np.empty(offsets[-1], np.int64)
+    for i in range(len(p)):
+        for j in range(count[i]):
+            b = (first[i] + j) % n_bins
+            ids[fill[b]] = i
+            fill[b] += 1
+    return offsets, ids
+
+
+@numba.njit(cache=True, nogil=True)
+def _track_crossings(tx, rx, p, q, offsets, ids):  # pragma: no cover (compiled)
+    """Where the ground tracks ``tx`` → ``rx`` [N, 2] cross walls ``p`` → ``q`` [W, 2],
+    trying the walls of each track's azimuth bin (:func:`_azimuth_bins`): (track, wall,
+    fraction from tx), track by track and wall by wall; a crossing strictly inside the track,
+    anywhere on the wall (its ends included, to 1e-12), a parallel overlap none."""
+    n_bins = len(offsets) - 1
+    width = 2 * np.pi / n_bins
+    out_k, out_w, out_t = [], [], []
+    for k in range(len(rx)):
+        ux, uy = rx[k, 0] - tx[0], rx[k, 1] - tx[1]
+        b = int(np.floor(np.arctan2(uy, ux) / width)) % n_bins
+        for j in range(offsets[b], offsets[b + 1]):
+            w = ids[j]
+            vx, vy = q[w, 0] - p[w, 0], q[w, 1] - p[w, 1]
+            den = ux * vy - uy * vx
+            if abs(den) <= 1e-12:
+                continue
+            rx_, ry_ = p[w, 0] - tx[0], p[w, 1] - tx[1]
+            t = (rx_ * vy - ry_ * vx) / den
+            s = (rx_ * uy - ry_ * ux) / den
+            if 0.0 < t < 1.0 and -1e-12 <= s <= 1.0 + 1e-12:
+                out_k.append(k)
+                out_w.append(w)
+                out_t.append(t)
+    return (np.array(out_k, np.int64), np.array(out_w, np.int64),
+            np.array(out_t, np.float64))
 
 
 @dataclass
@@ -272,33 +375,35 @@ def rooftop_groups(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray,
     order = np.lexsort((t, k))
     k, t, top, is_terrain = k[order], t[order], top[order], is_terrain[order]
     bounds = np.searchsorted(k, np.arange(len(rx) + 1))
-    by_size: dict[int, list] = {}
-    for r in range(len(rx)):
-        a, b = bounds[r], bounds[r + 1]
-        if a == b:
-            continue
-        d = np.concatenate([[0.0], t[a:b] * track_m[r], [track_m[r]]])
-        z = np.concatenate([[tx[2]], top[a:b], [rx[r, 2]]])
-        hull = taut_string(d, z)
-        kinds = np.where(is_terrain[a:b][hull[1:-1] - 1], Interaction.CREST,
-                         Interaction.ROOF).astype(np.int8)[None]
-        m = int(run_starts(kinds).sum())
-        single_wedge = m == 1 and kinds[0, 0] == Interaction.ROOF  # first-order UTD's case
-        if m == 0 or (first_order and single_wedge) or m > max_diffractions:
-            continue
-        by_size.setdefault(len(hull) - 2, []).append((r, d[hull], z[hull], kinds[0]))
+    offsets, on = _strings(bounds, t, top, track_m, float(tx[2]), rx[:, 2].copy())
+    size = np.diff(offsets)
+    node_of = np.repeat(np.arange(len(rx)), size)
+    kind = np.where(is_terrain[on], Interaction.CREST, Interaction.ROOF).astype(np.int8)
+    # a vertex begins an interaction but a CREST after a CREST (run_starts), per string
+    after_crest = np.zeros(len(on), bool)
+    after_crest[1:] = (kind[1:] == Interaction.CREST) & (kind[:-1] == Interaction.CREST) \
+        & (node_of[1:] == node_of[:-1])
+    starts = np.bincount(node_of[~after_crest], minlength=len(rx))
+    first_kind = np.full(len(rx), Interaction.NONE, np.int8)
+    first_kind[size > 0] = kind[offsets[:-1][size > 0]]
+    single_wedge = (starts == 1) & (first_kind == Interaction.ROOF)  # first-order UTD's case
+    keep = (starts > 0) & ~(first_order & single_wedge) & (starts <= max_diffractions)
     groups = []
-    for size, rows in sorted(by_size.items()):
-        node = np.array([row[0] for row in rows], np.int64)
-        profile = np.stack([np.stack([row[1], row[2]], 1) for row in rows])
+    for n_inner in np.unique(size[keep]):
+        node = np.flatnonzero(keep & (size == n_inner))
+        idx = on[offsets[node][:, None] + np.arange(n_inner)]  # [M, n_inner]
+        track = track_m[node][:, None]
+        profile = np.stack([np.concatenate([np.zeros_like(track), t[idx] * track, track], 1),
+                            np.concatenate([np.full_like(track, tx[2]), top[idx],
+                                            rx[node, 2:3]], 1)], 2)
         frac = profile[:, 1:-1, 0] / track_m[node][:, None]
         inner = np.concatenate([tx[:2] + frac[..., None] * (rx[node, None, :2] - tx[:2]),
                                 profile[:, 1:-1, 1:]], 2)
         points = np.concatenate([np.broadcast_to(tx, (len(node), 1, 3)), inner,
                                  rx[node][:, None]], 1)
-        groups.append(PathGroup(node, points, np.stack([row[3] for row in rows]),
-                                np.full((len(node), size, 3), np.nan),
-                                np.full((len(node), size), -1, np.int64), profile))
+        groups.append(PathGroup(node, points, kind[offsets[node][:, None] + np.arange(n_inner)],
+                                np.full((len(node), n_inner, 3), np.nan),
+                                np.full((len(node), n_inner), -1, np.int64), profile))
     return groups
 
 
