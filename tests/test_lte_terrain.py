@@ -167,6 +167,33 @@ def test_roof_crossings_against_shapely():
     assert not any(k == 41 and top == roofs.top_m[5] for k, _, top in got)  # collinear: none
 
 
+def test_roof_crossings_through_corners_and_across_the_azimuth_seam():
+    """Tracks aimed exactly at the shared corners of a closed footprint (both walls meet them,
+    as shapely says) and walls straddling the −π/π azimuth seam behind the transmitter, from a
+    transmitter off the origin: the crossings are shapely's."""
+    from stages.lte.rooftop import RoofIndex
+    from stages.lte.walls import WallQuads
+
+    tx = np.array([3.0, 4.0])
+    corners = np.array([[-60.0, 1.0], [-20.0, 1.0], [-20.0, 9.0], [-60.0, 9.0]])  # across y = 4
+    p, q = corners, np.roll(corners, -1, axis=0)
+    quads = WallQuads(p, q, np.zeros(4), np.array([10.0, 20.0, 30.0, 40.0]), np.zeros((4, 2)),
+                      np.zeros(4), np.zeros(0, np.int64))
+    roofs = RoofIndex(quads)
+    rx = np.vstack([tx + 2.0 * (corners - tx), [[-100.0, 4.0], [-100.0, 3.9], [-100.0, 8.99]]])
+    got = sorted(zip(*(a.tolist() for a in roofs.crossings(tx, rx)), strict=True))
+    want = []
+    for k, r in enumerate(rx):
+        track = shapely.LineString([tx, r])
+        for j in range(4):
+            hit = track.intersection(shapely.LineString([p[j], q[j]]))
+            if hit.geom_type == "Point" and 0 < hit.distance(shapely.Point(tx)) < track.length:
+                want.append((k, hit.distance(shapely.Point(tx)) / track.length, roofs.top_m[j]))
+    want.sort()
+    assert len(got) == len(want) >= 12  # each corner met by both its walls
+    np.testing.assert_allclose(np.array(got), np.array(want), atol=1e-9)
+
+
 def test_roof_index_keeps_walls_standing_on_the_terrain_and_samples_its_profile():
     """On a 5 % ramp a house standing at its lowest ground is a roof obstacle, one raised 0.5 m
     above the ground is not (a path may pass under it); the terrain profile samples every 30 m
