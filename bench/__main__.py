@@ -7,8 +7,8 @@ from bench.common import write
 ALL = ["foundation", "sky", "atlas", "lte", "mhss", "route", "araim", "sweep", "nogil",
        "report", "terrain", "distributed", "lte_vs_p1411", "stations", "rooftop"]
 OPTIONAL = ["mutation", "scale", "lte_budget", "integrity_budget", "scale_budget",
-            "same_artifacts"]  # mutmut (make mutation); scale takes ~40 min; the budgets and
-# same_artifacts need the git history (a worktree of an older commit)
+            "same_artifacts", "lte_screen"]  # mutmut (make mutation); scale takes ~40 min; the
+# budgets and same_artifacts need the git history (a worktree of an older commit)
 
 names = sys.argv[1:] or ALL
 for name in names:

@@ -154,7 +154,7 @@ def _strings(bounds, t, top, track_m, tx_z, rx_z):  # pragma: no cover (compiled
                 inner[m] = a + stack[j] - 1
                 m += 1
         offsets[r + 1] = m
-    return offsets, inner[:m]
+    return offsets, inner[:m].copy()
 
 
 def bullington_loss_db(d_m: np.ndarray, z_m: np.ndarray, wavelength_m: float) -> np.ndarray:

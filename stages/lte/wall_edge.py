@@ -224,7 +224,7 @@ def _csr_subset(offsets: np.ndarray, ids: np.ndarray, keep: np.ndarray
                 out_ids[m] = ids[j]
                 m += 1
         out_offsets[r + 1] = m
-    return out_offsets, out_ids[:m]
+    return out_offsets, out_ids[:m].copy()
 
 
 def walls_seen_from_wedges(scene: Scene, quads: WallQuads, wedges: Wedges,
@@ -284,7 +284,7 @@ def _distinct_pairs(quad, wedge, stamp):  # pragma: no cover (compiled)
             stamp[q] = wedge[i]
             out_q[m], out_w[m] = q, wedge[i]
             m += 1
-    return out_q[:m], out_w[:m]
+    return out_q[:m].copy(), out_w[:m].copy()  # not views of the batch-sized buffers
 
 
 def near_walls_and_wedges(planes: Planes, wedges: Wedges, radius_m: float,
