@@ -418,12 +418,6 @@ EQUIVALENT_IN = {
         (re.compile(r"ok\[g\] = ground\.on_plane"),
          "a path has at most one ground bounce (two-bounce depth, and G–G is no path): = and &= "
          "on the all-true mask agree")],
-    "rooftop.RoofIndex.crossings": [
-        (re.compile(r"np\.where\(ok, den, 2\.0\)|den, 1\.0\), (\+1|-2)\)$", re.M),
-         "the placeholder of a parallel pair, which the ok mask drops"),
-        (re.compile(r"\(t < 2\)"),
-         "the STRtree keeps walls that meet the track segment, so t ≤ 1; t < 2 differs only for "
-         "a wall through the receiver point itself")],
     "ground.Ground.on_plane": [
         (re.compile(r"is_flat and len\(pts\) == 0"),
          "on flat ground every plane a point is solved in is z = 0, which plane_under returns "

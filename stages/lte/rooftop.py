@@ -198,9 +198,11 @@ def bullington_loss_db(d_m: np.ndarray, z_m: np.ndarray, wavelength_m: float) ->
 
 
 class RoofIndex:
-    """Building walls as 2D segments with their top heights, in an STRtree for profile queries
-    (walls raised off the ground are left out: a path may pass under them), and over terrain
-    the ground profile along each track, sampled every :data:`TERRAIN_PROFILE_STEP_M`.
+    """Building walls as 2D segments with their top heights for profile queries, binned by
+    azimuth from each transmitter asked about (:data:`AZIMUTH_BINS`, built once per
+    transmitter; walls raised off the ground are left out: a path may pass under them), and
+    over terrain the ground profile along each track, sampled every
+    :data:`TERRAIN_PROFILE_STEP_M`.
 
     Parameters
     ----------
