@@ -489,9 +489,6 @@ EQUIVALENT_IN = {
     "paths.diffracted_group": [
         (re.compile(r"np\.full\(\(m, nk\), (-1, (None|)|-2, np\.int64)\)|"
                     r"np\.full\(m, label, (dtype=None|)\)"), GROUP_ARRAYS)],
-    "wall_edge._csr_subset": [
-        (re.compile(r"np\.cumsum\(counts\)\]\)\.astype\(None\)"),
-         "the cumulative sum of bincount's int64 counts is int64 already")],
     "wall_edge.near_walls_and_wedges": [
         (re.compile(r"n_walls == 0 and len\(wedges\) == 0"),
          "a scene has wedges exactly when it has walls (every building has convex edges on its "
@@ -507,9 +504,6 @@ EQUIVALENT_IN = {
     "stations.read_base_stations": [
         (re.compile(r"for i in ids\], \)\.reshape"),
          "np.array of tuples of floats is float64 without the dtype")],
-    "rooftop.taut_string": [
-        (re.compile(r"np\.array\(hull, (dtype=None|)\)"),
-         "np.array of a list of ints (never empty: it holds both ends) is int64")],
     "walls.WallQuads.from_scene": [
         (re.compile(r"np\.full\(scene\.n_triangles, -1, (dtype=None|)\)"),
          "np.full of −1 is int64 without the dtype"),
