@@ -393,7 +393,8 @@ def rooftop_groups(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray,
     groups = []
     for n_inner in np.unique(size[keep]):
         node = np.flatnonzero(keep & (size == n_inner))
-        idx = on[offsets[node][:, None] + np.arange(n_inner)]  # [M, n_inner]
+        at = offsets[node][:, None] + np.arange(n_inner)  # [M, n_inner] positions in ``on``
+        idx = on[at]
         track = track_m[node][:, None]
         profile = np.stack([np.concatenate([np.zeros_like(track), t[idx] * track, track], 1),
                             np.concatenate([np.full_like(track, tx[2]), top[idx],
@@ -403,7 +404,7 @@ def rooftop_groups(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray,
                                 profile[:, 1:-1, 1:]], 2)
         points = np.concatenate([np.broadcast_to(tx, (len(node), 1, 3)), inner,
                                  rx[node][:, None]], 1)
-        groups.append(PathGroup(node, points, kind[offsets[node][:, None] + np.arange(n_inner)],
+        groups.append(PathGroup(node, points, kind[at],
                                 np.full((len(node), n_inner, 3), np.nan),
                                 np.full((len(node), n_inner), -1, np.int64), profile))
     return groups

@@ -40,7 +40,7 @@ from scipy.special import erfcx, gammaln
 
 SERIES_TOL = 1e-6  # one index's tail α^K below this share of its sum: converged (≪ 0.01 dB)
 MAX_TERMS = 400  # most terms per index (α = 0.966, edges 24 m apart between 700 m spans: 400)
-BATCH_ENTRIES = 4e6  # strings × (K + 1)² per chain batch (bounds the batch's J tables)
+BATCH_ENTRIES = 4e6  # strings × (K + 1)² per chain batch: bounds its J tables [P, N, 2K + 1]
 TERMS_PER_EDGE = 8  # and the chain's weight moves up this many orders per edge
 LIT_BETA_MAX = 0.5  # a lit edge (θ < 0) beyond this |β|: the series' terms cancel (measured: a
 # row of screens lit at g_p = 0.4, |β| = 0.71, gives |A| ≫ 1)
@@ -103,7 +103,7 @@ def _series_weights(n_max: int) -> tuple[np.ndarray, np.ndarray]:
     j = np.arange(SERIES_TERMS)[:, None]
     base = gammaln((np.arange(n_max + 1)[None, :] + j + 1) / 2) - np.log(2.0) - gammaln(j + 1)
     top = base.max(axis=0)
-    return np.exp(base - top), top
+    return _read_only(np.exp(base - top), top)
 
 
 def _miller(beta: np.ndarray, n_max: int) -> np.ndarray:
@@ -218,7 +218,14 @@ def _chain_constants(terms: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np
     kk = np.arange(terms + 1)
     half = 0.5 * gammaln(kk + 0.5)
     t = np.exp(gammaln((kk[:, None] + kk[None, :] + 1) / 2) - half[:, None] - half[None, :])
-    return gammaln((np.arange(2 * terms + 1) + 1) / 2), half, gammaln(kk + 1), t
+    return _read_only(gammaln((np.arange(2 * terms + 1) + 1) / 2), half, gammaln(kk + 1), t)
+
+
+def _read_only(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The cached tables, locked: every caller shares them."""
+    for a in arrays:
+        a.flags.writeable = False
+    return arrays
 
 
 @numba.njit(cache=True, nogil=True)
