@@ -5,7 +5,8 @@ import sys
 from bench.common import write
 
 ALL = ["foundation", "sky", "atlas", "lte", "mhss", "route", "araim", "sweep", "nogil",
-       "report", "terrain", "distributed", "lte_vs_p1411", "stations", "rooftop"]
+       "report", "terrain", "distributed", "lte_vs_p1411", "stations", "rooftop",
+       "lossy_wedge"]
 OPTIONAL = ["mutation", "scale", "lte_budget", "integrity_budget", "scale_budget",
             "same_artifacts", "lte_screen"]  # mutmut (make mutation); scale takes ~40 min; the
 # budgets and same_artifacts need the git history (a worktree of an older commit)
