@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bench.references.maliuzhinets import impedance_wedge_coefficient
+from bench.references.maliuzhinets import impedance_wedge_coefficient, impedance_wedge_field
 from stages.frames import C_M_S
 from stages.lte.utd import utd_terms
 from stages.materials import fresnel_coefficients, relative_permittivity
@@ -42,6 +42,11 @@ INCIDENCE_DEG = (5.0, 15.0, 30.0, 60.0, 80.0)  # from the 0-face: grazing to nea
 BOUNDARY_GAP_DEG = 8.0
 STEP_DEG = 2.0
 FAR_KL = 1e9  # kL of the far zone: the transition functions are 1 off the boundaries
+# the total field across the shadow boundary: a plane wave, the observer RHO_M from the edge (a
+# street's scale), from 10° on the lit side into the shadow in 3° steps, incidence from either
+# face
+RHO_M = 20.0
+TRANSITION_INCIDENCE_DEG = (15.0, 60.0)
 
 
 def leontovich_coefficients(eta_s: complex):
@@ -67,11 +72,14 @@ def _placed(law, cos_in, cos_out, rule: str) -> list:
     raise ValueError(f"unknown rule {rule!r}")
 
 
-def heuristic(phi: np.ndarray, phi_p: float, law, rule: str) -> tuple[np.ndarray, np.ndarray]:
-    """(D_soft, D_hard) of the K–P coefficient with the faces' coefficients taken by ``rule``."""
+def heuristic(phi: np.ndarray, phi_p: float, law, rule: str,
+              distance_l_m: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(D_soft, D_hard) of the K–P coefficient with the faces' coefficients taken by ``rule``;
+    uniform at ``distance_l_m`` (default: the far zone)."""
     k = 2 * np.pi * FREQUENCY_HZ / C_M_S
     n = N_WEDGE
-    t1, t2, t3, t4 = utd_terms(phi, phi_p, 1.0, n, FAR_KL / k, k)
+    t1, t2, t3, t4 = utd_terms(phi, phi_p, 1.0, n,
+                               FAR_KL / k if distance_l_m is None else distance_l_m, k)
     # |cos| of each ray on each face: the 0-face at φ = 0, the n-face at φ = nπ
     in0, out0 = abs(np.sin(phi_p)), np.abs(np.sin(phi))
     inn, outn = abs(np.sin(n * np.pi - phi_p)), np.abs(np.sin(n * np.pi - phi))
@@ -99,6 +107,42 @@ def _stats(err_db: np.ndarray) -> dict:
             "p90_abs_db": round(float(np.percentile(e, 90)), 3),
             "max_abs_db": round(float(e.max()), 3),
             "median_signed_db": round(float(np.median(err_db)), 3)}
+
+
+def across_the_shadow_boundary(eta_s: complex, law) -> dict:
+    """|u| of GO + the uniform K–P diffracted wave (the project's face coefficients, L = ρ)
+    against the exact total field (:func:`impedance_wedge_field`) at ρ = ``RHO_M``, dB."""
+    k = 2 * np.pi * FREQUENCY_HZ / C_M_S
+    n, k_rho = N_WEDGE, k * RHO_M
+    out = {}
+    for inc in TRANSITION_INCIDENCE_DEG:
+        for side, phi_p in (("0-face", np.deg2rad(inc)), ("n-face", n * np.pi - np.deg2rad(inc))):
+            boundary = phi_p + np.pi if side == "0-face" else phi_p - np.pi
+            into = 1.0 if side == "0-face" else -1.0  # the direction into the shadow
+            offsets = np.arange(-10.0, 180.0 * n, 3.0)
+            phi = boundary + into * np.deg2rad(offsets)
+            keep = (phi > np.deg2rad(2)) & (phi < n * np.pi - np.deg2rad(2))
+            phi, offsets = phi[keep], offsets[keep]
+            r0 = law(abs(np.sin(phi_p)))
+            rn = law(abs(np.sin(n * np.pi - phi_p)))
+            for pol, hard in (("soft", False), ("hard", True)):
+                exact = np.array([impedance_wedge_field(p, phi_p, n, eta_s, eta_s, k_rho, hard)
+                                  for p in phi])
+                go = np.where(np.abs(phi - phi_p) < np.pi, np.exp(1j * k_rho * np.cos(phi - phi_p)),
+                              0)
+                go = go + np.where(phi + phi_p < np.pi,
+                                   r0[hard] * np.exp(1j * k_rho * np.cos(phi + phi_p)), 0)
+                go = go + np.where(phi + phi_p > (2 * n - 1) * np.pi,
+                                   rn[hard] * np.exp(1j * k_rho * np.cos(phi + phi_p
+                                                                         - 2 * n * np.pi)), 0)
+                d = heuristic(phi, phi_p, law, "average", RHO_M)[hard]
+                err = 20 * np.log10(np.abs(go + d * np.exp(-1j * k_rho) / np.sqrt(RHO_M))
+                                    / np.abs(exact))
+                band = {"lit_10_to_0_deg": offsets < 0, "shadow_0_to_10_deg":
+                        (offsets >= 0) & (offsets <= 10), "shadow_beyond_10_deg": offsets > 10}
+                out[f"{side}_{inc:g}deg_{pol}"] = {
+                    name: _stats(err[mask]) for name, mask in band.items() if mask.any()}
+    return out
 
 
 def run() -> dict:
@@ -132,4 +176,7 @@ def run() -> dict:
     return {"frequency_hz": FREQUENCY_HZ, "n": n, "permittivity": [eps.real, eps.imag],
             "surface_impedance": [eta_s.real, eta_s.imag], "incidence_deg": INCIDENCE_DEG,
             "boundary_gap_deg": BOUNDARY_GAP_DEG, "step_deg": STEP_DEG,
-            "error_db_heuristic_over_exact": table}
+            "error_db_heuristic_over_exact": table,
+            "total_field_across_the_shadow_boundary": {
+                "rho_m": RHO_M, "error_db_project_over_exact":
+                    across_the_shadow_boundary(eta_s, leontovich)}}

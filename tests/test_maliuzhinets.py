@@ -1,7 +1,8 @@
 """The exact impedance-wedge reference (bench/references/maliuzhinets.py) against truths it does
 not build on: Maliuzhinets' functional equation, the flat impedance plane (no edge, no
 diffracted wave), each face's impedance-plane reflection coefficient as the residue of its pole,
-reciprocity, and the perfectly conducting wedge's eigenfunction series."""
+reciprocity, the perfectly conducting wedge's eigenfunction series, and — for the total field
+on the steepest-descent paths — the Leontovich condition on both faces."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import pytest
 from bench.references.maliuzhinets import (
     face_reflection,
     impedance_wedge_coefficient,
+    impedance_wedge_field,
     maliuzhinets_psi,
 )
 from stages.frames import C_M_S
@@ -77,3 +79,40 @@ def test_a_perfect_conductor_matches_the_eigenfunction_series(hard, phi, phi_pri
     series = wedge_scattered_field(phi, phi_prime, n, k_rho, hard)
     d = impedance_wedge_coefficient(phi, phi_prime, n, 0.0, 0.0, K, hard)
     assert series / (d * np.exp(-1j * k_rho) / np.sqrt(rho)) == pytest.approx(1.0, abs=0.01)
+
+
+def _series_total(phi: float, phi_prime: float, n: float, k_rho: float, hard: bool) -> complex:
+    """The eigenfunction series' total field (its scattered part plus GO)."""
+    u = wedge_scattered_field(phi, phi_prime, n, k_rho, hard)
+    r = 1.0 if hard else -1.0
+    if abs(phi - phi_prime) < np.pi:
+        u += np.exp(1j * k_rho * np.cos(phi - phi_prime))
+    if phi + phi_prime < np.pi:
+        u += r * np.exp(1j * k_rho * np.cos(phi + phi_prime))
+    if phi + phi_prime > (2 * n - 1) * np.pi:
+        u += r * np.exp(1j * k_rho * np.cos(phi + phi_prime - 2 * n * np.pi))
+    return u
+
+
+@pytest.mark.parametrize("hard", [False, True])
+def test_the_total_field_matches_the_series_across_every_boundary(hard):
+    """η = 0, kρ = 200: on either side of the reflection and the shadow boundary (0.02 rad off)
+    and in the deep shadow, the steepest-descent field is the series' to 1e-9."""
+    n, phi_p, k_rho = 1.5, 0.6, 200.0
+    for phi in (0.3, np.pi - phi_p - 0.02, np.pi - phi_p + 0.02, np.pi + phi_p - 0.02,
+                np.pi + phi_p + 0.02, 4.6):
+        want = _series_total(phi, phi_p, n, k_rho, hard)
+        assert abs(impedance_wedge_field(phi, phi_p, n, 0.0, 0.0, k_rho, hard) - want) < 1e-9
+
+
+@pytest.mark.parametrize("hard", [False, True])
+def test_the_total_field_meets_the_impedance_condition_on_both_faces(hard):
+    """(1/jkρ) ∂u/∂n = sin θ u on each face (n the inward normal; the residues' condition),
+    by a one-sided difference of the concrete wedge's exact field, incidence 0.6 rad."""
+    n, k_rho, h = 1.5, 200.0, 1e-4
+    sin_theta = ETA if hard else 1 / ETA
+    for face, inward in ((0.0, 1.0), (n * np.pi, -1.0)):
+        u = [impedance_wedge_field(face + inward * i * h, 0.6, n, ETA, ETA, k_rho, hard)
+             for i in range(3)]
+        du = (-3 * u[0] + 4 * u[1] - u[2]) / (2 * h)
+        assert du / (1j * k_rho) / u[0] == pytest.approx(sin_theta, rel=1e-3)

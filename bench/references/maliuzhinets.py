@@ -32,6 +32,8 @@ which the tests check against the eigenfunction series (:mod:`stages.lte.referen
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from scipy.integrate import quad
 
@@ -86,8 +88,9 @@ def _theta(sin_theta: complex) -> complex:
     return complex(np.arcsin(complex(sin_theta)))
 
 
+@lru_cache(maxsize=4096)
 def _big_psi(alpha: complex, big_phi: float, th_plus: complex, th_minus: complex) -> complex:
-    """Ψ(α) of the module docstring."""
+    """Ψ(α) of the module docstring (cached: Ψ(ϕ0) recurs in every s(α) of one wave)."""
     psi = maliuzhinets_psi
     return (psi(alpha + big_phi + np.pi / 2 - th_plus, big_phi)
             * psi(alpha + big_phi - np.pi / 2 + th_plus, big_phi)
@@ -163,3 +166,62 @@ def impedance_wedge_coefficient(phi: float, phi_prime: float, n: float, eta_0: c
     spread = np.exp(-1j * np.pi / 4) / np.sqrt(2 * np.pi * wavenumber)
     return complex(spread * (spectral_function(ph - np.pi, ph0, big_phi, s_p, s_m)
                              - spectral_function(ph + np.pi, ph0, big_phi, s_p, s_m)))
+
+
+def _sdp_angle(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """β(u) on the steepest-descent path through a saddle, cos β = 1 − j u² (so that
+    e^{jkρ cos(±π + β)} = e^{−jkρ} e^{−kρu²}), odd in u, β ≈ (1 + j) u; and dβ/du."""
+    z = 1 - 1j * u * u
+    beta = np.sign(u) * np.arccos(z)
+    root = np.sqrt(1 - z * z)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        slope = np.where(u == 0, 1 + 1j, np.sign(u) * 2j * u / np.where(u == 0, 1, root))
+    return beta, slope
+
+
+def impedance_wedge_field(phi: float, phi_prime: float, n: float, eta_0: complex,
+                          eta_n: complex, k_rho: float, hard: bool) -> complex:
+    """The exact total field at kρ around an impedance wedge (incident plane wave of unit
+    amplitude at the edge), uniform across every shadow and reflection boundary.
+
+    The Sommerfeld contour deformed onto the steepest-descent paths through α = ±π: the poles
+    of s left between them are the geometrical-optics waves (the incident one where
+    |ϕ − ϕ0| < π, each face's reflection where its pole lies inside (−π, π)), and
+
+        u_d = (1/2πj) (I(−π) − I(π)),  I(±π) = e^{−jkρ} ∫ s(ϕ ± π + β(u)) e^{−kρu²} β′(u) du,
+
+    the far-zone limit of which is :func:`impedance_wedge_coefficient`'s D e^{−jkρ}/√ρ.
+    Arguments as there, with ``k_rho`` = kρ. Surface waves (poles of Ψ) are not collected:
+    none is excited on a lossy dielectric's faces.
+    """
+    big_phi = n * np.pi / 2
+
+    def sin_theta(eta: complex) -> complex:
+        if hard:
+            return complex(eta)
+        return complex(np.inf) if eta == 0 else 1.0 / complex(eta)
+
+    s_p, s_m = sin_theta(eta_n), sin_theta(eta_0)
+    ph, ph0 = phi - big_phi, phi_prime - big_phi
+
+    def integral(centre: float) -> complex:
+        def f(u: float) -> complex:
+            beta, slope = _sdp_angle(np.array(u))
+            return complex(spectral_function(ph + centre + complex(beta), ph0, big_phi, s_p,
+                                             s_m) * np.exp(-k_rho * u * u) * complex(slope))
+        span = 12.0 / np.sqrt(k_rho)  # e^{−144} beyond
+        return np.exp(-1j * k_rho) * sum(
+            quad(f, a, b, complex_func=True, limit=400, epsabs=1e-14, epsrel=1e-10)[0]
+            for a, b in ((-span, 0.0), (0.0, span)))
+
+    u_d = (integral(-np.pi) - integral(np.pi)) / (2j * np.pi)
+    go = 0j
+    if abs(ph - ph0) < np.pi:
+        go += np.exp(1j * k_rho * np.cos(ph - ph0))
+    for sign, faces in ((1, (s_p, s_m)), (-1, (s_m, s_p))):
+        pole = sign * 2 * big_phi - ph0 - ph  # the face's reflected pole of s(α + ϕ)
+        if abs(pole) < np.pi:
+            r = (-1.0 if np.isinf(abs(faces[0]))  # a soft perfect conductor
+                 else face_reflection(sign * ph0, big_phi, *faces))
+            go += r * np.exp(1j * k_rho * np.cos(pole))
+    return complex(go + u_d)
