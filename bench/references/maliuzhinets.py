@@ -128,6 +128,14 @@ def face_reflection(phi0: float, big_phi: float, sin_theta_plus: complex,
              / _big_psi(phi0, big_phi, th_p, th_m))
 
 
+def _face_sines(eta: complex, hard: bool) -> complex:
+    """sin θ of a face of normalised impedance η: η with H along the edge, 1/η with E along it
+    (∞: a perfect conductor's soft face)."""
+    if hard:
+        return complex(eta)
+    return complex(np.inf) if eta == 0 else 1.0 / complex(eta)
+
+
 def impedance_wedge_coefficient(phi: float, phi_prime: float, n: float, eta_0: complex,
                                 eta_n: complex, wavenumber: float, hard: bool) -> complex:
     """The exact far-zone diffraction coefficient of an impedance wedge at normal incidence.
@@ -155,13 +163,7 @@ def impedance_wedge_coefficient(phi: float, phi_prime: float, n: float, eta_0: c
         D, √m.
     """
     big_phi = n * np.pi / 2
-
-    def sin_theta(eta: complex) -> complex:
-        if hard:
-            return complex(eta)
-        return complex(np.inf) if eta == 0 else 1.0 / complex(eta)
-
-    s_p, s_m = sin_theta(eta_n), sin_theta(eta_0)
+    s_p, s_m = _face_sines(eta_n, hard), _face_sines(eta_0, hard)
     ph, ph0 = phi - big_phi, phi_prime - big_phi
     spread = np.exp(-1j * np.pi / 4) / np.sqrt(2 * np.pi * wavenumber)
     return complex(spread * (spectral_function(ph - np.pi, ph0, big_phi, s_p, s_m)
@@ -195,13 +197,7 @@ def impedance_wedge_field(phi: float, phi_prime: float, n: float, eta_0: complex
     none is excited on a lossy dielectric's faces.
     """
     big_phi = n * np.pi / 2
-
-    def sin_theta(eta: complex) -> complex:
-        if hard:
-            return complex(eta)
-        return complex(np.inf) if eta == 0 else 1.0 / complex(eta)
-
-    s_p, s_m = sin_theta(eta_n), sin_theta(eta_0)
+    s_p, s_m = _face_sines(eta_n, hard), _face_sines(eta_0, hard)
     ph, ph0 = phi - big_phi, phi_prime - big_phi
 
     def integral(centre: float) -> complex:
