@@ -21,6 +21,11 @@ GROUND, WALL, ROOF, FLOOR, STRUCTURE = (KINDS[k] for k in ("ground", "wall", "ro
                                                           "structure"))
 
 GROUND_MARGIN_M = 500.0  # ground plane beyond the footprints (DESIGN.md §4)
+# a footprint narrower than a wavelength at the seed's 2.1 GHz LTE carrier is a zero-thickness
+# screen — a knife edge to diffraction, not two 90° wedges a fraction of a wavelength apart
+# (issue 36; c / 2.1 GHz)
+SCREEN_WIDTH_M = 299792458.0 / 2.1e9
+SCREEN_FILL = 0.8  # the footprint fills this much of its minimum rectangle: a straight slab
 ORIGIN_STEP_M = 1000.0  # local origin of the float32 copy: the scene centre, to the kilometre
 _FACE_DTYPE = np.dtype([("n", "u1"), ("v", "<i4", (3,)), ("building_id", "<i4"), ("kind", "u1")])
 
@@ -193,6 +198,32 @@ def building_triangles(polygon: shapely.Polygon, base_m: float, top_m: float):
     return tris, normals, kinds
 
 
+def screen_line(polygon: shapely.Polygon, width_m: float = SCREEN_WIDTH_M
+                ) -> np.ndarray | None:
+    """The centre line [2, 2] of a footprint that is a straight slab narrower than
+    ``width_m`` (its minimum rotated rectangle's short side, and it fills at least
+    :data:`SCREEN_FILL` of that rectangle), else None."""
+    rect = polygon.minimum_rotated_rectangle
+    if not isinstance(rect, shapely.Polygon):  # degenerate (a line)
+        return None
+    xy = np.asarray(rect.exterior.coords)[:4]
+    side = np.hypot(*(np.roll(xy, -1, 0) - xy).T)
+    short = int(np.argmin(side[:2]))  # sides 0 and 2 are parallel, so are 1 and 3
+    if side[short] >= width_m or polygon.area < SCREEN_FILL * rect.area:
+        return None
+    # the midpoints of the two short sides
+    mids = 0.5 * (xy + np.roll(xy, -1, 0))
+    return mids[[short, short + 2]]
+
+
+def screen_triangles(line_m: np.ndarray, base_m: float, top_m: float):
+    """A zero-thickness vertical screen over ``line_m`` [2, 2]: two back-to-back wall quads
+    (outward normals opposite) sharing their edges, so its top and ends are knife edges
+    (exterior angle 2π) of the mesh. Returns as :func:`building_triangles` (``WALL`` only)."""
+    tris, normals = _ring_walls(np.asarray(line_m, float)[[0, 1, 0]], base_m, top_m)
+    return tris, normals, np.full(len(tris), WALL, np.uint8)
+
+
 def _footprint_parts(geom, i: int) -> list:
     """The polygons of footprint ``i`` (a Polygon or a MultiPolygon's parts); ValueError that
     says what is wrong with anything else."""
@@ -219,6 +250,7 @@ def scene_from_footprints(
     building_ids=None,
     terrain: tuple[np.ndarray, np.ndarray] | None = None,
     structure=None,
+    screen_width_m: float = SCREEN_WIDTH_M,
 ) -> Scene:
     """Extrude footprints into a closed mesh over a ground plane at z = 0, or over terrain.
 
@@ -234,6 +266,8 @@ def scene_from_footprints(
         (:func:`stages.terrain.terrain_mesh`); heights and bases are then absolute ENU up.
     structure : bool per footprint [B]: raised structures (bridges, viaducts), every triangle
         of kind ``STRUCTURE`` — they occlude, and reflect nothing (walls alone are reflectors).
+    screen_width_m : a footprint part that is a straight slab narrower than this becomes a
+        zero-thickness screen (:func:`screen_line`, :func:`screen_triangles`); 0: none.
     """
     heights = np.asarray(heights_m, dtype=float)
     base = np.zeros(len(polygons_enu)) if base_m is None else np.asarray(base_m, dtype=float)
@@ -245,8 +279,13 @@ def scene_from_footprints(
         for part in _footprint_parts(poly, i):  # a MultiPolygon: one prism per part
             if heights[i] <= base[i]:
                 raise ValueError(f"footprint {i}: height {heights[i]} m is not above its base")
-            t, n, k = building_triangles(part, base[i], heights[i])
-            if structure is not None and structure[i]:
+            raised = structure is not None and structure[i]
+            line = None if raised or screen_width_m <= 0 else screen_line(part, screen_width_m)
+            if line is not None:
+                t, n, k = screen_triangles(line, base[i], heights[i])
+            else:
+                t, n, k = building_triangles(part, base[i], heights[i])
+            if raised:
                 k = np.full(len(k), STRUCTURE, np.uint8)
             tris.append(t)
             normals.append(n)

@@ -983,3 +983,40 @@ def test_a_roof_edge_pairs_with_a_wall_it_sees_across_a_wide_street():
         assert paths.delay_s[dw][0] * C_M_S == pytest.approx(best.fun, abs=1e-6)
         np.testing.assert_allclose(paths.points_m[dw][0], [edge_point, bounce], atol=1e-4)
     assert not dw_over_the_edge(0, False)[1].any()
+
+
+def _over_screens_db(xs_m, tops_m, tx_m, rx_m) -> float:
+    """The D path's gain over free space along its unfolded length, dB, behind zero-thickness
+    screens (0.1 m footprints) across the x axis."""
+    boxes = [shapely.box(x - 0.05, -300, x + 0.05, 300) for x in xs_m]
+    paths = propagation_paths(scene_from_footprints(boxes, tops_m), tx_m, rx_m[None], F_HZ)[0]
+    d = [i for i, lab in enumerate(paths.label) if lab == "D"]
+    assert len(d) == 1, paths.label
+    return float(20 * np.log10(abs(paths.gain[d[0]]) * 4 * np.pi * paths.delay_s[d[0]] * C_M_S
+                               / LAMBDA))
+
+
+@pytest.mark.parametrize("top_m", [14.0, 19.0, 26.0])
+def test_a_thin_screen_diffracts_as_the_fresnel_knife_edge(top_m):
+    """Behind a 0.1 m screen (a knife edge, not two 90° wedges 0.1 m apart) the D path is the
+    exact knife edge of Fresnel's integrals (Vogler N = 1) within 0.3 dB: paraxial, 500 m to
+    either end."""
+    got = _over_screens_db([500.0], [top_m], np.array([0.0, 0.0, 10.0]),
+                           np.array([1000.0, 0.0, 10.0]))
+    want = -vogler_loss_db(np.array([0.0, 500.0, 1000.0]), np.array([10.0, top_m, 10.0]),
+                           LAMBDA)
+    assert got == pytest.approx(want, abs=0.3)
+
+
+def test_a_thin_screen_under_grazing_incidence_and_a_second_one_below_the_string():
+    """The issue's grazing case: tx 35 m, a screen at 800 m (top 28 m), rx 1.5 m at 1.2 km: the
+    D path is the Fresnel knife edge within 0.3 dB (as a 0.1 m prism its lit face is the roof,
+    at grazing, and the path fell 6 dB short). A second screen at 400 m (top 30 m, under the
+    string: the transmitter's image sees the other screen's edge exactly as far behind a wall
+    as the edge is in front, where the WD bound once divided by zero) leaves the D path as it
+    is."""
+    tx, rx = np.array([0.0, 0.0, 35.0]), np.array([1200.0, 0.0, 1.5])
+    want = -vogler_loss_db(np.array([0.0, 800.0, 1200.0]), np.array([35.0, 28.0, 1.5]), LAMBDA)
+    one = _over_screens_db([800.0], [28.0], tx, rx)
+    assert one == pytest.approx(want, abs=0.3)
+    assert _over_screens_db([400.0, 800.0], [30.0, 28.0], tx, rx) == pytest.approx(one, abs=1e-9)

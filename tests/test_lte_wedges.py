@@ -9,7 +9,7 @@ import shapely
 
 from stages.lte import WallQuads, Wedges, inside_solid
 from stages.lte.wedges import EXPOSURE_STEP_M, VALIDATION_OFFSET_M
-from stages.scene import scene_from_footprints
+from stages.scene import ROOF, scene_from_footprints
 from tests.conftest import grid_mesh
 
 
@@ -170,3 +170,25 @@ def test_exposure_cuts_an_edge_into_stretches_that_keep_its_faces_angles_and_wal
     np.testing.assert_array_equal(w.walls, w0.walls[old])
     assert len(w.quad_offsets) == len(w0.quad_offsets)
     assert dataclasses.replace(w0, faces=None).exposed(scene).faces is None  # built by hand
+
+
+def test_a_footprint_thinner_than_a_wavelength_is_a_screen_of_knife_edges():
+    """A 0.1 m slab (under λ at 2.1 GHz) is two back-to-back wall quads with opposite
+    normals, no roof or floor; its top and its two ends are knife edges (n = 2, the faces'
+    normals opposite, both faces on one side), its foot none. A 0.2 m slab, a thin L (it fills
+    too little of its rectangle) and ``screen_width_m = 0`` keep the prism."""
+    slab = shapely.box(-0.05, -20, 0.05, 20)
+    scene = scene_from_footprints([slab], [30.0])
+    quads = WallQuads.from_scene(scene)
+    assert scene.n_triangles == 6 and len(quads) == 2  # 4 wall triangles + the ground's 2
+    np.testing.assert_allclose(quads.n, [[1.0, 0.0], [-1.0, 0.0]], atol=1e-12)
+    w = Wedges.from_scene(scene, quads.of_triangle)
+    np.testing.assert_allclose(w.n, 2.0)
+    np.testing.assert_allclose(np.einsum("ij,ij->i", w.n0, w.nn), -1.0)
+    ends = {tuple(np.round(np.r_[w.a_m[i], w.b_m[i]], 6)) for i in range(len(w))}
+    assert ends == {(0, -20, 0, 0, -20, 30), (0, -20, 30, 0, 20, 30), (0, 20, 0, 0, 20, 30)}
+    thin_l = shapely.Polygon([(0, 0), (20, 0), (20, 0.1), (0.1, 0.1), (0.1, 20), (0, 20)])
+    for prism in (scene_from_footprints([shapely.box(-0.1, -20, 0.1, 20)], [30.0]),
+                  scene_from_footprints([thin_l], [30.0]),
+                  scene_from_footprints([slab], [30.0], screen_width_m=0.0)):
+        assert (prism.kind == ROOF).any()

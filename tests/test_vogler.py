@@ -9,7 +9,7 @@ import pytest
 from scipy.special import fresnel
 
 from bench.references.vogler import deygout_db, epstein_peterson_db, vogler_by_quadrature
-from stages.lte.vogler import edge_geometry, vogler_attenuation, vogler_loss_db
+from stages.lte.vogler import edge_geometry, merged_profile, vogler_attenuation, vogler_loss_db
 
 LAMBDA = 299792458.0 / 2.1e9
 
@@ -74,3 +74,27 @@ def test_edge_geometry_of_a_profile():
     r, theta = edge_geometry(np.array([0.0, 400, 1000]), np.array([10.0, 30, 1.5]))
     assert r.tolist() == [400.0, 600.0]
     assert theta[0] == pytest.approx(np.arctan(20 / 400) + np.arctan(28.5 / 600), rel=1e-12)
+
+
+@pytest.mark.parametrize("span, gap", [(500.0, 0.2), (500.0, 1.0), (500.0, 2.0), (100.0, 0.2),
+                                       (100.0, 0.5)])
+def test_two_edges_closer_than_the_series_resolves_stay_near_the_quadrature(span, gap):
+    """Two edges of one height a gap apart (α up to 0.9996, where 400 terms of the series err
+    by up to 6 dB): the product's loss (merged into one edge beyond α = 0.998) is within
+    0.7 dB of the direct quadrature, both edges obstructing and nearly grazing."""
+    for top in (11.0, 14.0):
+        d = np.array([0.0, span - gap / 2, span + gap / 2, 2 * span])
+        z = np.array([10.0, top, top, 10.0])
+        r, theta = edge_geometry(d, z)
+        want = -20 * np.log10(abs(vogler_by_quadrature(r, theta, LAMBDA, nodes=400)))
+        assert vogler_loss_db(d, z, LAMBDA) == pytest.approx(want, abs=0.7)
+
+
+def test_a_merged_pair_is_one_edge_where_its_outer_legs_meet():
+    """Edges at (499.9, 14) and (500.1, 14) between terminals at 10 m: one edge at x = 500, at
+    the height where the legs into and out of the pair meet; pairs farther apart are kept."""
+    d, z = merged_profile(np.array([0.0, 499.9, 500.1, 1000.0]), np.array([10.0, 14, 14, 10]))
+    np.testing.assert_allclose(d, [0.0, 500.0, 1000.0])
+    np.testing.assert_allclose(z, [10.0, 14.0 + 4.0 / 499.9 * 0.1, 10.0])
+    far = (np.array([0.0, 300.0, 310.0, 1000.0]), np.array([10.0, 14, 14, 10]))
+    assert len(merged_profile(*far)[0]) == 4

@@ -21,7 +21,7 @@ from stages.mhss import IntegrityParams
 from stages.nodes import NODE_SPACING_M, RECEIVER_HEIGHT_M
 from stages.reception import GnssReceiver
 from stages.route import SPEED_KMH, RouteSettings
-from stages.scene import GROUND_MARGIN_M
+from stages.scene import GROUND_MARGIN_M, SCREEN_WIDTH_M
 from stages.settings import narrowed, setting
 
 
@@ -125,6 +125,9 @@ class StructuresSection:
 class SceneSection:
     ground_margin_m: float = setting(GROUND_MARGIN_M, 0.0, 1e5, doc="ground plane beyond the "
                                      "footprints")
+    screen_width_m: float = setting(SCREEN_WIDTH_M, 0.0, 10.0, doc="footprints narrower are "
+                                    "zero-thickness screens, knife edges (a wavelength at the "
+                                    "seed's 2.1 GHz; 0: none)")
 
 
 @dataclass(frozen=True)

@@ -45,6 +45,11 @@ TERMS_PER_EDGE = 8  # and the chain's weight moves up this many orders per edge
 LIT_BETA_MAX = 0.5  # a lit edge (θ < 0) beyond this |β|: the series' terms cancel (measured: a
 # row of screens lit at g_p = 0.4, |β| = 0.71, gives |A| ≫ 1)
 MILLER_MARGIN = 80  # the downward recursion starts this far above twice the largest n needed
+# two edges this close (α ≥ 0.998: 1 m apart between 500 m spans, 0.2 m between 100 m) are
+# one: the series, 400 terms, errs there by 0.14–1.4 dB and by 3–6 dB at α = 0.9996, while
+# merging them errs by at most 0.6 dB against the direct quadrature (measured, 2026-12-24, in
+# bench/rooftop.py's close-edges sweep)
+ALPHA_MERGE = 0.998
 SMALL_BETA = 0.45  # below, J by its power series in β (Miller converges slowly near β = 0)
 SERIES_TERMS = 200
 
@@ -271,10 +276,52 @@ def _terms_needed(alpha: np.ndarray) -> np.ndarray:
     return np.minimum(MAX_TERMS, 16 * np.ceil(k / 16)).astype(np.int64)
 
 
+def merged_profile(d_m: np.ndarray, z_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A profile [N + 2] with every pair of edges closer than the series resolves (α >
+    :data:`ALPHA_MERGE`) replaced by one edge where the leg into the first and the leg out of
+    the second meet (the higher edge alone where they do not meet between them); repeated until
+    no such pair is left. Two edges that close act as one: the merged loss is within 0.6 dB of
+    the integral by direct quadrature where the series is off by up to 6 dB (module docstring of
+    :data:`ALPHA_MERGE`)."""
+    d, z = list(np.asarray(d_m, float)), list(np.asarray(z_m, float))
+    while len(d) > 3:
+        r = np.diff(d)
+        alpha = np.sqrt(r[:-2] * r[2:] / ((r[:-2] + r[1:-1]) * (r[1:-1] + r[2:])))
+        m = int(np.argmax(alpha))
+        if alpha[m] <= ALPHA_MERGE:
+            break
+        i = m + 1  # the pair is profile points i, i + 1
+        s_in = (z[i] - z[i - 1]) / (d[i] - d[i - 1])
+        s_out = (z[i + 2] - z[i + 1]) / (d[i + 2] - d[i + 1])
+        meet = None
+        if abs(s_in - s_out) > 1e-12:
+            x = (z[i + 1] - z[i] - s_out * (d[i + 1] - d[i])) / (s_in - s_out)
+            if 0.0 <= x <= d[i + 1] - d[i]:
+                meet = (d[i] + x, z[i] + s_in * x)
+        if meet is None:
+            meet = (d[i], z[i]) if z[i] >= z[i + 1] else (d[i + 1], z[i + 1])
+        d[i:i + 2], z[i:i + 2] = [meet[0]], [meet[1]]
+    return np.array(d), np.array(z)
+
+
 def vogler_loss_db(d_m: np.ndarray, z_m: np.ndarray, wavelength_m: float):
     """Multiple knife-edge diffraction loss (dB; below 0 where the edges focus) of profiles'
     edges (:func:`edge_geometry`, :func:`vogler_attenuation`): a float for one profile
-    [N + 2], an array [P] for a batch [P, N + 2]."""
-    r, theta = edge_geometry(d_m, z_m)
-    loss = -20 * np.log10(np.abs(vogler_attenuation(r, theta, wavelength_m)))
-    return float(loss) if np.ndim(loss) == 0 else loss
+    [N + 2], an array [P] for a batch [P, N + 2]. Profiles with edges closer than the series
+    resolves are first merged (:func:`merged_profile`)."""
+    d, z = np.asarray(d_m, float), np.asarray(z_m, float)
+    if d.ndim == 1:
+        return float(vogler_loss_db(d[None], z[None], wavelength_m)[0])
+    loss = np.empty(len(d))
+    r = np.diff(d, axis=1)
+    close = np.zeros(len(d), bool)
+    if d.shape[1] > 3:
+        alpha = np.sqrt(r[:, :-2] * r[:, 2:] / ((r[:, :-2] + r[:, 1:-1]) * (r[:, 1:-1] + r[:, 2:])))
+        close = (alpha > ALPHA_MERGE).any(axis=1)
+    if (~close).any():
+        rr, theta = edge_geometry(d[~close], z[~close])
+        loss[~close] = -20 * np.log10(np.abs(vogler_attenuation(rr, theta, wavelength_m)))
+    for row in np.flatnonzero(close):  # rare: thin or touching structures
+        rr, theta = edge_geometry(*merged_profile(d[row], z[row]))
+        loss[row] = -20 * np.log10(abs(vogler_attenuation(rr, theta, wavelength_m)))
+    return loss

@@ -195,7 +195,8 @@ def _wall_edge_kernel(tx, rx, offsets, seen, sight_off, sight, lit, lit_wedge, n
                 m = _push(seen_lit_walls[jdx], wall_stamp, tag, cand, m)
             for c in range(m):
                 i = cand[c]
-                hit[c] = lit[i] & (tx_side[i] > 0.0) & _may_cross_wall(
+                # short-circuit: behind the wall, the bound's divisions may meet a zero
+                hit[c] = lit[i] and tx_side[i] > 0.0 and _may_cross_wall(
                     tx_img[i, 0], tx_img[i, 1], tx_img[i, 2], tx_side[i], i, w, nrm, off, p, q,
                     z0, z1, a, b)
             for c in range(m):

@@ -1,9 +1,11 @@
 """Wedges: the diffracting edges of the building mesh, and where each is exposed.
 
-A wedge is a mesh edge shared by two non-coplanar faces that meet convexly; the exterior angle
-nπ = π + the angle between the face normals. Angles φ are measured around the edge from the
-0-face, direction(φ) = cos φ t̂0 + sin φ n̂0 (t̂0 in the 0-face away from the edge, n̂0 its
-outward normal), ê = t̂0 × n̂0, so the exterior is 0 < φ < nπ.
+A wedge is a mesh edge shared by two non-coplanar faces that meet convexly, or by the two
+back-to-back faces of a zero-thickness screen (:func:`stages.scene.screen_triangles`: a knife
+edge, n = 2); the exterior angle nπ = π + the angle between the face normals. Angles φ are
+measured around the edge from the 0-face, direction(φ) = cos φ t̂0 + sin φ n̂0 (t̂0 in the
+0-face away from the edge, n̂0 its outward normal), ê = t̂0 × n̂0, so the exterior is
+0 < φ < nπ.
 
 Exposure: buildings are separate solids, and neighbours touch (a terrace of houses, a block
 split into parcels, a footprint overlapping the next). Where another solid covers a face next
@@ -142,7 +144,11 @@ class Wedges:
             return d / np.linalg.norm(d, axis=1, keepdims=True)
 
         ta, tb = in_face(fa), in_face(fb)
-        convex = np.einsum("ij,ij->i", tb, na) < -1e-9
+        # convex: each face behind the other's outward normal; or a zero-thickness screen's
+        # edge (both faces on one side of the edge, back to back): a knife edge, n = 2
+        knife = (np.einsum("ij,ij->i", na, nb) < -1 + 1e-9) & \
+            (np.einsum("ij,ij->i", ta, tb) > 1 - 1e-9)
+        convex = (np.einsum("ij,ij->i", tb, na) < -1e-9) | knife
         keep = convex & ~grounded(fa) & ~grounded(fb) & (np.einsum("ij,ij->i", na, nb) < 1 - 1e-9)
         va, vb, fa, fb, na, nb, ta, tb = (x[keep] for x in (va, vb, fa, fb, na, nb, ta, tb))
         e = np.cross(ta, na)
