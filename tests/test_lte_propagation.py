@@ -31,6 +31,7 @@ from stages.lte import (
 )
 from stages.lte.diffraction import diffraction_paths
 from stages.lte.reference import wedge_scattered_field
+from stages.lte.rooftop import NU_COMPANION, rooftop_groups
 from stages.lte.settings import ChannelSettings
 from stages.lte.solver import validation_points
 from stages.lte.specular import Planes
@@ -422,9 +423,17 @@ def test_taut_string_and_two_screen_delay():
     d = np.array([0.0, 300, 310, 600, 610, 1000])
     z = np.array([12.0, 25, 25, 18, 18, 1.5])
     assert taut_string(d, z).tolist() == [0, 1, 2, 4, 5]
-    # the loss: Vogler's over the string's three edges (the one under it plays no part)
+    # the loss: Vogler's over the string's three edges and the one under it, 0.233 m below
+    # the string 290 m and 10 m from its neighbours: ν = −0.233 √(2·300/(λ·290·10)) = −0.28,
+    # inside the first Fresnel zone (its geometry is the string's; without it: 0.8 dB less)
     hull = [0, 1, 2, 4, 5]
-    assert over.loss_db[0] == pytest.approx(vogler_loss_db(d[hull], z[hull], LAMBDA),
+    chord = 25.0 - 7.0 * 290.0 / 300.0
+    nu = -(chord - 18.0) * np.sqrt(2 * 300.0 / (LAMBDA * 290.0 * 10.0))
+    assert nu == pytest.approx(-0.28, abs=0.01) and nu > NU_COMPANION
+    assert over.loss_db[0] == pytest.approx(vogler_loss_db(d, z, LAMBDA), abs=1e-12)
+    assert over.loss_db[0] > vogler_loss_db(d[hull], z[hull], LAMBDA) + 0.5
+    bare = rooftop_paths(geometry.roofs, tx, rx, F_HZ, max_fresnel_edges=0)
+    assert bare.loss_db[0] == pytest.approx(vogler_loss_db(d[hull], z[hull], LAMBDA),
                                             abs=1e-12)
     # gain: Friis over the string's length × the loss × the V–V projection of the first and
     # last legs (cos of the angle between them, both in the vertical plane) × the knife-edge
@@ -443,6 +452,51 @@ def test_taut_string_and_two_screen_delay():
     hh = rooftop_paths(geometry.roofs, tx, rx, F_HZ, tx_polarization="H", rx_polarization="H")
     assert hh.gain[0] / over.gain[0] == pytest.approx(-1 / np.cos(a + b), rel=1e-9)
     np.testing.assert_allclose(over.points_m[0][:, [0, 2]], corners[1:4], atol=1e-6)
+
+
+def test_rows_of_equal_roofs_count_every_edge_under_the_string():
+    """Two to four equal blocks (10 m deep, 50 m apart, 20 m tall) seen at grazing from a
+    transmitter 19 m up, a street receiver 25 m past the last: the string touches the first
+    and the last roof edge, every other one lies on it (ν = 0); the loss is Vogler's over all
+    of them (Walfisch–Bertoni's regime), not over the two the string touches."""
+    for n in (2, 3, 4):
+        xs = 100.0 + 50.0 * np.arange(n)
+        scene = scene_from_footprints([shapely.box(x, -200, x + 10, 200) for x in xs],
+                                      [20.0] * n)
+        tx, rx = np.array([0.0, 0.0, 19.0]), np.array([[xs[-1] + 35.0, 0.0, 1.5]])
+        over = rooftop_paths(SceneGeometry(scene).roofs, tx, rx, F_HZ)
+        d = np.r_[0.0, np.ravel([[x, x + 10.0] for x in xs]), rx[0, 0]]
+        z = np.r_[19.0, np.full(2 * n, 20.0), 1.5]
+        assert over.label.tolist() == ["DD"]
+        assert over.loss_db[0] == pytest.approx(vogler_loss_db(d, z, LAMBDA), abs=1e-9)
+        two = vogler_loss_db(d[[0, 1, -2, -1]], z[[0, 1, -2, -1]], LAMBDA)
+        assert over.loss_db[0] > two + 3.0
+
+
+def test_edges_under_a_string_stay_within_the_series_reach():
+    """Two low roofs under a string between two towers (40 m, 600 m apart): 39.3 m over
+    395–403 m and 39.0 m over 404–412 m, all four edges inside the first Fresnel zone of the
+    string's segment (ν from −0.22 to −0.31), and the towers' inner corners on it (ν = 0). The
+    edge at 404 m, 1 m past one 0.3 m higher, is lit far beyond Vogler's series (|β| ≈ 1.3),
+    and without it the one at 412 m is just past it (|β| = 0.51 between 403 and 700 m): both
+    are left out, every lit edge the loss counts has |β| ≤ 0.5 (checked here from the path's
+    profile), and the loss is reciprocal."""
+    boxes = [shapely.box(100, -100, 110, 100), shapely.box(700, -100, 710, 100),
+             shapely.box(395, -100, 403, 100), shapely.box(404, -100, 412, 100)]
+    roofs = SceneGeometry(scene_from_footprints(boxes, [40.0, 40.0, 39.3, 39.0])).roofs
+    a, b = np.array([0.0, 0.0, 30.0]), np.array([800.0, 0.0, 1.5])
+    (g,) = rooftop_groups(roofs, a, b[None], wavelength_m=LAMBDA)
+    d_all = np.r_[g.profile_m[0, :, 0], g.fresnel_m[0, :, 0]]
+    order = np.argsort(d_all)
+    d, z = d_all[order], np.r_[g.profile_m[0, :, 1], g.fresnel_m[0, :, 1]][order]
+    np.testing.assert_allclose(g.fresnel_m[0, :, 0], [110.0, 395.0, 403.0, 700.0])
+    r = np.diff(d)
+    theta = np.arctan(np.diff(z)[:-1] / r[:-1]) - np.arctan(np.diff(z)[1:] / r[1:])
+    beta = np.abs(theta) * np.sqrt(K * r[:-1] * r[1:] / (2 * (r[:-1] + r[1:])))
+    assert np.all(beta[theta < 0] <= 0.5)
+    ab, ba = rooftop_paths(roofs, a, b[None], F_HZ), rooftop_paths(roofs, b, a[None], F_HZ)
+    assert np.isfinite(ab.loss_db[0]) and ba.loss_db[0] == pytest.approx(ab.loss_db[0],
+                                                                         abs=1e-9)
 
 
 def test_rooftop_path_is_reciprocal():

@@ -75,7 +75,10 @@ class PathGroup:
     surface normal of each reflection (NaN elsewhere); ``wedge`` int[M, K] the wedge index of
     each EDGE diffraction (−1 elsewhere); ``profile_m`` [M, K+2, 2] or None: for paths solved
     in the vertical plane through both ends (over-rooftop strings), each vertex's (distance
-    along the ground track from the transmitter, height), the exact geometry of that solution.
+    along the ground track from the transmitter, height), the exact geometry of that solution;
+    ``fresnel_m`` [M, C, 2] or None: for those strings, the edges under the string within its
+    first Fresnel zone (distance, height), which their loss counts and their geometry does not
+    pass.
     """
 
     node: np.ndarray
@@ -84,6 +87,7 @@ class PathGroup:
     normal: np.ndarray
     wedge: np.ndarray
     profile_m: np.ndarray | None = None
+    fresnel_m: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.node)
@@ -92,7 +96,8 @@ class PathGroup:
         """The paths where ``keep`` (bool [M] or indices) holds."""
         return PathGroup(self.node[keep], self.points_m[keep], self.interaction[keep],
                          self.normal[keep], self.wedge[keep],
-                         None if self.profile_m is None else self.profile_m[keep])
+                         None if self.profile_m is None else self.profile_m[keep],
+                         None if self.fresnel_m is None else self.fresnel_m[keep])
 
     @property
     def label(self) -> np.ndarray:

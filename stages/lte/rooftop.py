@@ -10,7 +10,11 @@ edges it touches.
 Loss over building edges: Vogler's multiple knife-edge attenuation of the string's edges
 (:mod:`stages.lte.vogler`; L. E. Vogler, Radio Science 17(6), 1982), exact within the scalar
 paraxial approximation for any number of edges, and bounded for long rows of equal roofs (it
-reproduces the Walfisch–Bertoni settled field, ``bench/rooftop.py``). Over terrain crests (a
+reproduces the Walfisch–Bertoni settled field, ``bench/rooftop.py``). A string over two or more
+building edges also counts the wall tops under it within its first Fresnel zone (ν ≥
+:data:`NU_COMPANION` on the string segment over them: a row of equal roofs lies on its string,
+and the hull alone keeps only the first and last), as far as Vogler's series takes lit edges
+(:func:`_within_series_reach`); the geometry and delay stay the string's. Over terrain crests (a
 run of profile samples on the string counts as one rounded crest): the Bullington construction
 with its empirical correction, ITU-R P.526-15 §4.5.1 (the obstacle part of the delta-Bullington
 method; its smooth-Earth terms vanish on paths of a few km): one equivalent knife edge where the
@@ -43,7 +47,8 @@ import numpy as np
 from stages.frames import C_M_S
 from stages.lte.paths import Interaction, PathGroup, free_space_gain, run_starts
 from stages.lte.polarization import antenna_vector
-from stages.lte.vogler import vogler_loss_db
+from stages.lte.settings import ChannelSettings
+from stages.lte.vogler import LIT_BETA_MAX, vogler_loss_db
 from stages.lte.walls import WallQuads
 
 NU_MIN = -0.78  # J(ν) = 0 below (ITU-R P.526-15 §4.1)
@@ -51,6 +56,10 @@ SCREEN_MARGIN_DB = 20.0  # a string whose Bullington gain is this far under the 
 # whatever Vogler gives (|Bullington − Vogler| ≤ 7.2 dB on the bench geometries)
 AZIMUTH_BINS = 4096  # a transmitter's walls binned by azimuth for the track crossings (a 15 m
 # wall 1.5 km away spans 0.6 of a bin)
+# an edge under a string, within its first Fresnel zone, attenuates it too (a row of equal roofs
+# at grazing incidence: the Walfisch–Bertoni settled field); Vogler's series takes a lit edge up
+# to |β| = LIT_BETA_MAX = 0.5, i.e. ν ≥ −0.5/√(π/2) = −0.399 (|β| = √(π/2)|ν| on the segment)
+NU_COMPANION = -0.399
 TERRAIN_PROFILE_STEP_M = 30.0  # SRTM1 post spacing: the profile misses no facet of SRTM3/GLO-30
 
 
@@ -155,6 +164,103 @@ def _strings(bounds, t, top, track_m, tx_z, rx_z):  # pragma: no cover (compiled
                 m += 1
         offsets[r + 1] = m
     return offsets, inner[:m].copy()
+
+
+@numba.njit(cache=True, nogil=True)
+def _companions(bounds, t, top, is_terrain, track_m, tx_z, rx_z, offsets, on, room,
+                wavelength, nu_min):  # pragma: no cover (compiled)
+    """The wall-top crossings under each receiver's string (``offsets``/``on`` of
+    :func:`_strings`) with ν ≥ ``nu_min`` relative to the string segment over them, ν =
+    −h √(2 (d1 + d2) / (λ d1 d2)) (ITU-R P.526-15 eq. 26), at most ``room[r]`` of them, those
+    nearest the string first: CSR (offsets [N + 1], their indices into ``t``, in order along
+    the track)."""
+    n = len(bounds) - 1
+    out_off = np.zeros(n + 1, np.int64)
+    out = np.empty(len(t), np.int64)
+    on_string = np.zeros(len(t), np.bool_)
+    for i in range(len(on)):
+        on_string[on[i]] = True
+    m = 0
+    for r in range(n):
+        a, b, s0, s1 = bounds[r], bounds[r + 1], offsets[r], offsets[r + 1]
+        if room[r] > 0 and s1 > s0:
+            length = track_m[r]
+            vd = np.empty(s1 - s0 + 2)
+            vz = np.empty(s1 - s0 + 2)
+            vd[0], vz[0], vd[-1], vz[-1] = 0.0, tx_z, length, rx_z[r]
+            for i in range(s0, s1):
+                vd[i - s0 + 1], vz[i - s0 + 1] = t[on[i]] * length, top[on[i]]
+            idx = np.empty(b - a, np.int64)
+            nu = np.empty(b - a)
+            c, seg = 0, 0
+            for j in range(a, b):
+                if on_string[j] or is_terrain[j] or (j > a and t[j] == t[j - 1]
+                                                     and top[j] == top[j - 1]):
+                    continue  # a screen's two faces cross the track at one point
+                dj = t[j] * length
+                while seg < len(vd) - 2 and vd[seg + 1] <= dj:
+                    seg += 1
+                d1, d2 = dj - vd[seg], vd[seg + 1] - dj
+                if d1 <= 0.0 or d2 <= 0.0:  # at a vertex: the vertex's own wall
+                    continue
+                h = vz[seg] + (vz[seg + 1] - vz[seg]) * d1 / (d1 + d2) - top[j]
+                v = -max(h, 0.0) * np.sqrt(2.0 * (d1 + d2) / (wavelength * d1 * d2))
+                if v >= nu_min:
+                    idx[c], nu[c] = j, v
+                    c += 1
+            if c > room[r]:  # the nearest the string; of equals, the nearest either end
+                end = np.empty(c)
+                for i in range(c):
+                    dj = t[idx[i]] * length
+                    end[i] = min(dj, length - dj)
+                rank = np.argsort(np.round(-nu[:c], 6) * 1e7 + end / (length + 1.0))
+                keep = np.sort(idx[rank[:room[r]]])
+            else:
+                keep = idx[:c]
+            keep = _within_series_reach(keep, t, top, vd, vz, length, wavelength)
+            for i in range(len(keep)):
+                out[m] = keep[i]
+                m += 1
+        out_off[r + 1] = m
+    return out_off, out[:m].copy()
+
+
+@numba.njit(cache=True, nogil=True)
+def _within_series_reach(keep, t, top, vd, vz, length, wavelength):  # pragma: no cover
+    """``keep`` (companion indices, in track order) less, one at a time, the lit one with the
+    largest |β| = |θ| √(k r1 r2 / (2 (r1 + r2))) among its neighbours on the merged profile
+    (string vertices ``vd``, ``vz`` and companions), until none exceeds Vogler's
+    :data:`~stages.lte.vogler.LIT_BETA_MAX` (and any at the distance of a neighbour)."""
+    k = 2.0 * np.pi / wavelength
+    keep = keep.copy()
+    while len(keep) > 0:
+        nd = len(vd) + len(keep)
+        d, z = np.empty(nd), np.empty(nd)
+        comp = np.full(nd, -1, np.int64)
+        i = j = 0
+        for x in range(nd):  # merge by distance
+            if j < len(keep) and (i >= len(vd) or t[keep[j]] * length < vd[i]):
+                d[x], z[x], comp[x] = t[keep[j]] * length, top[keep[j]], j
+                j += 1
+            else:
+                d[x], z[x] = vd[i], vz[i]
+                i += 1
+        worst, at = LIT_BETA_MAX, -1
+        for x in range(1, nd - 1):
+            if comp[x] < 0:
+                continue
+            r1, r2 = d[x] - d[x - 1], d[x + 1] - d[x]
+            if r1 <= 0.0 or r2 <= 0.0:  # two walls crossed at one point: one is enough
+                worst, at = np.inf, comp[x]
+                break
+            theta = np.arctan((z[x] - z[x - 1]) / r1) - np.arctan((z[x + 1] - z[x]) / r2)
+            beta = abs(theta) * np.sqrt(k * r1 * r2 / (2.0 * (r1 + r2)))
+            if theta < 0.0 and beta > worst:
+                worst, at = beta, comp[x]
+        if at < 0:
+            break
+        keep = np.concatenate((keep[:at], keep[at + 1:]))
+    return keep
 
 
 def bullington_loss_db(d_m: np.ndarray, z_m: np.ndarray, wavelength_m: float) -> np.ndarray:
@@ -341,7 +447,10 @@ class RooftopPaths:
 
 
 def rooftop_groups(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray,
-                   max_diffractions: int = 8, first_order: bool = True) -> list[PathGroup]:
+                   max_diffractions: int = 8, first_order: bool = True,
+                   wavelength_m: float | None = None,
+                   max_fresnel_edges: int = ChannelSettings.max_fresnel_edges
+                   ) -> list[PathGroup]:
     """The over-rooftop path of each receiver whose vertical plane to the transmitter is
     blocked by roofs: the taut string over the plane's profile, one :class:`PathGroup` per
     number of string vertices (ROOF at a wall top, CREST at a terrain sample; ``profile_m``
@@ -364,6 +473,15 @@ def rooftop_groups(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray,
         Most roof edges on a path.
     first_order : bool
         Skip single building-edge strings.
+    wavelength_m : float, optional
+        λ of the carrier: with it and ``max_fresnel_edges``, each string over two or more
+        building edges (and no terrain crest) also carries up to ``max_fresnel_edges`` wall
+        tops under it within its first Fresnel zone (ν ≥ :data:`NU_COMPANION` on the string
+        segment over them; ``fresnel_m``), those nearest the string first and of equals those
+        nearest either end: its loss counts them (:func:`string_loss_db`), its geometry does
+        not pass them.
+    max_fresnel_edges : int
+        At most this many such edges per string (0: none).
 
     Returns
     -------
@@ -390,15 +508,27 @@ def rooftop_groups(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray,
     first_kind[size > 0] = kind[offsets[:-1][size > 0]]
     single_wedge = (starts == 1) & (first_kind == Interaction.ROOF)  # first-order UTD's case
     keep = (starts > 0) & ~(first_order & single_wedge) & (starts <= max_diffractions)
+    crest = np.zeros(len(rx), bool)
+    crest[node_of[kind == Interaction.CREST]] = True
+    room = np.where(keep & (starts >= 2) & ~crest, max_fresnel_edges, 0)
+    if wavelength_m is None:
+        room[:] = 0
+    c_off, comp = _companions(bounds, t, top, is_terrain, track_m, float(tx[2]),
+                              rx[:, 2].copy(), offsets, on, room.astype(np.int64),
+                              float(wavelength_m or 1.0), NU_COMPANION)
+    n_comp = np.diff(c_off)
     groups = []
-    for n_inner in np.unique(size[keep]):
-        node = np.flatnonzero(keep & (size == n_inner))
+    for n_inner, n_c in sorted(set(zip(size[keep].tolist(), n_comp[keep].tolist(),
+                                       strict=True))):
+        node = np.flatnonzero(keep & (size == n_inner) & (n_comp == n_c))
         at = offsets[node][:, None] + np.arange(n_inner)  # [M, n_inner] positions in ``on``
         idx = on[at]
         track = track_m[node][:, None]
         profile = np.stack([np.concatenate([np.zeros_like(track), t[idx] * track, track], 1),
                             np.concatenate([np.full_like(track, tx[2]), top[idx],
                                             rx[node, 2:3]], 1)], 2)
+        cidx = comp[c_off[node][:, None] + np.arange(n_c)]  # [M, n_c]
+        fresnel = np.stack([t[cidx] * track, top[cidx]], 2) if n_c else None
         frac = profile[:, 1:-1, 0] / track_m[node][:, None]
         inner = np.concatenate([tx[:2] + frac[..., None] * (rx[node, None, :2] - tx[:2]),
                                 profile[:, 1:-1, 1:]], 2)
@@ -406,7 +536,7 @@ def rooftop_groups(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray,
                                  rx[node][:, None]], 1)
         groups.append(PathGroup(node, points, kind[at],
                                 np.full((len(node), n_inner, 3), np.nan),
-                                np.full((len(node), n_inner), -1, np.int64), profile))
+                                np.full((len(node), n_inner), -1, np.int64), profile, fresnel))
     return groups
 
 
@@ -430,6 +560,11 @@ def string_loss_db(group: PathGroup, frequency_hz: float, floor_db: float | None
         free = 20 * np.log10(free_space_gain(group.length_m, frequency_hz))
         vogler &= free - loss >= floor_db - SCREEN_MARGIN_DB
     if vogler.any():  # one batch: a group's strings have the same number of edges
+        if group.fresnel_m is not None:  # the edges under the string, in order along it
+            d = np.concatenate([d, group.fresnel_m[..., 0]], 1)
+            z = np.concatenate([z, group.fresnel_m[..., 1]], 1)
+            order = np.argsort(d, axis=1, kind="stable")
+            d, z = np.take_along_axis(d, order, 1), np.take_along_axis(z, order, 1)
         loss[vogler] = vogler_loss_db(d[vogler], z[vogler], wavelength)
     return loss
 
@@ -456,12 +591,14 @@ def string_gain(group: PathGroup, frequency_hz: float, tx_polarization: str = "V
 
 def rooftop_paths(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray, frequency_hz: float,
                   max_diffractions: int = 8, first_order: bool = True,
-                  tx_polarization: str = "V", rx_polarization: str = "V") -> RooftopPaths:
+                  tx_polarization: str = "V", rx_polarization: str = "V",
+                  max_fresnel_edges: int = ChannelSettings.max_fresnel_edges) -> RooftopPaths:
     """:func:`rooftop_groups` with their gains (:func:`string_gain`) and losses, by receiver.
 
     Parameters
     ----------
-    roofs, tx_m, rx_m, max_diffractions, first_order : as :func:`rooftop_groups`.
+    roofs, tx_m, rx_m, max_diffractions, first_order, max_fresnel_edges : as
+        :func:`rooftop_groups`.
     frequency_hz : float
         Carrier, Hz.
     tx_polarization, rx_polarization : str
@@ -471,7 +608,8 @@ def rooftop_paths(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray, frequenc
     -------
     RooftopPaths
     """
-    groups = rooftop_groups(roofs, tx_m, rx_m, max_diffractions, first_order)
+    groups = rooftop_groups(roofs, tx_m, rx_m, max_diffractions, first_order,
+                            C_M_S / frequency_hz, max_fresnel_edges)
     n_max = max((g.interaction.shape[1] for g in groups), default=0)
     node = np.concatenate([np.zeros(0, np.int64)] + [g.node for g in groups])
     order = np.argsort(node, kind="stable")

@@ -29,6 +29,10 @@ class ChannelSettings:
                                 "and over-rooftop multiple diffraction")
     max_diffractions: int = setting(8, 1, 64, doc="most roof edges on an over-rooftop path; 8 "
                                     "covers the demo's strings (longest 7 within 3 km)")
+    max_fresnel_edges: int = setting(
+        16, 0, 64, doc="most wall tops under an over-rooftop string, within its first Fresnel "
+        "zone, that its Vogler loss counts (rows of equal roofs); 16 covers the demo's strings "
+        "(most 12)")
     wall_edge_view_rays: int = setting(
         1000, 0, 100_000, doc="WD/DW paths: walls an edge sees (first hits of this many rays "
         "over the sphere, ≈ 6.4° apart, from points every 10 m along it) are tried beyond the "

@@ -111,7 +111,9 @@ def _wall_edge(solver: PathSolver, link: Link) -> list[PathGroup]:
 def _rooftop(solver: PathSolver, link: Link) -> list[PathGroup]:
     """Over-rooftop multiple diffraction: the taut string in the vertical plane."""
     return rooftop.rooftop_groups(solver.geometry.roofs, link.tx_m, link.rx_m,
-                                  solver.settings.max_diffractions)
+                                  solver.settings.max_diffractions,
+                                  wavelength_m=C_M_S / link.frequency_hz,
+                                  max_fresnel_edges=solver.settings.max_fresnel_edges)
 
 
 MECHANISMS: tuple[Mechanism, ...] = (
