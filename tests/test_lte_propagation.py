@@ -1040,13 +1040,15 @@ def test_a_roof_edge_pairs_with_a_wall_it_sees_across_a_wide_street():
 
 
 def _over_screens_db(xs_m, tops_m, tx_m, rx_m) -> float:
-    """The D path's gain over free space along its unfolded length, dB, behind zero-thickness
-    screens (0.1 m footprints) across the x axis."""
+    """The strongest D path's gain over free space along its unfolded length, dB, behind
+    zero-thickness screens (0.1 m footprints) across the x axis (path floor −170 dB)."""
     boxes = [shapely.box(x - 0.05, -300, x + 0.05, 300) for x in xs_m]
-    paths = propagation_paths(scene_from_footprints(boxes, tops_m), tx_m, rx_m[None], F_HZ)[0]
+    paths = propagation_paths(scene_from_footprints(boxes, tops_m), tx_m, rx_m[None], F_HZ,
+                              threshold_db=-170.0)[0]
     d = [i for i, lab in enumerate(paths.label) if lab == "D"]
-    assert len(d) == 1, paths.label
-    return float(20 * np.log10(abs(paths.gain[d[0]]) * 4 * np.pi * paths.delay_s[d[0]] * C_M_S
+    assert len(d) >= 1, paths.label
+    i = d[int(np.argmax(np.abs(paths.gain[d])))]
+    return float(20 * np.log10(abs(paths.gain[i]) * 4 * np.pi * paths.delay_s[i] * C_M_S
                                / LAMBDA))
 
 
@@ -1062,15 +1064,27 @@ def test_a_thin_screen_diffracts_as_the_fresnel_knife_edge(top_m):
     assert got == pytest.approx(want, abs=0.3)
 
 
-def test_a_thin_screen_under_grazing_incidence_and_a_second_one_below_the_string():
+def test_a_thin_screen_under_grazing_incidence():
     """The issue's grazing case: tx 35 m, a screen at 800 m (top 28 m), rx 1.5 m at 1.2 km: the
     D path is the Fresnel knife edge within 0.3 dB (as a 0.1 m prism its lit face is the roof,
-    at grazing, and the path fell 6 dB short). A second screen at 400 m (top 30 m, under the
-    string: the transmitter's image sees the other screen's edge exactly as far behind a wall
-    as the edge is in front, where the WD bound once divided by zero) leaves the D path as it
-    is."""
+    at grazing, and the path fell 6 dB short)."""
     tx, rx = np.array([0.0, 0.0, 35.0]), np.array([1200.0, 0.0, 1.5])
     want = -vogler_loss_db(np.array([0.0, 800.0, 1200.0]), np.array([35.0, 28.0, 1.5]), LAMBDA)
-    one = _over_screens_db([800.0], [28.0], tx, rx)
-    assert one == pytest.approx(want, abs=0.3)
-    assert _over_screens_db([400.0, 800.0], [30.0, 28.0], tx, rx) == pytest.approx(one, abs=1e-9)
+    assert _over_screens_db([800.0], [28.0], tx, rx) == pytest.approx(want, abs=0.3)
+
+
+@pytest.mark.parametrize("n", [2, 3, 5, 10])
+def test_screens_under_a_single_edge_string_attenuate_its_d_path_as_vogler(n):
+    """The bench's paraxial rows: n screens from 400 to 800 m, tops sloping 30 → 28 m, tx 35 m,
+    rx 1.5 m at 1.2 km. The string touches only the last screen (a single edge: first-order
+    UTD); the others lie under it within its first Fresnel zone (ν ≥ −0.40). The D path is
+    Vogler's attenuation over every screen within 0.3 dB (it was the last screen's alone: 2.6,
+    4.9, 7.3, 10.0 dB optimistic), the same both ways. (The first row is also where the WD
+    bound once divided by zero: the transmitter's image as far behind one screen as another's
+    edge is in front of it.)"""
+    tx, rx = np.array([0.0, 0.0, 35.0]), np.array([1200.0, 0.0, 1.5])
+    xs, tops = np.linspace(400.0, 800.0, n), np.linspace(30.0, 28.0, n)
+    want = -vogler_loss_db(np.r_[0.0, xs, 1200.0], np.r_[35.0, tops, 1.5], LAMBDA)
+    got = _over_screens_db(xs, list(tops), tx, rx)
+    assert got == pytest.approx(want, abs=0.3)
+    assert _over_screens_db(xs, list(tops), rx, tx) == pytest.approx(got, abs=1e-9)

@@ -14,7 +14,9 @@ reproduces the Walfisch–Bertoni settled field, ``bench/rooftop.py``). A string
 building edges also counts the wall tops under it within its first Fresnel zone (ν ≥
 :data:`NU_COMPANION` on the string segment over them: a row of equal roofs lies on its string,
 and the hull alone keeps only the first and last), as far as Vogler's series takes lit edges
-(:func:`_within_series_reach`); the geometry and delay stay the string's. Over terrain crests (a
+(:mod:`stages.lte.companions`); the geometry and delay stay the string's. A string over a single
+building edge is first-order UTD's (its D, GD and DG paths), and the roofs under it attenuate
+those by Vogler's ratio with and without them (:func:`single_edge_factors`). Over terrain crests (a
 run of profile samples on the string counts as one rounded crest): the Bullington construction
 with its empirical correction, ITU-R P.526-15 §4.5.1 (the obstacle part of the delta-Bullington
 method; its smooth-Earth terms vanish on paths of a few km): one equivalent knife edge where the
@@ -45,10 +47,11 @@ import numba
 import numpy as np
 
 from stages.frames import C_M_S
+from stages.lte.companions import NU_COMPANION, companions
 from stages.lte.paths import Interaction, PathGroup, free_space_gain, run_starts
 from stages.lte.polarization import antenna_vector
 from stages.lte.settings import ChannelSettings
-from stages.lte.vogler import LIT_BETA_MAX, vogler_loss_db
+from stages.lte.vogler import vogler_loss_db
 from stages.lte.walls import WallQuads
 
 NU_MIN = -0.78  # J(ν) = 0 below (ITU-R P.526-15 §4.1)
@@ -56,10 +59,6 @@ SCREEN_MARGIN_DB = 20.0  # a string whose Bullington gain is this far under the 
 # whatever Vogler gives (|Bullington − Vogler| ≤ 7.2 dB on the bench geometries)
 AZIMUTH_BINS = 4096  # a transmitter's walls binned by azimuth for the track crossings (a 15 m
 # wall 1.5 km away spans 0.6 of a bin)
-# an edge under a string, within its first Fresnel zone, attenuates it too (a row of equal roofs
-# at grazing incidence: the Walfisch–Bertoni settled field); Vogler's series takes a lit edge up
-# to |β| = LIT_BETA_MAX = 0.5, i.e. ν ≥ −0.5/√(π/2) = −0.399 (|β| = √(π/2)|ν| on the segment)
-NU_COMPANION = -0.399
 TERRAIN_PROFILE_STEP_M = 30.0  # SRTM1 post spacing: the profile misses no facet of SRTM3/GLO-30
 
 
@@ -164,103 +163,6 @@ def _strings(bounds, t, top, track_m, tx_z, rx_z):  # pragma: no cover (compiled
                 m += 1
         offsets[r + 1] = m
     return offsets, inner[:m].copy()
-
-
-@numba.njit(cache=True, nogil=True)
-def _companions(bounds, t, top, is_terrain, track_m, tx_z, rx_z, offsets, on, room,
-                wavelength, nu_min):  # pragma: no cover (compiled)
-    """The wall-top crossings under each receiver's string (``offsets``/``on`` of
-    :func:`_strings`) with ν ≥ ``nu_min`` relative to the string segment over them, ν =
-    −h √(2 (d1 + d2) / (λ d1 d2)) (ITU-R P.526-15 eq. 26), at most ``room[r]`` of them, those
-    nearest the string first: CSR (offsets [N + 1], their indices into ``t``, in order along
-    the track)."""
-    n = len(bounds) - 1
-    out_off = np.zeros(n + 1, np.int64)
-    out = np.empty(len(t), np.int64)
-    on_string = np.zeros(len(t), np.bool_)
-    for i in range(len(on)):
-        on_string[on[i]] = True
-    m = 0
-    for r in range(n):
-        a, b, s0, s1 = bounds[r], bounds[r + 1], offsets[r], offsets[r + 1]
-        if room[r] > 0 and s1 > s0:
-            length = track_m[r]
-            vd = np.empty(s1 - s0 + 2)
-            vz = np.empty(s1 - s0 + 2)
-            vd[0], vz[0], vd[-1], vz[-1] = 0.0, tx_z, length, rx_z[r]
-            for i in range(s0, s1):
-                vd[i - s0 + 1], vz[i - s0 + 1] = t[on[i]] * length, top[on[i]]
-            idx = np.empty(b - a, np.int64)
-            nu = np.empty(b - a)
-            c, seg = 0, 0
-            for j in range(a, b):
-                if on_string[j] or is_terrain[j] or (j > a and t[j] == t[j - 1]
-                                                     and top[j] == top[j - 1]):
-                    continue  # a screen's two faces cross the track at one point
-                dj = t[j] * length
-                while seg < len(vd) - 2 and vd[seg + 1] <= dj:
-                    seg += 1
-                d1, d2 = dj - vd[seg], vd[seg + 1] - dj
-                if d1 <= 0.0 or d2 <= 0.0:  # at a vertex: the vertex's own wall
-                    continue
-                h = vz[seg] + (vz[seg + 1] - vz[seg]) * d1 / (d1 + d2) - top[j]
-                v = -max(h, 0.0) * np.sqrt(2.0 * (d1 + d2) / (wavelength * d1 * d2))
-                if v >= nu_min:
-                    idx[c], nu[c] = j, v
-                    c += 1
-            if c > room[r]:  # the nearest the string; of equals, the nearest either end
-                end = np.empty(c)
-                for i in range(c):
-                    dj = t[idx[i]] * length
-                    end[i] = min(dj, length - dj)
-                rank = np.argsort(np.round(-nu[:c], 6) * 1e7 + end / (length + 1.0))
-                keep = np.sort(idx[rank[:room[r]]])
-            else:
-                keep = idx[:c]
-            keep = _within_series_reach(keep, t, top, vd, vz, length, wavelength)
-            for i in range(len(keep)):
-                out[m] = keep[i]
-                m += 1
-        out_off[r + 1] = m
-    return out_off, out[:m].copy()
-
-
-@numba.njit(cache=True, nogil=True)
-def _within_series_reach(keep, t, top, vd, vz, length, wavelength):  # pragma: no cover
-    """``keep`` (companion indices, in track order) less, one at a time, the lit one with the
-    largest |β| = |θ| √(k r1 r2 / (2 (r1 + r2))) among its neighbours on the merged profile
-    (string vertices ``vd``, ``vz`` and companions), until none exceeds Vogler's
-    :data:`~stages.lte.vogler.LIT_BETA_MAX` (and any at the distance of a neighbour)."""
-    k = 2.0 * np.pi / wavelength
-    keep = keep.copy()
-    while len(keep) > 0:
-        nd = len(vd) + len(keep)
-        d, z = np.empty(nd), np.empty(nd)
-        comp = np.full(nd, -1, np.int64)
-        i = j = 0
-        for x in range(nd):  # merge by distance
-            if j < len(keep) and (i >= len(vd) or t[keep[j]] * length < vd[i]):
-                d[x], z[x], comp[x] = t[keep[j]] * length, top[keep[j]], j
-                j += 1
-            else:
-                d[x], z[x] = vd[i], vz[i]
-                i += 1
-        worst, at = LIT_BETA_MAX, -1
-        for x in range(1, nd - 1):
-            if comp[x] < 0:
-                continue
-            r1, r2 = d[x] - d[x - 1], d[x + 1] - d[x]
-            if r1 <= 0.0 or r2 <= 0.0:  # two walls crossed at one point: one is enough
-                worst, at = np.inf, comp[x]
-                break
-            theta = np.arctan((z[x] - z[x - 1]) / r1) - np.arctan((z[x + 1] - z[x]) / r2)
-            beta = abs(theta) * np.sqrt(k * r1 * r2 / (2.0 * (r1 + r2)))
-            if theta < 0.0 and beta > worst:
-                worst, at = beta, comp[x]
-        if at < 0:
-            break
-        keep = np.concatenate((keep[:at], keep[at + 1:]))
-    return keep
 
 
 def bullington_loss_db(d_m: np.ndarray, z_m: np.ndarray, wavelength_m: float) -> np.ndarray:
@@ -446,6 +348,63 @@ class RooftopPaths:
     loss_db: np.ndarray
 
 
+@dataclass
+class _StringSet:
+    """The taut strings of a transmitter's receivers and their companions (the arrays of
+    :func:`rooftop_groups`): profile crossings ``t``, ``top``, ``is_terrain`` sorted by
+    receiver (``bounds``) and along the track; string vertices CSR ``offsets``/``on`` with
+    ``kind`` per vertex and ``size`` per receiver; ``keep`` the strings made paths,
+    ``single`` those over one building edge; companions CSR ``c_off``/``comp``."""
+
+    t: np.ndarray
+    top: np.ndarray
+    track_m: np.ndarray
+    offsets: np.ndarray
+    on: np.ndarray
+    kind: np.ndarray
+    size: np.ndarray
+    keep: np.ndarray
+    single: np.ndarray
+    c_off: np.ndarray
+    comp: np.ndarray
+
+
+def _string_set(roofs: RoofIndex, tx: np.ndarray, rx: np.ndarray, max_diffractions: int,
+                first_order: bool, wavelength_m: float | None,
+                max_fresnel_edges: int) -> _StringSet:
+    """The strings and companions of :func:`rooftop_groups` (its parameters); the single
+    building-edge strings get companions too (:func:`single_edge_factors`)."""
+    track_m = np.hypot(*(rx[:, :2] - tx[:2]).T)
+    walls, terrain = roofs.crossings(tx[:2], rx[:, :2]), roofs.terrain_profile(tx[:2], rx[:, :2])
+    k, t, top = (np.concatenate(a) for a in zip(walls, terrain, strict=True))
+    is_terrain = np.arange(len(k)) >= len(walls[0])
+    order = np.lexsort((t, k))
+    k, t, top, is_terrain = k[order], t[order], top[order], is_terrain[order]
+    bounds = np.searchsorted(k, np.arange(len(rx) + 1))
+    offsets, on = _strings(bounds, t, top, track_m, float(tx[2]), rx[:, 2].copy())
+    size = np.diff(offsets)
+    node_of = np.repeat(np.arange(len(rx)), size)
+    kind = np.where(is_terrain[on], Interaction.CREST, Interaction.ROOF).astype(np.int8)
+    # a vertex begins an interaction but a CREST after a CREST (run_starts), per string
+    after_crest = np.zeros(len(on), bool)
+    after_crest[1:] = (kind[1:] == Interaction.CREST) & (kind[:-1] == Interaction.CREST) \
+        & (node_of[1:] == node_of[:-1])
+    starts = np.bincount(node_of[~after_crest], minlength=len(rx))
+    first_kind = np.full(len(rx), Interaction.NONE, np.int8)
+    first_kind[size > 0] = kind[offsets[:-1][size > 0]]
+    single_wedge = (starts == 1) & (first_kind == Interaction.ROOF)  # first-order UTD's case
+    keep = (starts > 0) & ~(first_order & single_wedge) & (starts <= max_diffractions)
+    crest = np.zeros(len(rx), bool)
+    crest[node_of[kind == Interaction.CREST]] = True
+    room = np.where(((keep & (starts >= 2)) | single_wedge) & ~crest, max_fresnel_edges, 0)
+    if wavelength_m is None:
+        room[:] = 0
+    c_off, comp = companions(bounds, t, top, is_terrain, track_m, float(tx[2]),
+                             rx[:, 2].copy(), offsets, on, room.astype(np.int64),
+                             float(wavelength_m or 1.0), NU_COMPANION)
+    return _StringSet(t, top, track_m, offsets, on, kind, size, keep, single_wedge, c_off, comp)
+
+
 def rooftop_groups(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray,
                    max_diffractions: int = 8, first_order: bool = True,
                    wavelength_m: float | None = None,
@@ -488,34 +447,11 @@ def rooftop_groups(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray,
     list of PathGroup
     """
     tx, rx = np.asarray(tx_m, float), np.asarray(rx_m, float).reshape(-1, 3)
-    track_m = np.hypot(*(rx[:, :2] - tx[:2]).T)
-    walls, terrain = roofs.crossings(tx[:2], rx[:, :2]), roofs.terrain_profile(tx[:2], rx[:, :2])
-    k, t, top = (np.concatenate(a) for a in zip(walls, terrain, strict=True))
-    is_terrain = np.arange(len(k)) >= len(walls[0])
-    order = np.lexsort((t, k))
-    k, t, top, is_terrain = k[order], t[order], top[order], is_terrain[order]
-    bounds = np.searchsorted(k, np.arange(len(rx) + 1))
-    offsets, on = _strings(bounds, t, top, track_m, float(tx[2]), rx[:, 2].copy())
-    size = np.diff(offsets)
-    node_of = np.repeat(np.arange(len(rx)), size)
-    kind = np.where(is_terrain[on], Interaction.CREST, Interaction.ROOF).astype(np.int8)
-    # a vertex begins an interaction but a CREST after a CREST (run_starts), per string
-    after_crest = np.zeros(len(on), bool)
-    after_crest[1:] = (kind[1:] == Interaction.CREST) & (kind[:-1] == Interaction.CREST) \
-        & (node_of[1:] == node_of[:-1])
-    starts = np.bincount(node_of[~after_crest], minlength=len(rx))
-    first_kind = np.full(len(rx), Interaction.NONE, np.int8)
-    first_kind[size > 0] = kind[offsets[:-1][size > 0]]
-    single_wedge = (starts == 1) & (first_kind == Interaction.ROOF)  # first-order UTD's case
-    keep = (starts > 0) & ~(first_order & single_wedge) & (starts <= max_diffractions)
-    crest = np.zeros(len(rx), bool)
-    crest[node_of[kind == Interaction.CREST]] = True
-    room = np.where(keep & (starts >= 2) & ~crest, max_fresnel_edges, 0)
-    if wavelength_m is None:
-        room[:] = 0
-    c_off, comp = _companions(bounds, t, top, is_terrain, track_m, float(tx[2]),
-                              rx[:, 2].copy(), offsets, on, room.astype(np.int64),
-                              float(wavelength_m or 1.0), NU_COMPANION)
+    st = _string_set(roofs, tx, rx, max_diffractions, first_order, wavelength_m,
+                     max_fresnel_edges)
+    keep, size, offsets, on, t, top, kind = (st.keep, st.size, st.offsets, st.on, st.t, st.top,
+                                             st.kind)
+    track_m, c_off, comp = st.track_m, st.c_off, st.comp
     n_comp = np.diff(c_off)
     groups = []
     for n_inner, n_c in sorted(set(zip(size[keep].tolist(), n_comp[keep].tolist(),
@@ -538,6 +474,55 @@ def rooftop_groups(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray,
                                 np.full((len(node), n_inner, 3), np.nan),
                                 np.full((len(node), n_inner), -1, np.int64), profile, fresnel))
     return groups
+
+
+def single_edge_factors(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray,
+                        wavelength_m: float,
+                        max_fresnel_edges: int = ChannelSettings.max_fresnel_edges
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What the roofs under a single building-edge string take from its edge's field.
+
+    A string over one building edge is left to first-order UTD (the D path over that edge);
+    the wall tops under it within its first Fresnel zone (:mod:`stages.lte.companions`)
+    attenuate that path as they would the string: by Vogler's |A(edge + roofs)| / |A(edge)|,
+    at most 1 (a lit roof's ripple is not counted as gain, so the UTD candidates' gain bound
+    stays a bound).
+
+    Parameters
+    ----------
+    roofs, tx_m, rx_m, wavelength_m, max_fresnel_edges : as :func:`rooftop_groups`.
+
+    Returns
+    -------
+    (node [M], point_m [M, 3], factor [M])
+        The receivers with such roofs, the edge's point on the string (ENU m: where the D path
+        over that edge is matched), and the amplitude factor.
+    """
+    tx, rx = np.asarray(tx_m, float), np.asarray(rx_m, float).reshape(-1, 3)
+    st = _string_set(roofs, tx, rx, 1, True, wavelength_m, max_fresnel_edges)
+    n_comp = np.diff(st.c_off)
+    node = np.flatnonzero(st.single & (n_comp > 0))
+    factor = np.ones(len(node))
+    vertex = st.on[st.offsets[node]]
+    track = st.track_m[node]
+    d_v, z_v = st.t[vertex] * track, st.top[vertex]
+    for n_c in np.unique(n_comp[node]):
+        sel = np.flatnonzero(n_comp[node] == n_c)
+        comp = st.comp[st.c_off[node[sel]][:, None] + np.arange(n_c)]
+        ends_d = np.column_stack([np.zeros(len(sel)), track[sel]])
+        ends_z = np.column_stack([np.full(len(sel), tx[2]), rx[node[sel], 2]])
+        d = np.column_stack([ends_d[:, :1], d_v[sel], st.t[comp] * track[sel, None],
+                             ends_d[:, 1:]])
+        z = np.column_stack([ends_z[:, :1], z_v[sel], st.top[comp], ends_z[:, 1:]])
+        order = np.argsort(d, axis=1, kind="stable")
+        d, z = np.take_along_axis(d, order, 1), np.take_along_axis(z, order, 1)
+        alone = vogler_loss_db(np.column_stack([ends_d[:, :1], d_v[sel], ends_d[:, 1:]]),
+                               np.column_stack([ends_z[:, :1], z_v[sel], ends_z[:, 1:]]),
+                               wavelength_m)
+        factor[sel] = np.minimum(1.0, 10 ** (-(vogler_loss_db(d, z, wavelength_m) - alone) / 20))
+    point = np.column_stack([tx[:2] + (d_v / np.maximum(track, 1e-12))[:, None]
+                             * (rx[node, :2] - tx[:2]), z_v])
+    return node, point, factor
 
 
 def string_loss_db(group: PathGroup, frequency_hz: float, floor_db: float | None = None

@@ -43,6 +43,7 @@ from stages.scene import Scene
 MAX_PATHS = 24  # path slots per receiver × base station in the channel table (the strongest)
 GEOMETRY_FIELDS = ("wall_edge_view_rays", "wall_edge_radius_m", "mirror_grid",
                    "edge_sight_radius_m", "edge_sight_spacing_m")  # what SceneGeometry derives
+UNDER_ROOF_MATCH_M = 1e-3  # a D path's wedge passes this close to its string's point: that edge
 
 
 @dataclass
@@ -52,9 +53,10 @@ class Link:
     and ``lit_wedges`` the transmitter's (:func:`lit_from`; None: not needed at this depth),
     ``mirrored_dw`` the edges in the mirror of each seen wall (per position of ``seen``,
     :func:`~stages.lte.mirrors.edges_seen_in_walls`; None: found when needed),
-    ``ground_rx`` each receiver's ground plane (normal [N, 3], offset [N]), and the carrier
+    ``ground_rx`` each receiver's ground plane (normal [N, 3], offset [N]), the carrier
     ``frequency_hz`` (a generator may leave out candidates certainly under the path floor
-    there)."""
+    there), and ``under_roofs`` what the roofs under a single building-edge string take from
+    its D path (:func:`~stages.lte.rooftop.single_edge_factors`; None: nothing)."""
 
     tx_m: np.ndarray
     rx_m: np.ndarray
@@ -65,6 +67,7 @@ class Link:
     mirrored_dw: tuple | None
     ground_rx: tuple
     frequency_hz: float
+    under_roofs: tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -122,6 +125,31 @@ MECHANISMS: tuple[Mechanism, ...] = (
     Mechanism("wall_edge", _wall_edge, lambda s: s.diffraction and s.max_reflections >= 1),
     Mechanism("rooftop", _rooftop, lambda s: s.diffraction, checks_legs=False),
 )
+
+
+def under_roof_factor(group: PathGroup, wedges: Wedges, under_roofs: tuple, n_rx: int
+                      ) -> np.ndarray:
+    """The factor [M] of each path of ``group``: a path with one edge diffraction and no wall
+    bounce (D, GD, DG) over the edge of its receiver's single building-edge string — its wedge
+    passes through the string's point — takes ``under_roofs``' factor
+    (:func:`rooftop.single_edge_factors`: the roofs under the string stand in front of that
+    edge for all three); every other path 1."""
+    out = np.ones(len(group))
+    node, point, factor = under_roofs
+    if not len(node) or not len(group) or group.interaction.shape[1] == 0:
+        return out
+    at = np.full(n_rx, -1, np.int64)
+    at[node] = np.arange(len(node))
+    edge = group.interaction == Interaction.EDGE
+    row = np.flatnonzero((edge.sum(1) == 1) & ~(group.interaction == Interaction.WALL).any(1)
+                         & (at[group.node] >= 0))
+    j = at[group.node[row]]
+    w = group.wedge[row, np.argmax(edge[row], axis=1)]
+    a, u = wedges.a_m[w], wedges.b_m[w] - wedges.a_m[w]
+    s = np.clip(np.einsum("ij,ij->i", point[j] - a, u) / np.einsum("ij,ij->i", u, u), 0, 1)
+    on_edge = np.linalg.norm(a + s[:, None] * u - point[j], axis=1) < UNDER_ROOF_MATCH_M
+    out[row[on_edge]] = factor[j[on_edge]]
+    return out
 
 
 def validation_points(group: PathGroup, wedges: Wedges | None) -> np.ndarray:
@@ -221,8 +249,11 @@ class PathSolver:
             in_sight = edges_in_sight(self.scene, g, rx)
         if lit is None and (s.max_reflections >= 2 or (s.diffraction and s.max_reflections >= 1)):
             lit, lit_wedges = self.lit_from(tx)
+        under_roofs = (rooftop.single_edge_factors(g.roofs, tx, rx, C_M_S / frequency_hz,
+                                                   s.max_fresnel_edges)
+                       if s.diffraction else None)
         link = Link(tx, rx, seen, in_sight, lit, lit_wedges, mirrored_dw,
-                    g.ground.plane_under(rx[:, :2]), float(frequency_hz))
+                    g.ground.plane_under(rx[:, :2]), float(frequency_hz), under_roofs)
         kept = []
         for mechanism in MECHANISMS:
             if not mechanism.enabled(s):
@@ -240,6 +271,9 @@ class PathSolver:
                                                       link.ground_rx))
         gain = path_gain(group, frequency_hz, self.geometry.wedges, s.tx_polarization,
                          s.rx_polarization, s.path_loss_threshold_db)
+        if link.under_roofs is not None:
+            gain = gain * under_roof_factor(group, self.geometry.wedges, link.under_roofs,
+                                            len(link.rx_m))
         strong = 20 * np.log10(np.maximum(np.abs(gain), 1e-300)) >= s.path_loss_threshold_db
         group, gain = group.subset(strong), gain[strong]
         if check_legs:
