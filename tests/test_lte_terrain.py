@@ -136,7 +136,7 @@ def test_roof_crossings_against_shapely():
     """Where each ground track crosses each wall: the fraction along the track of the segments'
     intersection, by shapely, for random walls (many bounding boxes overlap a track the wall
     itself misses); parallel overlaps carry no crossing."""
-    from stages.lte.rooftop import RoofIndex
+    from stages.lte.roof_index import RoofIndex
     from stages.lte.walls import WallQuads
 
     rng = np.random.default_rng(4)
@@ -171,7 +171,7 @@ def test_roof_crossings_through_corners_and_across_the_azimuth_seam():
     """Tracks aimed exactly at the shared corners of a closed footprint (both walls meet them,
     as shapely says) and walls straddling the −π/π azimuth seam behind the transmitter, from a
     transmitter off the origin: the crossings are shapely's."""
-    from stages.lte.rooftop import RoofIndex
+    from stages.lte.roof_index import RoofIndex
     from stages.lte.walls import WallQuads
 
     tx = np.array([3.0, 4.0])
@@ -199,7 +199,7 @@ def test_roof_index_keeps_walls_standing_on_the_terrain_and_samples_its_profile(
     above the ground is not (a path may pass under it); the terrain profile samples every 30 m
     strictly between the ends, at heights of the ramp."""
     from stages.lte import Ground
-    from stages.lte.rooftop import TERRAIN_PROFILE_STEP_M, RoofIndex
+    from stages.lte.roof_index import TERRAIN_PROFILE_STEP_M, RoofIndex
     from stages.lte.walls import WallQuads
 
     xs = ys = np.linspace(-1000, 1000, 11)
