@@ -56,7 +56,7 @@ class Link:
     ``ground_rx`` each receiver's ground plane (normal [N, 3], offset [N]), the carrier
     ``frequency_hz`` (a generator may leave out candidates certainly under the path floor
     there), and ``under_roofs`` what the roofs under a single building-edge string take from
-    its D path (:func:`~stages.lte.rooftop.single_edge_factors`; None: nothing)."""
+    its D, GD and DG paths (:func:`~stages.lte.rooftop.single_edge_factors`; None: nothing)."""
 
     tx_m: np.ndarray
     rx_m: np.ndarray
