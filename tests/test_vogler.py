@@ -98,3 +98,18 @@ def test_a_merged_pair_is_one_edge_where_its_outer_legs_meet():
     np.testing.assert_allclose(z, [10.0, 14.0 + 4.0 / 499.9 * 0.1, 10.0])
     far = (np.array([0.0, 300.0, 310.0, 1000.0]), np.array([10.0, 14, 14, 10]))
     assert len(merged_profile(*far)[0]) == 4
+
+
+def test_an_edge_lit_beyond_the_series_reach_is_left_out_not_an_error():
+    """Under a string from 40 m at 10 m to 40 m at 356 m, an edge 1.4 m under it 0.15 m
+    before another 0.5 m under it: the first is lit by θ = −1.41 rad against its neighbours
+    (|β| ≈ 2.5, where the series cancels). The loss is the series' over the profile without
+    it — the 102k city's lte stage once stopped on such a profile with a ValueError."""
+    d = np.array([0.0, 10.0, 320.262, 320.414, 355.911, 405.911])
+    z = np.array([20.0, 40.0, 38.577, 39.532, 40.0, 1.5])
+    keep = [0, 1, 3, 4, 5]
+    r, theta = edge_geometry(d[keep], z[keep])
+    want = -20 * np.log10(abs(vogler_attenuation(r, theta, LAMBDA)))
+    assert vogler_loss_db(d, z, LAMBDA) == pytest.approx(want, abs=1e-9)
+    with pytest.raises(ValueError, match="lit edge"):
+        vogler_attenuation(*edge_geometry(d, z), LAMBDA)

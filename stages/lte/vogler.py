@@ -304,11 +304,38 @@ def merged_profile(d_m: np.ndarray, z_m: np.ndarray) -> tuple[np.ndarray, np.nda
     return np.array(d), np.array(z)
 
 
+def _lit_beyond_reach(d: np.ndarray, z: np.ndarray, wavelength_m: float) -> np.ndarray:
+    """|β| of each edge of profiles [P, N + 2] that is lit (θ < 0) beyond the series' reach
+    (|β| > :data:`LIT_BETA_MAX`), 0 for every other edge: [P, N]."""
+    r, theta = edge_geometry(d, z)
+    k = 2 * np.pi / wavelength_m
+    beta = np.abs(theta) * np.sqrt(k * r[:, :-1] * r[:, 1:] / (2 * (r[:, :-1] + r[:, 1:])))
+    return np.where((theta < 0) & (beta > LIT_BETA_MAX), beta, 0.0)
+
+
+def within_series_reach(d_m: np.ndarray, z_m: np.ndarray, wavelength_m: float
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """A profile [N + 2] (merged first, :func:`merged_profile`) less, one at a time and the
+    largest |β| first, the lit edges the series cannot take (θ < 0, |β| >
+    :data:`LIT_BETA_MAX`): a lit edge that far below its neighbours' line costs at most the
+    Fresnel ripple of a clearance ν < −0.4 (under 3 dB as a single edge), which is then not
+    counted."""
+    d, z = merged_profile(d_m, z_m)
+    while len(d) > 3:
+        beyond = _lit_beyond_reach(d[None], z[None], wavelength_m)[0]
+        if not beyond.any():
+            break
+        i = int(np.argmax(beyond)) + 1
+        d, z = np.delete(d, i), np.delete(z, i)
+    return d, z
+
+
 def vogler_loss_db(d_m: np.ndarray, z_m: np.ndarray, wavelength_m: float):
     """Multiple knife-edge diffraction loss (dB; below 0 where the edges focus) of profiles'
     edges (:func:`edge_geometry`, :func:`vogler_attenuation`): a float for one profile
     [N + 2], an array [P] for a batch [P, N + 2]. Profiles with edges closer than the series
-    resolves are first merged (:func:`merged_profile`)."""
+    resolves, or lit beyond its reach (after a merge, or as given), are first made fit for it
+    (:func:`within_series_reach`)."""
     d, z = np.asarray(d_m, float), np.asarray(z_m, float)
     if d.ndim == 1:
         return float(vogler_loss_db(d[None], z[None], wavelength_m)[0])
@@ -318,10 +345,11 @@ def vogler_loss_db(d_m: np.ndarray, z_m: np.ndarray, wavelength_m: float):
     if d.shape[1] > 3:
         alpha = np.sqrt(r[:, :-2] * r[:, 2:] / ((r[:, :-2] + r[:, 1:-1]) * (r[:, 1:-1] + r[:, 2:])))
         close = (alpha > ALPHA_MERGE).any(axis=1)
+        close |= _lit_beyond_reach(d, z, wavelength_m).any(axis=1)
     if (~close).any():
         rr, theta = edge_geometry(d[~close], z[~close])
         loss[~close] = -20 * np.log10(np.abs(vogler_attenuation(rr, theta, wavelength_m)))
-    for row in np.flatnonzero(close):  # rare: thin or touching structures
-        rr, theta = edge_geometry(*merged_profile(d[row], z[row]))
+    for row in np.flatnonzero(close):  # rare: thin or touching structures, far-lit edges
+        rr, theta = edge_geometry(*within_series_reach(d[row], z[row], wavelength_m))
         loss[row] = -20 * np.log10(abs(vogler_attenuation(rr, theta, wavelength_m)))
     return loss
