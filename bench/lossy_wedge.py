@@ -41,6 +41,7 @@ N_WEDGE = 1.5  # a 90° wedge: a building corner or a roof edge
 INCIDENCE_DEG = (5.0, 15.0, 30.0, 60.0, 80.0)  # from the 0-face: grazing to near normal
 BOUNDARY_GAP_DEG = 8.0
 STEP_DEG = 2.0
+WAVENUMBER = 2 * np.pi * FREQUENCY_HZ / C_M_S  # k at the carrier, rad/m
 FAR_KL = 1e9  # kL of the far zone: the transition functions are 1 off the boundaries
 # the total field across the shadow boundary: a plane wave, the observer RHO_M from the edge (a
 # street's scale), from 10° on the lit side into the shadow in 3° steps, incidence from either
@@ -76,7 +77,7 @@ def heuristic(phi: np.ndarray, phi_p: float, law, rule: str,
               distance_l_m: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(D_soft, D_hard) of the K–P coefficient with the faces' coefficients taken by ``rule``;
     uniform at ``distance_l_m`` (default: the far zone)."""
-    k = 2 * np.pi * FREQUENCY_HZ / C_M_S
+    k = WAVENUMBER
     n = N_WEDGE
     t1, t2, t3, t4 = utd_terms(phi, phi_p, 1.0, n,
                                FAR_KL / k if distance_l_m is None else distance_l_m, k)
@@ -112,7 +113,7 @@ def _stats(err_db: np.ndarray) -> dict:
 def across_the_shadow_boundary(eta_s: complex, law) -> dict:
     """|u| of GO + the uniform K–P diffracted wave (the project's face coefficients, L = ρ)
     against the exact total field (:func:`impedance_wedge_field`) at ρ = ``RHO_M``, dB."""
-    k = 2 * np.pi * FREQUENCY_HZ / C_M_S
+    k = WAVENUMBER
     n, k_rho = N_WEDGE, k * RHO_M
     out = {}
     for inc in TRANSITION_INCIDENCE_DEG:
@@ -146,7 +147,7 @@ def across_the_shadow_boundary(eta_s: complex, law) -> dict:
 
 
 def run() -> dict:
-    k = 2 * np.pi * FREQUENCY_HZ / C_M_S
+    k = WAVENUMBER
     eps = relative_permittivity(FREQUENCY_HZ)
     eta_s = 1 / np.sqrt(eps)
     leontovich = leontovich_coefficients(eta_s)

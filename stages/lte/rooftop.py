@@ -221,7 +221,7 @@ class _StringSet:
     """The taut strings of a transmitter's receivers and their companions (the arrays of
     :func:`rooftop_groups`): profile crossings ``t``, ``top``, ``is_terrain`` sorted by
     receiver (``bounds``) and along the track; string vertices CSR ``offsets``/``on`` with
-    ``kind`` per vertex and ``size`` per receiver; ``keep`` the strings made paths,
+    ``kind`` per vertex; ``keep`` the strings made paths,
     ``single`` those over one building edge; companions CSR ``c_off``/``comp``."""
 
     t: np.ndarray
@@ -230,7 +230,6 @@ class _StringSet:
     offsets: np.ndarray
     on: np.ndarray
     kind: np.ndarray
-    size: np.ndarray
     keep: np.ndarray
     single: np.ndarray
     c_off: np.ndarray
@@ -270,7 +269,7 @@ def _string_set(roofs: RoofIndex, tx: np.ndarray, rx: np.ndarray, max_diffractio
     c_off, comp = companions(bounds, t, top, is_terrain, track_m, float(tx[2]),
                              rx[:, 2].copy(), offsets, on, room.astype(np.int64),
                              float(wavelength_m or 1.0), NU_COMPANION)
-    return _StringSet(t, top, track_m, offsets, on, kind, size, keep, single_wedge, c_off, comp)
+    return _StringSet(t, top, track_m, offsets, on, kind, keep, single_wedge, c_off, comp)
 
 
 def rooftop_groups(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray,
@@ -317,8 +316,8 @@ def rooftop_groups(roofs: RoofIndex, tx_m: np.ndarray, rx_m: np.ndarray,
     tx, rx = np.asarray(tx_m, float), np.asarray(rx_m, float).reshape(-1, 3)
     st = _string_set(roofs, tx, rx, max_diffractions, first_order, wavelength_m,
                      max_fresnel_edges)
-    keep, size, offsets, on, t, top, kind = (st.keep, st.size, st.offsets, st.on, st.t, st.top,
-                                             st.kind)
+    keep, offsets, on, t, top, kind = st.keep, st.offsets, st.on, st.t, st.top, st.kind
+    size = np.diff(offsets)
     track_m, c_off, comp = st.track_m, st.c_off, st.comp
     n_comp = np.diff(c_off)
     groups = []
