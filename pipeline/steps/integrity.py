@@ -12,7 +12,6 @@ from pipeline.parallel import open_chunked_group, run_resumable_chunks, worker_c
 from pipeline.steps.atlas import load_atlas
 from pipeline.steps.base import Context, Step, step_sources
 from pipeline.steps.nodes import load_nodes, node_positions
-from stages import atlas as atlas_mod
 from stages import lte as lte_mod
 from stages import mhss as mhss_mod
 from stages import reception as reception_mod
@@ -41,10 +40,7 @@ def _chunk(i0: int, i1: int, zarr_path: str, atlas_dir: str, lte_dir: str,
     """Nodes i0..i1: measurements, MHSS, write their rows."""
     import zarr
 
-    full = load_atlas(Path(atlas_dir))
-    part = atlas_mod.Atlas(full.grid, full.los[i0:i1], full.nlos_excess_m[i0:i1],
-                           full.reflection_loss_db[i0:i1], full.co_loss_db[i0:i1],
-                           full.cross_loss_db[i0:i1])  # decoded to numpy
+    part = load_atlas(Path(atlas_dir)).read_rows(i0, i1)
     nodes = worker_cached(("nodes", nodes_dir), lambda: node_positions(Path(nodes_dir)))
     m, r, kinds = mhss_mod.measure_and_solve(part, nodes[i0:i1], sky,
                                              _lte_ranging(lte_dir, i0, i1), receiver, params,

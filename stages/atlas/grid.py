@@ -79,6 +79,19 @@ class Atlas:
         """Number of nodes N."""
         return self.los.shape[0]
 
+    def read_rows(self, i0: int, i1: int) -> Atlas:
+        """Nodes i0..i1 read into memory, a :class:`QuantisedView` kept encoded: a lookup then
+        decodes only the cells it picks (a chunk's lookups touch a few per cent of its cells;
+        decoding all of them had been a tenth of the integrity stage)."""
+        def rows(arr):
+            if isinstance(arr, QuantisedView):
+                return QuantisedView(np.asarray(arr.raw[i0:i1]), arr.step, arr.none)
+            return np.asarray(arr[i0:i1])
+
+        return Atlas(self.grid, rows(self.los), rows(self.nlos_excess_m),
+                     rows(self.reflection_loss_db), rows(self.co_loss_db),
+                     rows(self.cross_loss_db))
+
     def lookup(self, node_idx, az_deg, el_deg) -> tuple[np.ndarray, np.ndarray]:
         """Line of sight and reflection excess at the nearest cell.
 

@@ -156,14 +156,18 @@ def _epoch_setup(ge, we, be, n, max_faults):  # pragma: no cover (compiled)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _general_mode(ex, k, elim, n_elim, ctx, ws, out):  # pragma: no cover (compiled)
+def _general_mode(ex, k, elim, n_elim, we, be, h, u, p0, y, yc, wb, r_abs, rc_abs, s0, a0,
+                  a, rhs, yv, out):  # pragma: no cover (compiled)
     """One mode by the d×d system (any k, dropped clock columns as pseudo-rows): writes
     (σᵢ²_E, σᵢ²_N, σ_ss²_E, σ_ss²_N, Δ_E, Δ_N, bound_E, bound_N, det(Mᵢ)/det(M0)) into
-    ``out`` and v_q into ``ws``'s ``rhs``, and returns that determinant ratio (≤ 0: singular,
-    ``out`` left as it was). ``ctx`` the epoch's (w, Δρ, H, U, P0, HWΔρ, UWΔρ, WΔρ, Σ|WH|,
-    Σ|WU|, S0, Σ|S0|), ``ws`` (A, rhs, projected bias) scratch."""
-    we, be, h, u, p0, y, yc, wb, r_abs, rc_abs, s0, a0 = ctx
-    a, rhs, yv = ws
+    ``out`` and v_q into ``rhs``, and returns that determinant ratio (≤ 0: singular, ``out``
+    left as it was). The epoch's arrays (:func:`_epoch_setup`): w, Δρ, H, U, P0, HWΔρ, UWΔρ,
+    WΔρ, Σ|WH|, Σ|WU|, S0, Σ|S0|; ``a``, ``rhs``, ``yv`` (A, right-hand sides, projected bias)
+    scratch.
+
+    The helpers take the epoch's arrays one by one, never as a tuple: unpacking a tuple of
+    arrays costs Numba a reference count per array, ~0.1 µs a call, which had been most of the
+    pairs' time (measured on 4,000 multi-GNSS epochs of the 10k city)."""
     d = _mode_system(ex, k, elim, n_elim, we, h, u, p0, a, rhs, yv, y, yc, wb)
     ratio = solve_small(a, rhs, d) * (-1.0 if n_elim % 2 else 1.0)
     for t in range(k):
@@ -188,19 +192,20 @@ def _general_mode(ex, k, elim, n_elim, ctx, ws, out):  # pragma: no cover (compi
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _pair(a_, b_, n, ctx, ws, inv_w, in_small, small_rows, small_n, columns, mi, terms, excl,
-          ex, elim, out):  # pragma: no cover (compiled)
+def _pair(a_, b_, n, we, be, h, u, p0, y, yc, wb, r_abs, rc_abs, s0, a0, a, rhs, yv, inv_w,
+          in_small, small_rows, small_n, columns, mi, terms, excl, ex, elim,
+          out):  # pragma: no cover (compiled)
     """The mode {a_, b_} into ``terms`` / ``excl`` column mi by its 2×2 system in closed form
-    (v_q = B⁻¹ u_q); a mode that drops a clock column by :func:`_general_mode`."""
-    we, be, h, u, p0, y, _yc, wb, r_abs, _rc, s0, a0 = ctx
+    (v_q = B⁻¹ u_q); a mode that drops a clock column by :func:`_general_mode` (its arrays)."""
     excl[0, mi], excl[1, mi], excl[2, mi] = a_, b_, -1
     terms[8, mi] = 0.0
     if in_small[a_] or in_small[b_]:
         ex[0], ex[1], ex[2] = a_, b_, -1
         n_elim = _dropped_columns(ex, 2, small_rows, small_n, elim)
         if n_elim > 0:
-            if n - 2 >= columns - n_elim and _general_mode(ex, 2, elim, n_elim, ctx, ws,
-                                                           out) > 0.0:
+            if n - 2 >= columns - n_elim and _general_mode(
+                    ex, 2, elim, n_elim, we, be, h, u, p0, y, yc, wb, r_abs, rc_abs, s0, a0,
+                    a, rhs, yv, out) > 0.0:
                 for t in range(9):
                     terms[t, mi] = out[t]
             return
@@ -228,14 +233,14 @@ def _pair(a_, b_, n, ctx, ws, inv_w, in_small, small_rows, small_n, columns, mi,
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _triples(a_, b_, n, ctx, ws, inv_w, h_diag, in_small, small_rows, small_n, columns, mi,
-             terms, excl, ex, elim, out):  # pragma: no cover (compiled)
+def _triples(a_, b_, n, we, be, h, u, p0, y, yc, wb, r_abs, rc_abs, s0, a0, a, rhs, yv,
+             inv_w, h_diag, in_small, small_rows, small_n, columns, mi, terms, excl, ex, elim,
+             out):  # pragma: no cover (compiled)
     """Every mode {a_, b_, c}, c > b_, into ``terms`` [9, M] (row 8: det(Mᵢ)/det(M0), 0 where
     singular) and ``excl`` [3, M] from column mi on: the 3×3 system by its 2×2 block of
     (a_, b_), shared by every c (the Schur complement of c's row), in one branch-free loop over
     c; the modes that drop a clock column are then redone by :func:`_general_mode`. Returns
     the next column."""
-    we, be, h, u, p0, y, _yc, wb, r_abs, _rc, s0, a0 = ctx
     haa, hab, hbb = h[a_, a_], h[a_, b_], h[b_, b_]
     b11, b12, b22 = inv_w[a_] - haa, -hab, inv_w[b_] - hbb
     det_b = b11 * b22 - b12 * b12
@@ -249,7 +254,6 @@ def _triples(a_, b_, n, ctx, ws, inv_w, h_diag, in_small, small_rows, small_n, c
         i11, i12, i22 = b22 / det_b, -b12 / det_b, b11 / det_b
         guard = we[a_] * we[b_] * det_b
         singular_rows = n - 3 < columns  # no dropped column: too few rows left
-        ha, hb = h[a_], h[b_]
         for q in range(2):
             uqa, uqb = u[q, a_], u[q, b_]
             ta, tb = i11 * uqa + i12 * uqb, i12 * uqa + i22 * uqb  # B⁻¹ u_q(a, b)
@@ -257,24 +261,23 @@ def _triples(a_, b_, n, ctx, ws, inv_w, h_diag, in_small, small_rows, small_n, c
             yb = y[b_] - hab * wb[a_] - hbb * wb[b_]
             base_bound = a0[q] - abs(s0[q, a_]) - abs(s0[q, b_])
             base_stat = s0[q, a_] * be[a_] + s0[q, b_] * be[b_]
-            uq, s0q = u[q], s0[q]
             for r in range(n_c):  # branch-free: the compiler vectorises it
                 c = b_ + 1 + r
-                hac, hbc = ha[c], hb[c]
+                hac, hbc = h[a_, c], h[b_, c]
                 z1 = -(i11 * hac + i12 * hbc)  # B⁻¹ h, h = (−H_ac, −H_bc)
                 z2 = -(i12 * hac + i22 * hbc)
                 sch = inv_w[c] - h_diag[c] + hac * z1 + hbc * z2  # α − hᵀB⁻¹h
-                vc = (uq[c] + hac * ta + hbc * tb) / sch
+                vc = (u[q, c] + hac * ta + hbc * tb) / sch
                 va = ta - z1 * vc
                 vb = tb - z2 * vc
-                quad = uqa * va + uqb * vb + uq[c] * vc
+                quad = uqa * va + uqb * vb + u[q, c] * vc
                 k = mi + r
                 terms[q, k] = p0[q, q] + quad
                 terms[2 + q, k] = quad
                 terms[4 + q, k] = (va * (ya - hac * wb[c]) + vb * (yb - hbc * wb[c])
                                    + vc * (y[c] - hac * wb[a_] - hbc * wb[b_] - h_diag[c] * wb[c])
-                                   - base_stat - s0q[c] * be[c])
-                terms[6 + q, k] = (base_bound - abs(s0q[c]) + abs(va) * r_abs[a_]
+                                   - base_stat - s0[q, c] * be[c])
+                terms[6 + q, k] = (base_bound - abs(s0[q, c]) + abs(va) * r_abs[a_]
                                    + abs(vb) * r_abs[b_] + abs(vc) * r_abs[c])
                 if q == 0:
                     terms[8, k] = 0.0 if singular_rows else guard * we[c] * sch
@@ -286,8 +289,9 @@ def _triples(a_, b_, n, ctx, ws, inv_w, h_diag, in_small, small_rows, small_n, c
             n_elim = _dropped_columns(ex, 3, small_rows, small_n, elim)
             if n_elim > 0:
                 terms[8, k] = 0.0
-                if n - 3 >= columns - n_elim and _general_mode(ex, 3, elim, n_elim, ctx, ws,
-                                                               out) > 0.0:
+                if n - 3 >= columns - n_elim and _general_mode(
+                        ex, 3, elim, n_elim, we, be, h, u, p0, y, yc, wb, r_abs, rc_abs, s0,
+                        a0, a, rhs, yv, out) > 0.0:
                     for t in range(9):
                         terms[t, k] = out[t]
     return mi + n_c
@@ -410,8 +414,6 @@ def mhss_kernel(g, w, bias, n_valid, max_faults, b_int, kmd0_tab, kmdi_tab, kfa_
         rhs = np.zeros((6, 2))
         yv = np.zeros(6)
         out = np.empty(9)
-        ctx = (we, be, h, u, p0, y, yc, wb, r_abs, rc_abs, s0, a0)
-        ws = (a, rhs, yv)
         inv_w = 1.0 / we[:n]
         h_diag = np.empty(n)
         for j in range(n):
@@ -424,8 +426,9 @@ def mhss_kernel(g, w, bias, n_valid, max_faults, b_int, kmd0_tab, kmdi_tab, kfa_
             while more:
                 excl[0, mi], excl[1, mi], excl[2, mi] = ex[0], -1, -1
                 n_elim = _dropped_columns(ex, 1, small_rows, small_n, elim)
-                if n - 1 >= columns - n_elim and _general_mode(ex, 1, elim, n_elim, ctx, ws,
-                                                               out) > 0.0:
+                if n - 1 >= columns - n_elim and _general_mode(
+                        ex, 1, elim, n_elim, we, be, h, u, p0, y, yc, wb, r_abs, rc_abs, s0,
+                        a0, a, rhs, yv, out) > 0.0:
                     for r in range(9):
                         terms[r, mi] = out[r]
                 mi += 1
@@ -437,11 +440,13 @@ def mhss_kernel(g, w, bias, n_valid, max_faults, b_int, kmd0_tab, kmdi_tab, kfa_
             mi += binom(n, 2)
         for a_ in range(n if pairs else 0):
             for b_ in range(a_ + 1, n):
-                _pair(a_, b_, n, ctx, ws, inv_w, in_small, small_rows, small_n, columns,
-                      pair_mi, terms, excl, ex, elim, out)
+                _pair(a_, b_, n, we, be, h, u, p0, y, yc, wb, r_abs, rc_abs, s0, a0, a, rhs,
+                      yv, inv_w, in_small, small_rows, small_n, columns, pair_mi, terms, excl,
+                      ex, elim, out)
                 pair_mi += 1
                 if triples:
-                    mi = _triples(a_, b_, n, ctx, ws, inv_w, h_diag, in_small, small_rows,
+                    mi = _triples(a_, b_, n, we, be, h, u, p0, y, yc, wb, r_abs, rc_abs, s0,
+                                  a0, a, rhs, yv, inv_w, h_diag, in_small, small_rows,
                                   small_n, columns, mi, terms, excl, ex, elim, out)
         count = 0
         for i in range(n_modes):
@@ -459,8 +464,14 @@ def mhss_kernel(g, w, bias, n_valid, max_faults, b_int, kmd0_tab, kmdi_tab, kfa_
             best[q] = k_md0 * np.sqrt(p0[q, q]) + a0[q] * b_int
             if alone > 0:  # Sᵢ = S0, σ_ss = 0: K_MDi σ0 + Σ|S0| b_int
                 best[q] = max(best[q], k_mdi * np.sqrt(p0[q, q]) + a0[q] * b_int)
-        # fault test (squared: no root), each mode's PL less Σ|Sᵢ| b_int into terms[:, 0:2],
-        # and per axis the mode whose bound is largest, to compute exactly first
+        # each mode's PL less Σ|Sᵢ| b_int into terms[:, 0:2] (branch-free: the roots vectorise;
+        # an unsolvable mode's value is never read)
+        for q in range(2):
+            for i in range(n_modes):
+                terms[q, i] = (k_mdi * np.sqrt(terms[q, i])
+                               + k_fa * np.sqrt(max(terms[2 + q, i], 0.0)))
+        # fault test (squared: no root), and per axis the mode whose bound is largest, to
+        # compute exactly first
         first = np.full(2, -1, np.int64)
         first_val = np.full(2, -np.inf)
         best_num, best_den, best_mode = 0.0, 1.0, -1  # the largest test ratio, as num/den
@@ -477,9 +488,7 @@ def mhss_kernel(g, w, bias, n_valid, max_faults, b_int, kmd0_tab, kmdi_tab, kfa_
                         fault = True
                     if stat2 * best_den > best_num * quad:
                         best_num, best_den, best_mode = stat2, quad, i
-                base = k_mdi * np.sqrt(terms[q, i]) + k_fa * np.sqrt(max(quad, 0.0))
-                terms[q, i] = base
-                cand = base + b_int * terms[6 + q, i]
+                cand = terms[q, i] + b_int * terms[6 + q, i]
                 if cand > first_val[q]:
                     first_val[q], first[q] = cand, i
         out_fault[e] = fault
@@ -488,9 +497,10 @@ def mhss_kernel(g, w, bias, n_valid, max_faults, b_int, kmd0_tab, kmdi_tab, kfa_
             for t in range(3):
                 out_excl[e, t] = keep[excl[t, best_mode]] if excl[t, best_mode] >= 0 else -1
         # pass 2: Σ|Sᵢ| exactly where the bound could beat the best PL so far
-        for sweep in range(3):
-            for i in range(n_modes):
-                if not solvable[i] or (sweep < 2 and i != first[sweep]):
+        for sweep in range(3):  # the two largest bounds first, then every mode
+            lo, hi = (max(first[sweep], 0), first[sweep] + 1) if sweep < 2 else (0, n_modes)
+            for i in range(lo, hi):
+                if not solvable[i]:
                     continue
                 need = False
                 for q in range(2):
@@ -505,7 +515,8 @@ def mhss_kernel(g, w, bias, n_valid, max_faults, b_int, kmd0_tab, kmdi_tab, kfa_
                     if ex[t] >= 0:
                         k += 1
                 n_elim = _dropped_columns(ex, k, small_rows, small_n, elim)
-                _general_mode(ex, k, elim, n_elim, ctx, ws, out)
+                _general_mode(ex, k, elim, n_elim, we, be, h, u, p0, y, yc, wb, r_abs, rc_abs,
+                              s0, a0, a, rhs, yv, out)
                 for q in range(2):
                     pl_i = terms[q, i] + b_int * _exact_sabs(ex, k, elim, n_elim, rhs, n, we,
                                                              h, u, s0, q)
