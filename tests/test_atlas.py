@@ -445,3 +445,11 @@ def test_zarr_backed_atlas_reads_like_the_arrays():
     co_a, co_b = mem.polar_losses(idx, az, el)[0], stored.polar_losses(idx, az, el)[0]
     sel = co_a < 50
     np.testing.assert_allclose(co_b[sel], co_a[sel], atol=POLAR_LOSS_STEP_DB / 2 + 1e-4)
+    # a chunk's rows read into memory, still encoded, look up as the stored atlas does
+    part, later = stored.read_rows(1, 3), idx >= 1
+    assert isinstance(part.nlos_excess_m.raw, np.ndarray) and isinstance(part.los, np.ndarray)
+    for lookup in ("lookup", "polar_losses"):
+        got = getattr(part, lookup)(idx[later] - 1, az[later], el[later])
+        want = getattr(stored, lookup)(idx[later], az[later], el[later])
+        for g, w in zip(got, want, strict=True):
+            np.testing.assert_array_equal(g, w)
