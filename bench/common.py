@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 RESULTS = Path(__file__).parent / "results"
+WARM_UP_NODES = 300  # the untimed city the scale benches run first: Numba compiles there
 
 
 def best_of(fn, repeat: int = 3) -> float:

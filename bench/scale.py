@@ -5,10 +5,10 @@ Sizes from ``INTEGROUTE_SCALE_NODES`` (comma-separated road-node targets; defaul
 size inherits another's memory), the default threaded scheduler; per stage its wall seconds
 and its own peak RSS (the runner's ``peak_rss_gb``: ``VmHWM`` reset before the stage).
 ``exponent``: the least-squares slope of log(total seconds) on log(nodes). A
-:data:`WARM_UP_NODES`-node city runs first, untimed, in its own process and folder: Numba
-compiles its kernels into this tree's cache there, not in the first size's stages (a fresh
-checkout's 10k multi-GNSS run, 2026-12-24: integrity 239 s, where 4,096 of its nodes take 38 s
-warm).
+:data:`bench.common.WARM_UP_NODES`-node city runs first, untimed, in its own process and
+folder: Numba compiles its kernels into this tree's cache there, not in the first size's
+stages (a fresh checkout's 10k multi-GNSS run, 2026-12-24: integrity 239 s, where 4,096 of
+its nodes take 38 s warm).
 ``INTEGROUTE_SCALE_CONSTELLATIONS`` (comma-separated, e.g. ``G,E,C,R,J``; default: the
 scenario's, GPS): the receiver's constellations, from the demo's mixed TLE set. The record
 names the commit it ran on. Results: ``bench/results/scale.json``.
@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.city_gen import write_city
-from bench.common import revision
+from bench.common import WARM_UP_NODES, revision
 from pipeline.config import load_config
 from pipeline.runner import Runner
 
@@ -37,7 +37,6 @@ SIZES = tuple(int(n) for n in os.environ.get("INTEGROUTE_SCALE_NODES",
                                              "10000,30000,100000").split(","))
 CONSTELLATIONS = [c for c in os.environ.get("INTEGROUTE_SCALE_CONSTELLATIONS", "").split(",")
                   if c]
-WARM_UP_NODES = 300  # as bench/scale_budget.py's warm-up city
 
 
 def one_run(nodes: int, tmp: Path) -> dict:

@@ -21,13 +21,12 @@ import tempfile
 from pathlib import Path
 
 from bench.city_gen import write_city
-from bench.common import Worktree, pipeline_run, revision
+from bench.common import WARM_UP_NODES, Worktree, pipeline_run, revision
 
 ROOT = Path(__file__).resolve().parents[1]
 BASELINE = os.environ.get("SCALE_BUDGET_BASELINE", "c3c41c4")
 NODES = int(os.environ.get("SCALE_BUDGET_NODES", "10000"))
 ROUNDS = int(os.environ.get("SCALE_BUDGET_ROUNDS", "1"))
-WARM_UP_NODES = 300  # compiles each tree's Numba kernels before the timed runs
 MULTI_GNSS = (f'gnss.ephemeris="{ROOT / "data/ephemeris/gnss_tle_20201201.txt"}"',
               'gnss.constellations=["G", "E", "C", "R", "J"]')
 

@@ -2,7 +2,11 @@
 hat matrix once, then every fault mode by the Woodbury identity (pairs in closed form, triples
 by a 2 × 2 block), the exact Σ|Sᵢ| only where its bound could beat the largest PL so far, and
 the copies of a lone satellite set aside (:mod:`stages.mhss.solver`'s docstring has the
-equations)."""
+equations).
+
+The helpers take the epoch's arrays one by one, never as a tuple: unpacking a tuple of arrays
+costs Numba a reference count per array, ~0.1 µs a call, which had been most of the pairs' time
+(4,000 multi-GNSS epochs of the 10k procedural city, 2026-12-24)."""
 
 from __future__ import annotations
 
@@ -163,11 +167,7 @@ def _general_mode(ex, k, elim, n_elim, we, be, h, u, p0, y, yc, wb, r_abs, rc_ab
     ``out`` and v_q into ``rhs``, and returns that determinant ratio (≤ 0: singular, ``out``
     left as it was). The epoch's arrays (:func:`_epoch_setup`): w, Δρ, H, U, P0, HWΔρ, UWΔρ,
     WΔρ, Σ|WH|, Σ|WU|, S0, Σ|S0|; ``a``, ``rhs``, ``yv`` (A, right-hand sides, projected bias)
-    scratch.
-
-    The helpers take the epoch's arrays one by one, never as a tuple: unpacking a tuple of
-    arrays costs Numba a reference count per array, ~0.1 µs a call, which had been most of the
-    pairs' time (measured on 4,000 multi-GNSS epochs of the 10k city)."""
+    scratch."""
     d = _mode_system(ex, k, elim, n_elim, we, h, u, p0, a, rhs, yv, y, yc, wb)
     ratio = solve_small(a, rhs, d) * (-1.0 if n_elim % 2 else 1.0)
     for t in range(k):
@@ -254,11 +254,11 @@ def _triples(a_, b_, n, we, be, h, u, p0, y, yc, wb, r_abs, rc_abs, s0, a0, a, r
         i11, i12, i22 = b22 / det_b, -b12 / det_b, b11 / det_b
         guard = we[a_] * we[b_] * det_b
         singular_rows = n - 3 < columns  # no dropped column: too few rows left
+        ya = y[a_] - haa * wb[a_] - hab * wb[b_]
+        yb = y[b_] - hab * wb[a_] - hbb * wb[b_]
         for q in range(2):
             uqa, uqb = u[q, a_], u[q, b_]
             ta, tb = i11 * uqa + i12 * uqb, i12 * uqa + i22 * uqb  # B⁻¹ u_q(a, b)
-            ya = y[a_] - haa * wb[a_] - hab * wb[b_]
-            yb = y[b_] - hab * wb[a_] - hbb * wb[b_]
             base_bound = a0[q] - abs(s0[q, a_]) - abs(s0[q, b_])
             base_stat = s0[q, a_] * be[a_] + s0[q, b_] * be[b_]
             for r in range(n_c):  # branch-free: the compiler vectorises it
