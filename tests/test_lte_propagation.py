@@ -29,7 +29,7 @@ from stages.lte import (
     walls_seen,
     walls_seen_from_points,
 )
-from stages.lte.diffraction import diffraction_paths
+from stages.lte.diffraction import diffraction_paths, lit_reach, receiver_boxes
 from stages.lte.reference import wedge_scattered_field
 from stages.lte.rooftop import NU_COMPANION, rooftop_groups
 from stages.lte.settings import ChannelSettings
@@ -87,6 +87,35 @@ def test_roof_edge_diffraction_follows_fermat():
     best = minimize_scalar(length, bounds=(-200, 200), method="bounded",
                            options={"xatol": 1e-9}).fun
     assert p.delay_s[0] * C_M_S == pytest.approx(best, abs=1e-3)
+
+
+def test_a_box_ruled_out_holds_no_receiver_whose_diffraction_point_meets_its_edge():
+    """Fermat's point found by minimising the path length along the edge line (independent of
+    the closed form): wherever it lies inside an edge for some receiver, lit_reach keeps that
+    receiver's box; and it does rule out most boxes (else it would save nothing)."""
+    rng = np.random.default_rng(7)
+    n_w = 60
+    a = rng.uniform(-300, 300, (n_w, 3)) * [1, 1, 0.1] + [0, 0, 20]
+    e = rng.normal(size=(n_w, 3)) * [1, 1, 0.3]
+    e /= np.linalg.norm(e, axis=1, keepdims=True)
+    length = rng.uniform(2, 30, n_w)
+    rx = np.column_stack([rng.uniform(-400, 400, (256, 2)), np.full(256, 1.5)])
+    src = np.stack([np.broadcast_to([20.0, -30.0, 45.0], rx.shape),
+                    rx + [0.0, 0.0, 30.0]])  # a shared source, and one per receiver
+    dst = np.stack([rx, rx])
+    box = receiver_boxes(rx, 8)
+    assert np.bincount(box).tolist() == [8] * 32
+    reach = lit_reach(src, np.array([True, False]), dst, box, 32, np.arange(n_w), a, e, length)
+    assert reach[1].all() and 0.05 < reach[0].mean() < 0.8
+    for k in range(len(rx)):
+        for w in range(n_w):
+            def path(s, k=k, w=w):
+                point = a[w] + s * e[w]
+                return np.linalg.norm(src[0, k] - point) + np.linalg.norm(point - rx[k])
+            s = minimize_scalar(path, bounds=(-5000, 5000), method="bounded",
+                                options={"xatol": 1e-10}).x
+            if 1e-3 < s < length[w] - 1e-3:
+                assert reach[0, box[k], w], (k, w)
 
 
 @pytest.mark.parametrize("label", ["WD", "DW"])
@@ -620,6 +649,12 @@ def test_near_walls_and_wedges_equals_brute_force():
         by_wedge = {(int(i), w) for w in range(len(wedges)) for i in e_ids[e_off[w]:e_off[w + 1]]}
         assert by_wall == expect == by_wedge and 0 < len(expect) < n_walls * len(wedges)
     assert len(near_walls_and_wedges(planes, wedges, 0.0)[1]) == 0
+    pairs = np.array(sorted(expect))  # the seen pairs alone: as given, or repeated and shuffled
+    twice = np.concatenate([pairs, pairs])[np.random.default_rng(0).permutation(2 * len(pairs))]
+    for seen in ((pairs[:, 0], pairs[:, 1]), (twice[:, 0], twice[:, 1])):
+        w_off, w_ids, _, _ = near_walls_and_wedges(planes, wedges, 0.0, seen)
+        assert {(i, int(w)) for i in range(n_walls) for w in w_ids[w_off[i]:w_off[i + 1]]} \
+            == expect
 
 
 @pytest.mark.parametrize(("radius_m", "view_rays", "mirror_grid"),

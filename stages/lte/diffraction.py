@@ -5,7 +5,10 @@ it), by Fermat's principle on each edge; with one wall bounce (WD, DW) in
 The diffraction point is where the unfolded path meets the edge line at equal angles (Fermat's
 principle / Keller's cone): for source and observer at distances ρ', ρ from the edge line and
 abscissas a', a along it, s = a' + (a − a') ρ' / (ρ' + ρ); only points inside the finite edge
-are kept (:func:`stages.lte.wedges.edge_point`).
+are kept (:func:`stages.lte.wedges.edge_point`). Since 0 < s < ℓ (ℓ the edge's length) reads
+−a'·ρ/ρ' < a < ℓ + (ℓ − a')·ρ/ρ', a box of receivers (bounds on a and ρ) rules a lit wedge out
+for all of them at once (:func:`lit_reach`): 8 receivers to a box keep 21 % of the lit
+wedges' candidates on the 10k procedural city, of which 17 % meet the edge.
 """
 
 from __future__ import annotations
@@ -21,11 +24,76 @@ from stages.lte.wall_edge import wall_edge_paths
 from stages.lte.walls import empty_rows
 from stages.lte.wedges import Wedges, edge_frame, edge_point_from, lit_wedges_of
 
+BOX_RECEIVERS = 8  # receivers per box of the lit wedges' reach test (:func:`lit_reach`): on a
+# 256-node chunk of the 10k procedural city 19 / 21 / 27 / 35 % of the lit wedges' candidates
+# pass at 4 / 8 / 16 / 32, 17 % meet their edge (2026-12-25)
+
+
+def receiver_boxes(points_m: np.ndarray, size: int = BOX_RECEIVERS) -> np.ndarray:
+    """Each receiver's box [N] (int): ``points_m`` [N, ≥2] (ENU m) in Morton order of their
+    plan position on a 1 m grid, cut into runs of ``size``."""
+    xy = np.asarray(points_m, float)[:, :2]
+    if len(xy) == 0:
+        return np.zeros(0, np.int64)
+    q = np.floor(xy - xy.min(axis=0)).astype(np.uint64)
+    key = np.zeros(len(xy), np.uint64)
+    for b in range(32):  # interleave the bits of the two cell indices
+        key |= ((q[:, 0] >> np.uint64(b)) & np.uint64(1)) << np.uint64(2 * b)
+        key |= ((q[:, 1] >> np.uint64(b)) & np.uint64(1)) << np.uint64(2 * b + 1)
+    box = np.empty(len(xy), np.int64)
+    box[np.argsort(key, kind="stable")] = np.arange(len(xy)) // size
+    return box
+
+
+@numba.njit(cache=True, nogil=True)
+def lit_reach(src, shared, dst, box, n_box, lit, a, e, length):  # pragma: no cover (compiled)
+    """Whether a lit wedge's diffraction point can fall inside its edge for some receiver of
+    a box: [C, n_box, len(lit)] (bool) for the C cases' sources ``src`` [C, N, 3] (only the
+    ``shared`` ones, [C], are tested: the others are all True), ends ``dst`` [C, N, 3],
+    receivers in boxes ``box`` [N] and wedges ``lit``.
+
+    In the edge frame (abscissa a, distance ρ; the source's a', ρ' > 0) the point lies inside
+    where −a'q < a < ℓ + (ℓ − a')q, q = ρ/ρ' (module docstring); over a box a takes the range
+    of a linear function, ρ (1-Lipschitz) the centre's ± the half-diagonal, and both bounds
+    are linear in q: False only where no (a, q) of those ranges meets them, with 1e-6 m to
+    spare (the exact test asks 1e-6 m inside the edge)."""
+    n_cases, n_lit = src.shape[0], len(lit)
+    lo = np.full((n_cases, n_box, 3), np.inf)
+    hi = np.full((n_cases, n_box, 3), -np.inf)
+    for c in range(n_cases):
+        for k in range(dst.shape[1]):
+            for d in range(3):
+                lo[c, box[k], d] = min(lo[c, box[k], d], dst[c, k, d])
+                hi[c, box[k], d] = max(hi[c, box[k], d], dst[c, k, d])
+    half = 0.5 * (hi - lo)  # [C, boxes, 3]
+    centre = lo + half
+    diagonal = np.sqrt((half * half).sum(axis=2))  # [C, boxes]
+    reach = np.ones((n_cases, n_box, n_lit), np.bool_)
+    for c in range(n_cases):
+        if not shared[c]:
+            continue
+        for j in range(n_lit):
+            w = lit[j]
+            at, rt = edge_frame(src[c, 0], w, a, e)
+            if rt < 1e-9:
+                continue
+            ell = length[w]
+            for g in range(n_box):
+                ac, rc = edge_frame(centre[c, g], w, a, e)
+                spread = (abs(e[w, 0]) * half[c, g, 0] + abs(e[w, 1]) * half[c, g, 1]
+                          + abs(e[w, 2]) * half[c, g, 2])
+                q0 = max(rc - diagonal[c, g], 0.0) / rt
+                q1 = (rc + diagonal[c, g]) / rt
+                low = min(-at * q0, -at * q1)
+                up = max(ell + (ell - at) * q0, ell + (ell - at) * q1)
+                reach[c, g, j] = (ac + spread > low - 1e-6) & (ac - spread < up + 1e-6)
+    return reach
+
 
 @numba.njit(cache=True, nogil=True)
 def _edge_kernel(src, shared, dst, offsets, seen, q_off, q_wedges, a, e, length, n0, nn, t0, n,
-                 lit_row, sight_off, sight, mid, radius_m, wavenumber,
-                 floor):  # pragma: no cover (compiled)
+                 lit_row, sight_off, sight, mid, radius_m, wavenumber, floor, box,
+                 reach):  # pragma: no cover (compiled)
     """Diffraction points on the wedges of the walls each receiver sees, for C cases at once
     (D, and GD, DG: the same wedges tried, each with its unfolded ends): (case, node, wedge,
     D [3]), by receiver and wedge.
@@ -36,7 +104,9 @@ def _edge_kernel(src, shared, dst, offsets, seen, q_off, q_wedges, a, e, length,
     ``radius_m`` of ``dst`` in plan are tried only when in the receiver's sight (``sight``
     CSR; ``radius_m`` < 0: all tried). A point whose path's
     :func:`~stages.lte.utd.gain_bound` at ``wavenumber`` lies under ``floor`` (amplitude; 0:
-    none) is dropped (:func:`~stages.lte.utd.gain_clears`)."""
+    none) is dropped (:func:`~stages.lte.utd.gain_clears`). The lit row's wedges are tried
+    only where :func:`lit_reach`'s ``reach`` [C, boxes, lit] holds for the receiver's ``box``
+    [N]."""
     n_cases, n_w = src.shape[0], len(length)
     stamp = np.full(n_w, -1, np.int64)
     in_sight = np.full(n_w, -1, np.int64)
@@ -60,8 +130,11 @@ def _edge_kernel(src, shared, dst, offsets, seen, q_off, q_wedges, a, e, length,
                 if stamp[w] == k:
                     continue
                 stamp[w] = k
-                aimed = quad == lit_row and radius_m >= 0.0 and in_sight[w] != k
+                lit_j = jdx - q_off[quad] if quad == lit_row else -1
+                aimed = lit_j >= 0 and radius_m >= 0.0 and in_sight[w] != k
                 for c in range(n_cases):
+                    if lit_j >= 0 and not reach[c, box[k], lit_j]:
+                        continue
                     if aimed and (mid[w, 0] - dst[c, k, 0]) ** 2 \
                             + (mid[w, 1] - dst[c, k, 1]) ** 2 <= r2:
                         continue
@@ -167,9 +240,15 @@ def edge_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen, with_gr
     sources = np.ascontiguousarray(np.stack([c[1] for c in cases]), float)  # [C, N, 3]
     ends = np.ascontiguousarray(np.stack([c[2] for c in cases]), float)
     shared = np.array([len(x) > 0 and bool((x == x[:1]).all()) for x in sources])
+    box = receiver_boxes(rx)
+    n_box = int(box.max(initial=-1)) + 1
+    lit_row = edge_arrays[1][edge_arrays[0][pseudo]:] if pseudo >= 0 else np.zeros(0, np.int64)
+    reach = lit_reach(sources, shared, ends, box, n_box, lit_row, wedges.a_m, wedges.e,
+                      wedges.length_m)
     case, node, wedge, point = _edge_kernel(sources, shared, ends, edge_offsets, edge_walls,
                                             *edge_arrays, wedges.t0, wedges.n, pseudo,
-                                            *in_sight, mid, radius, wavenumber, floor)
+                                            *in_sight, mid, radius, wavenumber, floor, box,
+                                            reach)
     case = np.array(case, np.int64)
     by_case = np.argsort(case, kind="stable")  # each case's points by receiver and wedge
     bounds = np.searchsorted(case[by_case], np.arange(len(cases) + 1))

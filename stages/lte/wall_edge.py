@@ -15,12 +15,7 @@ from stages.lte.paths import Interaction, PathGroup, diffracted_group
 from stages.lte.settings import ChannelSettings
 from stages.lte.specular import Planes, _on_plane_patch, _side
 from stages.lte.utd import bound_floor, gain_clears
-from stages.lte.walls import (
-    WallQuads,
-    _first_hit_quads,
-    empty_rows,
-    fibonacci_sphere,
-)
+from stages.lte.walls import WallQuads, cast_first_hits, empty_rows, fibonacci_sphere
 from stages.lte.wedges import Wedges, edge_point, lit_wedges_of
 from stages.scene import Scene
 
@@ -260,16 +255,41 @@ def walls_seen_from_wedges(scene: Scene, quads: WallQuads, wedges: Wedges,
     points, edge = wedges.points_along(spacing_m)
     fan = fibonacci_sphere(n_rays)
     stamp = np.full(len(quads), -1, np.int64)
+    quad_of = np.append(quads.of_triangle, -1)  # a miss (−1) reads the −1 appended
     found = []
     step = max(1, _VIEW_BATCH_RAYS // n_rays)
     for lo in range(0, len(edge), step):
         w = edge[lo:lo + step]
-        row, ray = np.nonzero((wedges.n0[w] @ fan.T > 0) | (wedges.nn[w] @ fan.T > 0))
-        quad = _first_hit_quads(scene, quads, points[lo:lo + step][row], fan[ray])
+        front = (wedges.n0[w] @ fan.T > 0) | (wedges.nn[w] @ fan.T > 0)  # [points, rays]
+        rays, row = _view_rays(np.ascontiguousarray(points[lo:lo + step]), fan, front,
+                               scene.origin_m)
+        quad = quad_of[cast_first_hits(scene, rays)[0]]
         found.append(_distinct_pairs(quad, w[row], stamp))
     wall, wedge = (np.concatenate(x) for x in zip(*found, strict=True))
     order = np.lexsort((wedge, wall))
     return wall[order], wedge[order]
+
+
+@numba.njit(cache=True, nogil=True)
+def _view_rays(points, fan, front, origin):  # pragma: no cover (compiled)
+    """Rays [R, 6] (float32, origins relative to ``origin``) from each point [P, 3] along each
+    fan direction [F, 3] where ``front`` [P, F] holds, point by point, and their point [R]."""
+    n_rays = 0
+    for i in range(front.shape[0]):
+        for f in range(front.shape[1]):
+            n_rays += front[i, f]
+    rays = np.empty((n_rays, 6), np.float32)
+    row = np.empty(n_rays, np.int64)
+    m = 0
+    for i in range(front.shape[0]):
+        for f in range(front.shape[1]):
+            if front[i, f]:
+                for c in range(3):
+                    rays[m, c] = points[i, c] - origin[c]
+                    rays[m, 3 + c] = fan[f, c]
+                row[m] = i
+                m += 1
+    return rays, row
 
 
 @numba.njit(cache=True, nogil=True)
@@ -311,8 +331,10 @@ def near_walls_and_wedges(planes: Planes, wedges: Wedges, radius_m: float,
         close = pairs["v"] - wall_half[wall_of] - edge_half[wedge_of] < radius_m
         wall_of, wedge_of = wall_of[close], wedge_of[close]
     if seen is not None and len(seen[0]):
-        key = np.unique(np.concatenate([wall_of, seen[0]]) * len(wedges)
-                        + np.concatenate([wedge_of, seen[1]]))  # one per (wall, wedge)
+        key = np.concatenate([wall_of, seen[0]]) * len(wedges) + np.concatenate([wedge_of,
+                                                                                  seen[1]])
+        if not (key[1:] > key[:-1]).all():  # walls_seen_from_wedges's alone are, in order
+            key = np.unique(key)  # one per (wall, wedge)
         wall_of, wedge_of = key // len(wedges), key % len(wedges)
     by_wall = np.lexsort((wedge_of, wall_of))
     by_wedge = np.lexsort((wall_of, wedge_of))

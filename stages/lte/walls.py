@@ -88,10 +88,16 @@ def _first_hits(scene: Scene, origins: np.ndarray, directions: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
     """The mesh triangle each ray [R] (unit directions) hits first (−1: none) and its distance
     in m (inf: none)."""
+    return cast_first_hits(scene, _rays(np.ascontiguousarray(origins, dtype=float),
+                                        np.ascontiguousarray(directions, dtype=float),
+                                        scene.origin_m))
+
+
+def cast_first_hits(scene: Scene, rays: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_first_hits` of rays built already: [R, 6] float32, origins relative to
+    ``scene.origin_m``, unit directions."""
     import open3d as o3d
 
-    rays = _rays(np.ascontiguousarray(origins, dtype=float),
-                 np.ascontiguousarray(directions, dtype=float), scene.origin_m)
     hit = scene.raycasting.cast_rays(o3d.core.Tensor.from_numpy(rays))
     t_m = hit["t_hit"].numpy().astype(float)
     return np.where(np.isfinite(t_m), hit["primitive_ids"].numpy().astype(np.int64), -1), t_m

@@ -227,9 +227,10 @@ class Wedges:
         edge, piece, per_edge = self._pieces(step_m)
         at = self.a_m[edge] + ((piece + 0.5) / per_edge[edge] * length[edge])[:, None] \
             * self.e[edge]
-        along_n_face = self.direction(edge, np.pi * self.n[edge])  # away from the edge
-        probes = [at + probe_m * (self.t0 + self.n0)[edge],
-                  at + probe_m * (along_n_face + self.nn[edge]), at + probe_m * self.bisector(edge)]
+        every = np.arange(len(self))  # the directions per edge, then per piece
+        along_n_face = self.direction(every, np.pi * self.n) + self.nn  # away from the edge
+        probes = [at + probe_m * (self.t0 + self.n0)[edge], at + probe_m * along_n_face[edge],
+                  at + probe_m * self.bisector(every)[edge]]
         open_air = ~np.any([inside_solid(scene, p) for p in probes], axis=0)
         if open_air.all():
             return self
@@ -298,7 +299,7 @@ class Wedges:
             order = np.lexsort((along, edge))
             edge, along = edge[order], along[order]
         points = self.a_m[edge] + along[:, None] * (self.b_m - self.a_m)[edge] \
-            + VALIDATION_OFFSET_M * self.bisector(edge)
+            + VALIDATION_OFFSET_M * self.bisector(np.arange(len(self)))[edge]
         return points, edge
 
     def _pieces(self, spacing_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
