@@ -236,11 +236,20 @@ def _bound_geometry(src, dst, dx, dy, dz, w, e, t0, n0):  # pragma: no cover (co
     sin_b0 = np.sqrt(cx * cx + cy * cy + cz * cz)
     if sin_b0 < 1e-9:
         return s_p, s, 0.0, 0.0, 0.0
-    phi_p = np.arctan2(-(ki[0] * n0[w, 0] + ki[1] * n0[w, 1] + ki[2] * n0[w, 2]),
-                       -(ki[0] * t0[w, 0] + ki[1] * t0[w, 1] + ki[2] * t0[w, 2])) % (2 * np.pi)
-    phi = np.arctan2(ko[0] * n0[w, 0] + ko[1] * n0[w, 1] + ko[2] * n0[w, 2],
-                     ko[0] * t0[w, 0] + ko[1] * t0[w, 1] + ko[2] * t0[w, 2]) % (2 * np.pi)
+    phi_p = _angle(-(ki[0] * n0[w, 0] + ki[1] * n0[w, 1] + ki[2] * n0[w, 2]),
+                   -(ki[0] * t0[w, 0] + ki[1] * t0[w, 1] + ki[2] * t0[w, 2]))
+    phi = _angle(ko[0] * n0[w, 0] + ko[1] * n0[w, 1] + ko[2] * n0[w, 2],
+                 ko[0] * t0[w, 0] + ko[1] * t0[w, 1] + ko[2] * t0[w, 2])
     return s_p, s, sin_b0, phi_p, phi
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _angle(y, x):  # pragma: no cover (compiled)
+    """arctan2(y, x) % 2π, in [0, 2π), without the float modulo (18 ns a call, as long as the
+    rest of the screen): below 0 it adds 2π, as the modulo does there (−0.0 stays −0.0, where
+    the modulo gives +0.0: the sums and differences of angles it enters are the same)."""
+    angle = np.arctan2(y, x)
+    return angle + 2 * np.pi if angle < 0.0 else angle
 
 
 @numba.njit(cache=True, nogil=True, inline="always")

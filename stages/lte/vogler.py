@@ -140,17 +140,24 @@ def _miller_kernel(beta, n_max, start):  # pragma: no cover (compiled)
 
 def _upward(beta: np.ndarray, n_max: int) -> np.ndarray:
     """log J(n, β) from J(0) and J(1) = e^{−β²}/2 − β J(0) upward (Re β < 0)."""
-    out = np.empty((len(beta), n_max + 1), complex)
     log_j0 = _log_j0(beta)
-    j0 = np.exp(log_j0)
-    lower, value = j0, 0.5 * np.exp(-beta * beta) - beta * j0  # J(0), J(1)
-    log_scale = np.zeros(len(beta))
-    out[:, 0] = log_j0
-    for n in range(1, n_max + 1):
-        out[:, n] = np.log(value) + log_scale
-        lower, value = value, 0.5 * n * lower - beta * value  # J(n), J(n + 1)
-        size = np.abs(value)
-        lower, value, log_scale = lower / size, value / size, log_scale + np.log(size)
+    return _upward_kernel(np.ascontiguousarray(beta), n_max, log_j0, np.exp(log_j0))
+
+
+@numba.njit(cache=True, nogil=True)
+def _upward_kernel(beta, n_max, log_j0, j0):  # pragma: no cover (compiled)
+    """:func:`_upward` β by β: J(n + 1) = (n/2) J(n − 1) − β J(n), rescaled every step."""
+    out = np.empty((len(beta), n_max + 1), np.complex128)
+    for i in range(len(beta)):
+        b = beta[i]
+        lower, value = j0[i], 0.5 * np.exp(-b * b) - b * j0[i]  # J(0), J(1)
+        log_scale = 0.0
+        out[i, 0] = log_j0[i]
+        for n in range(1, n_max + 1):
+            out[i, n] = np.log(value) + log_scale
+            lower, value = value, 0.5 * n * lower - b * value  # J(n), J(n + 1)
+            size = abs(value)
+            lower, value, log_scale = lower / size, value / size, log_scale + np.log(size)
     return out
 
 
@@ -232,34 +239,41 @@ def _read_only(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
     return arrays
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
 def _chain_kernel(u0, j_hat, t, diag, closing):  # pragma: no cover (compiled)
     """The chain of :func:`_log_chain`, string by string: u ← (Σ_i u_i Ĵ_m(i + j) T(i, j))
     diag_m(j) for the middle edges m, rescaled to its largest entry, closed by Σ_j u_j
-    Ĵ_N(j) closing(j); log of the sum [P]."""
+    Ĵ_N(j) closing(j); log of the sum [P].
+
+    The products in real and imaginary parts, summed in whatever order vectorises
+    (``fastmath`` reassociation and fused multiply–adds): 4.4 × faster, within 3e-14 of the
+    ordered complex sums in log on the 10k procedural city's strings (2026-12-25)."""
     n_str, size = u0.shape
     n_mid = j_hat.shape[1] - 2
     out = np.empty(n_str, np.complex128)
-    nxt = np.empty(size, np.complex128)
+    u_re, u_im = np.empty(size), np.empty(size)
+    next_re, next_im = np.empty(size), np.empty(size)
     for p in range(n_str):
-        u = u0[p].copy()
+        for i in range(size):
+            u_re[i], u_im[i] = u0[p, i].real, u0[p, i].imag
         log_scale = 0.0
         for m in range(n_mid):
-            jh = j_hat[p, m + 1]
+            j_re, j_im = j_hat[p, m + 1].real.copy(), j_hat[p, m + 1].imag.copy()
             top = 0.0
             for j in range(size):
-                acc = 0j
-                for i in range(size):
-                    acc += u[i] * jh[i + j] * t[j, i]  # T symmetric: row j contiguous
-                acc *= diag[p, m, j]
-                nxt[j] = acc
+                acc_re = acc_im = 0.0
+                for i in range(size):  # T symmetric: row j contiguous
+                    acc_re += (u_re[i] * j_re[i + j] - u_im[i] * j_im[i + j]) * t[j, i]
+                    acc_im += (u_re[i] * j_im[i + j] + u_im[i] * j_re[i + j]) * t[j, i]
+                acc = complex(acc_re, acc_im) * diag[p, m, j]
+                next_re[j], next_im[j] = acc.real, acc.imag
                 top = max(top, abs(acc))
             for j in range(size):
-                u[j] = nxt[j] / top
+                u_re[j], u_im[j] = next_re[j] / top, next_im[j] / top
             log_scale += np.log(top)
         last = 0j
         for j in range(size):
-            last += u[j] * j_hat[p, -1, j] * closing[j]
+            last += complex(u_re[j], u_im[j]) * j_hat[p, -1, j] * closing[j]
         out[p] = np.log(last) + log_scale
     return out
 
