@@ -35,7 +35,7 @@ from stages.lte.rooftop import NU_COMPANION, rooftop_groups
 from stages.lte.settings import ChannelSettings
 from stages.lte.solver import validation_points
 from stages.lte.specular import Planes
-from stages.lte.utd import diffract_field, gain_bounds
+from stages.lte.utd import box_gain_clears, diffract_field, gain_bounds
 from stages.lte.vogler import vogler_loss_db
 from stages.lte.wall_edge import _csr_subset, near_walls_and_wedges, walls_seen_from_wedges
 from stages.lte.wedges import VALIDATION_OFFSET_M
@@ -92,12 +92,16 @@ def test_roof_edge_diffraction_follows_fermat():
 def test_a_box_ruled_out_holds_no_receiver_whose_diffraction_point_meets_its_edge():
     """Fermat's point found by minimising the path length along the edge line (independent of
     the closed form): wherever it lies inside an edge for some receiver, lit_reach keeps that
-    receiver's box; and it does rule out most boxes (else it would save nothing)."""
+    receiver's box, and with a floor wherever the path's gain bound there reaches it; and it
+    rules out most boxes (else it would save nothing), more with the floor."""
     rng = np.random.default_rng(7)
     n_w = 60
     a = rng.uniform(-300, 300, (n_w, 3)) * [1, 1, 0.1] + [0, 0, 20]
     e = rng.normal(size=(n_w, 3)) * [1, 1, 0.3]
     e /= np.linalg.norm(e, axis=1, keepdims=True)
+    t0 = np.cross(e, rng.normal(size=(n_w, 3)))
+    t0 /= np.linalg.norm(t0, axis=1, keepdims=True)
+    n0, n = np.cross(e, t0), rng.uniform(1.0, 2.0, n_w)
     length = rng.uniform(2, 30, n_w)
     rx = np.column_stack([rng.uniform(-400, 400, (256, 2)), np.full(256, 1.5)])
     src = np.stack([np.broadcast_to([20.0, -30.0, 45.0], rx.shape),
@@ -105,8 +109,8 @@ def test_a_box_ruled_out_holds_no_receiver_whose_diffraction_point_meets_its_edg
     dst = np.stack([rx, rx])
     box = receiver_boxes(rx, 8)
     assert np.bincount(box).tolist() == [8] * 32
-    reach = lit_reach(src, np.array([True, False]), dst, box, 32, np.arange(n_w), a, e, length)
-    assert reach[1].all() and 0.05 < reach[0].mean() < 0.8
+    wavenumber = 2 * np.pi * F_HZ / C_M_S
+    inside, bound = [], []
     for k in range(len(rx)):
         for w in range(n_w):
             def path(s, k=k, w=w):
@@ -115,7 +119,49 @@ def test_a_box_ruled_out_holds_no_receiver_whose_diffraction_point_meets_its_edg
             s = minimize_scalar(path, bounds=(-5000, 5000), method="bounded",
                                 options={"xatol": 1e-10}).x
             if 1e-3 < s < length[w] - 1e-3:
-                assert reach[0, box[k], w], (k, w)
+                inside.append((k, w))
+                bound.append(gain_bounds(src[0, k:k + 1], rx[k:k + 1], (a[w] + s * e[w])[None],
+                                         np.array([w]), e, t0, n0, n, wavenumber)[0])
+    floor = float(np.quantile(bound, 0.8))
+    passes = {}
+    for f in (0.0, floor):
+        reach = lit_reach(src, np.array([True, False]), dst, box, 32, np.arange(n_w), a, e,
+                          length, t0, n0, n, wavenumber, f)
+        assert reach[1].all()
+        for (k, w), b in zip(inside, bound, strict=True):
+            assert b < f or reach[0, box[k], w], (k, w, f)
+        passes[f] = reach[0].mean()
+    assert 0.05 < passes[floor] < passes[0.0] < 0.8
+
+
+@pytest.mark.parametrize("phi_p_deg", [30.0, 75.0, 140.0])
+def test_the_box_gain_bound_holds_for_every_observer_in_its_angular_range(phi_p_deg):
+    """An edge along z (n = 1.5), a source at φ′ and observers at angles φ within ±Δ of φ_c,
+    swept through the shadow and reflection boundaries: box_gain_clears at (φ_c, Δ) and the
+    least s, s′, sin β0 over them never refuses a floor just under an observer's exact
+    gain_bound, and with the floor 1.5 times over the largest it refuses (the box bound is
+    tight near a boundary)."""
+    e, t0, n0, n = (np.array([[0.0, 0.0, 1.0]]), np.array([[1.0, 0.0, 0.0]]),
+                    np.array([[0.0, 1.0, 0.0]]), np.array([1.5]))
+    k = 2 * np.pi * F_HZ / C_M_S
+    phi_p = np.radians(phi_p_deg)
+    src = np.array([300.0 * np.cos(phi_p), 300.0 * np.sin(phi_p), 40.0])
+    for phi_c in np.radians(np.arange(5.0, 270.0, 2.5)):
+        spread = np.radians(1.0)
+        phi = phi_c + np.linspace(-spread, spread, 41)
+        dst = np.column_stack([80 * np.cos(phi), 80 * np.sin(phi), np.full(len(phi), 2.0)])
+        d = np.zeros((len(phi), 3))  # Fermat's point on the z axis: z = zs + (zr − zs) ρ'/(ρ' + ρ)
+        d[:, 2] = 40.0 + (2.0 - 40.0) * 300.0 / (300.0 + 80.0)
+        bound = gain_bounds(np.broadcast_to(src, dst.shape).copy(), dst, d,
+                            np.zeros(len(phi), np.int64), e, t0, n0, n, k)
+        s_p, s = np.linalg.norm(d - src, axis=1).min(), np.linalg.norm(dst - d, axis=1).min()
+        sin_b0 = 300.0 / np.linalg.norm(d[0] - src)
+        for b in bound:
+            assert box_gain_clears(phi_p, phi_c, spread, sin_b0, s_p, s, 1.5, k, b * (1 - 1e-6))
+        near_boundary = np.min(np.abs(np.degrees(phi) - (180.0 + phi_p_deg))) < 0.05
+        if near_boundary:
+            assert not box_gain_clears(phi_p, phi_c, 0.0, sin_b0, s_p, s, 1.5, k,
+                                       1.5 * bound.max())
 
 
 @pytest.mark.parametrize("label", ["WD", "DW"])

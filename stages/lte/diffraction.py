@@ -19,7 +19,7 @@ import numpy as np
 from stages.lte.ground import crossing, mirror
 from stages.lte.paths import Interaction, PathGroup, diffracted_group
 from stages.lte.specular import Planes
-from stages.lte.utd import bound_floor, gain_clears
+from stages.lte.utd import _angle, bound_floor, box_gain_clears, gain_clears
 from stages.lte.wall_edge import wall_edge_paths
 from stages.lte.walls import empty_rows
 from stages.lte.wedges import Wedges, edge_frame, edge_point_from, lit_wedges_of
@@ -45,18 +45,29 @@ def receiver_boxes(points_m: np.ndarray, size: int = BOX_RECEIVERS) -> np.ndarra
     return box
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _dot_off(x, w, a, u):  # pragma: no cover (compiled)
+    """(x − a_w) · u_w: a point's offset from wedge ``w``'s end along a unit vector of it."""
+    return (x[0] - a[w, 0]) * u[w, 0] + (x[1] - a[w, 1]) * u[w, 1] + (x[2] - a[w, 2]) * u[w, 2]
+
+
 @numba.njit(cache=True, nogil=True)
-def lit_reach(src, shared, dst, box, n_box, lit, a, e, length):  # pragma: no cover (compiled)
-    """Whether a lit wedge's diffraction point can fall inside its edge for some receiver of
-    a box: [C, n_box, len(lit)] (bool) for the C cases' sources ``src`` [C, N, 3] (only the
-    ``shared`` ones, [C], are tested: the others are all True), ends ``dst`` [C, N, 3],
-    receivers in boxes ``box`` [N] and wedges ``lit``.
+def lit_reach(src, shared, dst, box, n_box, lit, a, e, length, t0, n0, n, wavenumber,
+              floor):  # pragma: no cover (compiled)
+    """Whether a lit wedge's diffraction point can fall inside its edge, on a path that may
+    clear the floor, for some receiver of a box: [C, n_box, len(lit)] (bool) for the C cases'
+    sources ``src`` [C, N, 3] (only the ``shared`` ones, [C], are tested: the others are all
+    True), ends ``dst`` [C, N, 3], receivers in boxes ``box`` [N] and wedges ``lit``.
 
     In the edge frame (abscissa a, distance ρ; the source's a', ρ' > 0) the point lies inside
     where −a'q < a < ℓ + (ℓ − a')q, q = ρ/ρ' (module docstring); over a box a takes the range
-    of a linear function, ρ (1-Lipschitz) the centre's ± the half-diagonal, and both bounds
-    are linear in q: False only where no (a, q) of those ranges meets them, with 1e-6 m to
-    spare (the exact test asks 1e-6 m inside the edge)."""
+    of a linear function, ρ (1-Lipschitz) the centre's ± the half-diagonal h, and both bounds
+    are linear in q: False where no (a, q) of those ranges meets them, with 1e-6 m to spare
+    (the exact test asks 1e-6 m inside the edge). With ``floor`` > 0 (amplitude, at
+    ``wavenumber``), also False where :func:`~stages.lte.utd.box_gain_clears` says no path to
+    the box clears it: the receivers' angle around the edge within asin(h/ρ_c) of the
+    centre's, s ≥ ρ_c − h, s' and sin β0 at their least over the edge (no bound where the
+    box's angles wrap past the faces' 0 = 2π)."""
     n_cases, n_lit = src.shape[0], len(lit)
     lo = np.full((n_cases, n_box, 3), np.inf)
     hi = np.full((n_cases, n_box, 3), -np.inf)
@@ -78,15 +89,26 @@ def lit_reach(src, shared, dst, box, n_box, lit, a, e, length):  # pragma: no co
             if rt < 1e-9:
                 continue
             ell = length[w]
+            phi_p = _angle(_dot_off(src[c, 0], w, a, n0), _dot_off(src[c, 0], w, a, t0))
+            s_p_min = np.sqrt(rt * rt + max(0.0, -at, at - ell) ** 2)
+            sin_b0_min = rt / np.sqrt(rt * rt + max(abs(at), abs(ell - at)) ** 2)
             for g in range(n_box):
                 ac, rc = edge_frame(centre[c, g], w, a, e)
                 spread = (abs(e[w, 0]) * half[c, g, 0] + abs(e[w, 1]) * half[c, g, 1]
                           + abs(e[w, 2]) * half[c, g, 2])
-                q0 = max(rc - diagonal[c, g], 0.0) / rt
-                q1 = (rc + diagonal[c, g]) / rt
+                h = diagonal[c, g]
+                q0, q1 = max(rc - h, 0.0) / rt, (rc + h) / rt
                 low = min(-at * q0, -at * q1)
                 up = max(ell + (ell - at) * q0, ell + (ell - at) * q1)
-                reach[c, g, j] = (ac + spread > low - 1e-6) & (ac - spread < up + 1e-6)
+                ok = (ac + spread > low - 1e-6) & (ac - spread < up + 1e-6)
+                if ok and floor > 0.0 and rc > h * (1.0 + 1e-9) + 1e-9:
+                    turn = np.arcsin(h / rc) * (1.0 + 1e-9) + 1e-12
+                    phi_c = _angle(_dot_off(centre[c, g], w, a, n0),
+                                   _dot_off(centre[c, g], w, a, t0))
+                    if turn <= phi_c < 2 * np.pi - turn:  # the range does not wrap
+                        ok = box_gain_clears(phi_p, phi_c, turn, sin_b0_min, s_p_min, rc - h,
+                                             n[w], wavenumber, floor)
+                reach[c, g, j] = ok
     return reach
 
 
@@ -244,7 +266,7 @@ def edge_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen, with_gr
     n_box = int(box.max(initial=-1)) + 1
     lit_row = edge_arrays[1][edge_arrays[0][pseudo]:] if pseudo >= 0 else np.zeros(0, np.int64)
     reach = lit_reach(sources, shared, ends, box, n_box, lit_row, wedges.a_m, wedges.e,
-                      wedges.length_m)
+                      wedges.length_m, wedges.t0, wedges.n0, wedges.n, wavenumber, floor)
     case, node, wedge, point = _edge_kernel(sources, shared, ends, edge_offsets, edge_walls,
                                             *edge_arrays, wedges.t0, wedges.n, pseudo,
                                             *in_sight, mid, radius, wavenumber, floor, box,

@@ -311,6 +311,32 @@ def gain_clears(src, dst, dx, dy, dz, w, e, t0, n0, n, wavenumber,
                            wavenumber) >= floor
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def box_gain_clears(phi_p, phi_c, spread_rad, sin_b0_min, s_p_min, s_min, nw, wavenumber,
+                    floor):  # pragma: no cover (compiled)
+    """Whether :func:`gain_bound` can reach ``floor`` for some path over an edge (n = ``nw``)
+    from a source at angle φ′ = ``phi_p`` to an observer at an angle within ``spread_rad`` of
+    ``phi_c`` (both in [0, 2π), the range not wrapping), with sin β0, s′ and s at least
+    ``sin_b0_min``, ``s_p_min`` and ``s_min``.
+
+    Each term of the bound is at most (1/4k)/(s + s′) (its cap n√(2πkL), :func:`_term_cap`)
+    and (1/4k)/(|δ| n √(2πk) sin β0 √(s s′(s + s′))) (its 1/|δ|), both falling as s, s′, sin β0
+    and |δ| grow; |δ|, the distance of the term's argument (π ± (φ ∓ φ′))/2n to the nearest
+    multiple of π (1-Lipschitz in it), moves by at most ``spread_rad``/2n (1e-9 to spare).
+    False: no such path clears the floor (with 1e-9 of it to spare)."""
+    k = wavenumber
+    capped = 0.25 / k / (s_min + s_p_min)
+    tail = nw * np.sqrt(2 * np.pi * k) * sin_b0_min * np.sqrt(s_min * s_p_min
+                                                               * (s_min + s_p_min))
+    dif, tot = phi_c - phi_p, phi_c + phi_p
+    bound = 0.0
+    for arg in ((np.pi + dif) / (2 * nw), (np.pi - dif) / (2 * nw), (np.pi - tot) / (2 * nw),
+                (np.pi + tot) / (2 * nw)):
+        d = abs(arg - np.pi * np.round(arg / np.pi)) - spread_rad / (2 * nw) - 1e-9
+        bound += min(capped, 0.25 / k / (d * tail)) if d > 0.0 and tail > 0.0 else capped
+    return bound >= floor * (1.0 - 1e-9)
+
+
 @numba.njit(cache=True, nogil=True)
 def gain_bounds(src, dst, d_m, w, e, t0, n0, n, wavenumber):  # pragma: no cover (compiled)
     """:func:`gain_bound` of M paths: ends ``src``, ``dst`` and diffraction points ``d_m``
