@@ -7,8 +7,10 @@ principle / Keller's cone): for source and observer at distances ρ', ρ from th
 abscissas a', a along it, s = a' + (a − a') ρ' / (ρ' + ρ); only points inside the finite edge
 are kept (:func:`stages.lte.wedges.edge_point`). Since 0 < s < ℓ (ℓ the edge's length) reads
 −a'·ρ/ρ' < a < ℓ + (ℓ − a')·ρ/ρ', a box of receivers (bounds on a and ρ) rules a lit wedge out
-for all of them at once (:func:`lit_reach`): 8 receivers to a box keep 21 % of the lit
-wedges' candidates on the 10k procedural city, of which 17 % meet the edge.
+for all of them at once (:func:`lit_reach`), as does the one-edge gain bound over the box's
+angles and distances (:func:`stages.lte.utd.box_gain_clears`): with 8 receivers to a box, 21 %
+of the lit wedges' candidates pass the first on the 10k procedural city (17 % meet their edge)
+and 7 % both.
 """
 
 from __future__ import annotations

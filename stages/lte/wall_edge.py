@@ -333,8 +333,8 @@ def near_walls_and_wedges(planes: Planes, wedges: Wedges, radius_m: float,
     if seen is not None and len(seen[0]):
         key = np.concatenate([wall_of, seen[0]]) * len(wedges) + np.concatenate([wedge_of,
                                                                                   seen[1]])
-        if not (key[1:] > key[:-1]).all():  # walls_seen_from_wedges's alone are, in order
-            key = np.unique(key)  # one per (wall, wedge)
+        if not (key[1:] > key[:-1]).all():  # distinct and in order already when they are
+            key = np.unique(key)  # walls_seen_from_wedges's alone; else one per (wall, wedge)
         wall_of, wedge_of = key // len(wedges), key % len(wedges)
     by_wall = np.lexsort((wedge_of, wall_of))
     by_wedge = np.lexsort((wall_of, wedge_of))

@@ -228,8 +228,8 @@ class Wedges:
         at = self.a_m[edge] + ((piece + 0.5) / per_edge[edge] * length[edge])[:, None] \
             * self.e[edge]
         every = np.arange(len(self))  # the directions per edge, then per piece
-        along_n_face = self.direction(every, np.pi * self.n) + self.nn  # away from the edge
-        probes = [at + probe_m * (self.t0 + self.n0)[edge], at + probe_m * along_n_face[edge],
+        off_n_face = self.direction(every, np.pi * self.n) + self.nn  # along it, away, and out
+        probes = [at + probe_m * (self.t0 + self.n0)[edge], at + probe_m * off_n_face[edge],
                   at + probe_m * self.bisector(every)[edge]]
         open_air = ~np.any([inside_solid(scene, p) for p in probes], axis=0)
         if open_air.all():
