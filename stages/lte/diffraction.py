@@ -244,6 +244,7 @@ def edge_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen, with_gr
               wedges.n0, wedges.nn)
     edge_offsets, edge_walls, edge_arrays = offsets, seen_ids, arrays
     pseudo = -1  # the row of the lit wedges in edge_walls (none without lit)
+    all_lit = np.zeros(0, np.int64)
     if lit is not None:  # the lit wedges as one more "wall" every receiver sees
         all_lit = lit_wedges_of(wedges, lit, lit_wedges)
         pseudo = len(wedges.quad_offsets) - 1
@@ -266,8 +267,7 @@ def edge_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, seen, with_gr
     shared = np.array([len(x) > 0 and bool((x == x[:1]).all()) for x in sources])
     box = receiver_boxes(rx)
     n_box = int(box.max(initial=-1)) + 1
-    lit_row = edge_arrays[1][edge_arrays[0][pseudo]:] if pseudo >= 0 else np.zeros(0, np.int64)
-    reach = lit_reach(sources, shared, ends, box, n_box, lit_row, wedges.a_m, wedges.e,
+    reach = lit_reach(sources, shared, ends, box, n_box, all_lit, wedges.a_m, wedges.e,
                       wedges.length_m, wedges.t0, wedges.n0, wedges.n, wavenumber, floor)
     case, node, wedge, point = _edge_kernel(sources, shared, ends, edge_offsets, edge_walls,
                                             *edge_arrays, wedges.t0, wedges.n, pseudo,

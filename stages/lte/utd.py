@@ -211,6 +211,14 @@ def _term_bound(arg, beta, sign, n, kl):  # pragma: no cover (compiled)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
+def _cot_arguments(dif, tot, n):  # pragma: no cover (compiled)
+    """The four UTD terms' cotangent arguments (π ± (φ − φ′))/2n, (π ± (φ + φ′))/2n, in the
+    order of :func:`_terms_bound`, for ``dif`` = φ − φ′ and ``tot`` = φ + φ′."""
+    return ((np.pi + dif) / (2 * n), (np.pi - dif) / (2 * n), (np.pi - tot) / (2 * n),
+            (np.pi + tot) / (2 * n))
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
 def _term_cap(arg, n, c):  # pragma: no cover (compiled)
     """An upper bound of :func:`_term_bound` without its trigonometry, c = √(2πkL):
     min(1/|δ|, n c), δ = arg − π·round(arg/π) ∈ [−π/2, π/2]. With that δ each term is
@@ -256,10 +264,9 @@ def _angle(y, x):  # pragma: no cover (compiled)
 def _terms_bound(phi_p, phi, nw, kl):  # pragma: no cover (compiled)
     """Σ of the four terms' moduli (:func:`_term_bound`) at angles φ′, φ, n and kL."""
     dif, tot = phi - phi_p, phi + phi_p
-    return (_term_bound((np.pi + dif) / (2 * nw), dif, 1, nw, kl)
-            + _term_bound((np.pi - dif) / (2 * nw), dif, -1, nw, kl)
-            + _term_bound((np.pi - tot) / (2 * nw), tot, -1, nw, kl)
-            + _term_bound((np.pi + tot) / (2 * nw), tot, 1, nw, kl))
+    a0, a1, a2, a3 = _cot_arguments(dif, tot, nw)
+    return (_term_bound(a0, dif, 1, nw, kl) + _term_bound(a1, dif, -1, nw, kl)
+            + _term_bound(a2, tot, -1, nw, kl) + _term_bound(a3, tot, 1, nw, kl))
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -302,9 +309,9 @@ def gain_clears(src, dst, dx, dy, dz, w, e, t0, n0, n, wavenumber,
     kl = wavenumber * s * s_p * sin_b0 ** 2 / (s + s_p)
     c = np.sqrt(2 * np.pi * kl)
     dif, tot = phi - phi_p, phi + phi_p
-    caps = (_term_cap((np.pi + dif) / (2 * nw), nw, c) + _term_cap((np.pi - dif) / (2 * nw), nw, c)
-            + _term_cap((np.pi - tot) / (2 * nw), nw, c)
-            + _term_cap((np.pi + tot) / (2 * nw), nw, c))
+    caps = 0.0
+    for arg in _cot_arguments(dif, tot, nw):
+        caps += _term_cap(arg, nw, c)
     if _bound_of_terms(caps * (1.0 + 1e-9), nw, sin_b0, s_p, s, wavenumber) < floor:
         return False
     return _bound_of_terms(_terms_bound(phi_p, phi, nw, kl), nw, sin_b0, s_p, s,
@@ -328,10 +335,8 @@ def box_gain_clears(phi_p, phi_c, spread_rad, sin_b0_min, s_p_min, s_min, nw, wa
     capped = 0.25 / k / (s_min + s_p_min)
     tail = nw * np.sqrt(2 * np.pi * k) * sin_b0_min * np.sqrt(s_min * s_p_min
                                                                * (s_min + s_p_min))
-    dif, tot = phi_c - phi_p, phi_c + phi_p
     bound = 0.0
-    for arg in ((np.pi + dif) / (2 * nw), (np.pi - dif) / (2 * nw), (np.pi - tot) / (2 * nw),
-                (np.pi + tot) / (2 * nw)):
+    for arg in _cot_arguments(phi_c - phi_p, phi_c + phi_p, nw):
         d = abs(arg - np.pi * np.round(arg / np.pi)) - spread_rad / (2 * nw) - 1e-9
         bound += min(capped, 0.25 / k / (d * tail)) if d > 0.0 and tail > 0.0 else capped
     return bound >= floor * (1.0 - 1e-9)

@@ -253,12 +253,14 @@ def _chain_kernel(u0, j_hat, t, diag, closing):  # pragma: no cover (compiled)
     out = np.empty(n_str, np.complex128)
     u_re, u_im = np.empty(size), np.empty(size)
     next_re, next_im = np.empty(size), np.empty(size)
+    j_re, j_im = np.empty(j_hat.shape[2]), np.empty(j_hat.shape[2])
     for p in range(n_str):
         for i in range(size):
             u_re[i], u_im[i] = u0[p, i].real, u0[p, i].imag
         log_scale = 0.0
         for m in range(n_mid):
-            j_re, j_im = j_hat[p, m + 1].real.copy(), j_hat[p, m + 1].imag.copy()
+            for i in range(j_hat.shape[2]):
+                j_re[i], j_im[i] = j_hat[p, m + 1, i].real, j_hat[p, m + 1, i].imag
             top = 0.0
             for j in range(size):
                 acc_re = acc_im = 0.0
