@@ -511,7 +511,7 @@ EQUIVALENT_IN = {
          "a quad's two triangles share their corner vertices: their keys are equal at any "
          "number of decimals")],
     "walls._first_hit_triangles": [(re.compile(r"astype\(np\.int64\), -2\)"), NEGATIVE_ID)],
-    "walls._first_hit_quads": [(re.compile(r"np\.append\(quads\.of_triangle, -2\)"),
+    "walls.first_hit_quads": [(re.compile(r"np\.append\(quads\.of_triangle, -2\)"),
                                 NEGATIVE_ID)],
     "polarization._unit": [(re.compile(r"axis=\+1, keepdims"),
                             "its only input is [M, 3]: axis +1 is axis −1")],

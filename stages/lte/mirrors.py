@@ -17,7 +17,7 @@ import numba
 import numpy as np
 
 from stages.lte.settings import ChannelSettings
-from stages.lte.walls import WallQuads, _first_hits, empty_rows, row_ids
+from stages.lte.walls import WallQuads, cast_first_hits, empty_rows, row_ids
 from stages.lte.wedges import Wedges
 from stages.scene import Scene
 
@@ -70,13 +70,9 @@ def edges_seen_in_walls(scene: Scene, quads: WallQuads, wedges: Wedges, points_m
     step = max(1, _BATCH_RAYS // len(u))
     for lo in range(0, len(rows), step):
         r, img = rows[lo:lo + step], image[lo:lo + step]
-        w = walls[r]
-        base = quads.p[w][:, None] + u[None, :, None] * (quads.q - quads.p)[w][:, None]
-        height = quads.z0[w][:, None] + v[None] * (quads.z1 - quads.z0)[w][:, None]
-        window = np.concatenate([base, height[..., None]], axis=2).reshape(-1, 3)  # [m·G, 3]
-        d = window - np.repeat(img, len(u), 0)
-        d /= np.linalg.norm(d, axis=1, keepdims=True)
-        tri, _ = _first_hits(scene, window + _START_M * d, d)
+        rays = _window_rays(img, walls[r], u, v, quads.p, quads.q, quads.z0, quads.z1,
+                            scene.origin_m, _START_M)
+        tri, _ = cast_first_hits(scene, rays)
         row, wedge = _wedges_of_hits(tri, len(u), r, quads.of_triangle, wedges.quad_offsets,
                                      wedges.quad_wedges, tri_off, tri_wedges, *stamps)
         found_rows.append(row)
@@ -84,6 +80,30 @@ def edges_seen_in_walls(scene: Scene, quads: WallQuads, wedges: Wedges, points_m
     row = np.concatenate(found_rows)
     return (np.searchsorted(row, np.arange(n_rows + 1)).astype(np.int64),
             np.concatenate(found_wedges))
+
+
+@numba.njit(cache=True, nogil=True)
+def _window_rays(image, walls, u, v, p, q, z0, z1, origin, start_m):  # pragma: no cover
+    """Rays [len(walls) · G, 6] (float32, origins relative to ``origin``) from each image [M, 3]
+    through the G grid points (``u`` along the base, ``v`` up the wall, [G]) of its wall's
+    patch, starting ``start_m`` beyond the point, image by image."""
+    n_grid = len(u)
+    rays = np.empty((len(walls) * n_grid, 6), np.float32)
+    for r in range(len(walls)):
+        w = walls[r]
+        for g in range(n_grid):
+            x = p[w, 0] + u[g] * (q[w, 0] - p[w, 0])
+            y = p[w, 1] + u[g] * (q[w, 1] - p[w, 1])
+            z = z0[w] + v[g] * (z1[w] - z0[w])
+            dx, dy, dz = x - image[r, 0], y - image[r, 1], z - image[r, 2]
+            size = np.sqrt(dx * dx + dy * dy + dz * dz)
+            dx, dy, dz = dx / size, dy / size, dz / size
+            i = r * n_grid + g
+            rays[i, 0] = (x + start_m * dx) - origin[0]
+            rays[i, 1] = (y + start_m * dy) - origin[1]
+            rays[i, 2] = (z + start_m * dz) - origin[2]
+            rays[i, 3], rays[i, 4], rays[i, 5] = dx, dy, dz
+    return rays
 
 
 @numba.njit(cache=True, nogil=True)

@@ -71,14 +71,27 @@ def wedges_in_sight(scene: Scene, wedges: Wedges, points_m: np.ndarray,
         | (np.einsum("ij,ij->i", rel, wedges.nn[w]) > 0.0)
     row, w = row[outside], w[outside]
     aim, first = wedges.aim_points(spacing_m, EDGE_SIGHT_END_M)  # each edge's from first
-    per_pair, target = subset_rows(first, np.arange(len(aim)), w)
+    # each pair's middle aim point first; its other points only where that one is hidden (the
+    # edge is in sight through any of them): most edges in sight show their middle
+    middle = first[w] + (first[w + 1] - first[w]) // 2
+    clear = _segments_clear(scene, points_m, aim, row, middle)
+    hidden = np.flatnonzero(~clear)
+    per_pair, target = subset_rows(first, np.arange(len(aim)), w[hidden])
     pair = row_ids(per_pair)
-    row, w = row[pair], w[pair]
-    clear = np.zeros(len(row), bool)
-    for lo in range(0, len(row), _BATCH_RAYS):
-        sl = slice(lo, lo + _BATCH_RAYS)
-        clear[sl] = legs_clear(scene, [points_m], [aim], row[sl], target[sl])
+    others = target != middle[hidden][pair]
+    pair, target = hidden[pair[others]], target[others]
+    clear[pair[_segments_clear(scene, points_m, aim, row[pair], target)]] = True
     return csr_from_pairs(row[clear], w[clear], n)
+
+
+def _segments_clear(scene: Scene, points_m: np.ndarray, aim: np.ndarray, rows: np.ndarray,
+                    targets: np.ndarray) -> np.ndarray:
+    """Whether each segment points_m[rows[i]] → aim[targets[i]] is unobstructed, in batches."""
+    clear = np.zeros(len(rows), bool)
+    for lo in range(0, len(rows), _BATCH_RAYS):
+        sl = slice(lo, lo + _BATCH_RAYS)
+        clear[sl] = legs_clear(scene, [points_m], [aim], rows[sl], targets[sl])
+    return clear
 
 
 def walls_facing(quads: WallQuads, wedges: Wedges, points_m: np.ndarray,

@@ -35,7 +35,7 @@ from stages.lte.paths import Interaction, PathGroup, Paths, labels_of
 from stages.lte.settings import ChannelSettings
 from stages.lte.specular import specular_paths
 from stages.lte.stations import strongest_stations
-from stages.lte.wall_edge import lit_relations, wall_edge_paths
+from stages.lte.wall_edge import lit_relations, wall_edge_paths, walls_crossable
 from stages.lte.walls import legs_clear, row_ids, subset_rows
 from stages.lte.wedges import VALIDATION_OFFSET_M, Wedges
 from stages.scene import Scene
@@ -221,13 +221,18 @@ class PathSolver:
 
     def mirrors_from(self, tx_m: np.ndarray, lit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The lit walls in whose mirror a transmitter sees each edge
-        (:func:`~stages.lte.mirrors.walls_mirroring_edges`), once per position and lit set."""
+        (:func:`~stages.lte.mirrors.walls_mirroring_edges`) and through which its image can
+        reach it (:func:`~stages.lte.wall_edge.walls_crossable`), once per position and lit
+        set."""
         lit = np.asarray(lit, np.int64)
         key = (*np.asarray(tx_m, float).ravel(), lit.tobytes())
         if key not in self._mirrors:
             g = self.geometry
-            self._mirrors[key] = walls_mirroring_edges(self.scene, g.quads, g.wedges, tx_m, lit,
-                                                       self.settings.mirror_grid)
+            lit_mask = np.zeros(len(g.planes.offset), bool)
+            lit_mask[lit] = True
+            self._mirrors[key] = walls_crossable(
+                tx_m, g.planes, g.wedges, walls_mirroring_edges(
+                    self.scene, g.quads, g.wedges, tx_m, lit, self.settings.mirror_grid), lit_mask)
         return self._mirrors[key]
 
     def lit_relations(self, tx_m: np.ndarray, lit: np.ndarray, lit_wedges: np.ndarray | None
@@ -239,7 +244,8 @@ class PathSolver:
         key = (*np.asarray(tx_m, float).ravel(), lit.tobytes(), extra.tobytes())
         if key not in self._relations:
             g = self.geometry
-            self._relations[key] = lit_relations(g.planes, g.wedges, lit, lit_wedges, g.near)
+            self._relations[key] = lit_relations(g.planes, g.wedges, lit, lit_wedges, g.near,
+                                                 tx_m)
         return self._relations[key]
 
     def paths(self, tx_m: np.ndarray, rx_m: np.ndarray, frequency_hz: float, seen=None,

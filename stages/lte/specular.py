@@ -187,25 +187,28 @@ def _double_kernel(tx, rx, offsets, seen, lit, ground, g_nrm, g_off, nrm, off, p
     d_img = np.empty(n_front)
     z_img = np.empty(n_front)
     hit = np.empty(n_front, np.bool_)  # per lit wall, then per candidate: the test passed
-    f_p, f_q = p[front[:n_front]], q[front[:n_front]]  # the lit walls' arrays, in a row
-    f_n, f_off = nrm[front[:n_front]], off[front[:n_front]]
+    # the lit walls' arrays, one per coordinate (the test below vectorises over them)
+    im0, im1, im2 = image[:n_front, 0].copy(), image[:n_front, 1].copy(), image[:n_front, 2].copy()
+    fp0, fp1 = p[front[:n_front], 0], p[front[:n_front], 1]
+    fq0, fq1 = q[front[:n_front], 0], q[front[:n_front], 1]
+    fn0, fn1, f_off = nrm[front[:n_front], 0], nrm[front[:n_front], 1], off[front[:n_front]]
     walls, by_off, positions, row = _rows_by_wall(offsets, seen, len(off))
     for s_j in range(len(walls)):  # wall i → wall j
         j = walls[s_j]
         ux, uy = q[j, 0] - p[j, 0], q[j, 1] - p[j, 1]
         inv = 1.0 / (ux * ux + uy * uy)
+        nj0, nj1, nj2, off_j = nrm[j, 0], nrm[j, 1], nrm[j, 2], off[j]
+        pj0, pj1, qj0, qj1 = p[j, 0], p[j, 1], q[j, 0], q[j, 1]
         # necessary whatever the receiver: tx's image in i in front of j, and each wall
         # partly in front of the other's plane (the bounce on i lies in front of j, the one on
         # j in front of i; both walls are vertical: the ends of their base segments bound it)
         for idx in range(n_front):
-            d_img[idx] = (nrm[j, 0] * image[idx, 0] + nrm[j, 1] * image[idx, 1]
-                          + nrm[j, 2] * image[idx, 2] - off[j])
+            d_img[idx] = nj0 * im0[idx] + nj1 * im1[idx] + nj2 * im2[idx] - off_j
             hit[idx] = ((front[idx] != j) & (d_img[idx] > 0.0)
-                        & (max(nrm[j, 0] * f_p[idx, 0] + nrm[j, 1] * f_p[idx, 1],
-                               nrm[j, 0] * f_q[idx, 0] + nrm[j, 1] * f_q[idx, 1]) - off[j] > -1e-9)
-                        & (max(f_n[idx, 0] * p[j, 0] + f_n[idx, 1] * p[j, 1],
-                               f_n[idx, 0] * q[j, 0] + f_n[idx, 1] * q[j, 1]) - f_off[idx]
-                           > -1e-9))
+                        & (max(nj0 * fp0[idx] + nj1 * fp1[idx],
+                               nj0 * fq0[idx] + nj1 * fq1[idx]) - off_j > -1e-9)
+                        & (max(fn0[idx] * pj0 + fn1[idx] * pj1,
+                               fn0[idx] * qj0 + fn1[idx] * qj1) - f_off[idx] > -1e-9))
         m = 0
         for idx in range(n_front):
             if hit[idx]:
@@ -221,10 +224,13 @@ def _double_kernel(tx, rx, offsets, seen, lit, ground, g_nrm, g_off, nrm, off, p
             if d_rx <= 0.0:
                 continue
             u_rx = ((rx[k, 0] - p[j, 0]) * ux + (rx[k, 1] - p[j, 1]) * uy) * inv
-            for c in range(m):  # affine: the crossing's u and z are those of the line
-                t = d_rx / (d_rx + d_img[c])
-                u, z = u_rx + t * (u_img[c] - u_rx), rx[k, 2] + t * (z_img[c] - rx[k, 2])
-                hit[c] = (u > -1e-6) & (u < 1.0 + 1e-6) & (z > z0[j] - 1e-6) & (z < z1[j] + 1e-6)
+            z_rx, lo, hi = rx[k, 2], z0[j] - 1e-6, z1[j] + 1e-6
+            for c in range(m):  # affine: the crossing's u and z are those of the line, times
+                den = d_rx + d_img[c]  # the line's length in d (> 0): no division
+                u = u_rx * d_img[c] + d_rx * u_img[c]
+                z = z_rx * d_img[c] + d_rx * z_img[c]
+                hit[c] = ((u > -1e-6 * den) & (u < (1.0 + 1e-6) * den) & (z > lo * den)
+                          & (z < hi * den))
             for c in range(m):
                 if not hit[c]:
                     continue

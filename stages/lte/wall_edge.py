@@ -15,7 +15,13 @@ from stages.lte.paths import Interaction, PathGroup, diffracted_group
 from stages.lte.settings import ChannelSettings
 from stages.lte.specular import Planes, _on_plane_patch, _side
 from stages.lte.utd import bound_floor, gain_clears
-from stages.lte.walls import WallQuads, cast_first_hits, empty_rows, fibonacci_sphere
+from stages.lte.walls import (
+    WallQuads,
+    empty_rows,
+    fan_rays,
+    fibonacci_sphere,
+    first_hit_quads,
+)
 from stages.lte.wedges import Wedges, edge_point, lit_wedges_of
 from stages.scene import Scene
 
@@ -25,25 +31,32 @@ _VIEW_BATCH_RAYS = 2_000_000  # rays per Open3D cast (≈ 48 MB of float32 rays)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _may_cross_wall(gx, gy, gz, d_m, i, w, nrm, off, p, q, z0, z1, a, b):  # pragma: no cover
-    """False when no line from (gx, gy, gz) (an image d_m behind wall i) to a point of edge w
-    can cross the finite wall: the edge lies behind the wall, or, with both ends in front,
-    the crossings of the lines to its two ends (between which every other crossing lies) fall
-    to one side of the wall's base segment or above or below its height range (with 1e-9 to
-    spare: the exact test follows). Branch-free: it runs on every candidate pair."""
-    d_a = nrm[i, 0] * a[w, 0] + nrm[i, 1] * a[w, 1] + nrm[i, 2] * a[w, 2] - off[i]
-    d_b = nrm[i, 0] * b[w, 0] + nrm[i, 1] * b[w, 1] + nrm[i, 2] * b[w, 2] - off[i]
+def _wall_terms(i, nrm, off, p, q, z0, z1):  # pragma: no cover (compiled)
+    """What :func:`_may_cross_wall` reads of wall i, once: its plane (normal, offset), base
+    start, base direction and its inverse squared length, height range."""
     ux, uy = q[i, 0] - p[i, 0], q[i, 1] - p[i, 1]
-    inv = 1.0 / (ux * ux + uy * uy)
+    return (nrm[i, 0], nrm[i, 1], nrm[i, 2], off[i], p[i, 0], p[i, 1], ux, uy,
+            1.0 / (ux * ux + uy * uy), z0[i], z1[i])
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _may_cross_wall(gx, gy, gz, d_m, wall, w, a, b):  # pragma: no cover (compiled)
+    """False when no line from (gx, gy, gz) (an image d_m behind the wall, ``wall`` its
+    :func:`_wall_terms`) to a point of edge w can cross the finite wall: the edge lies behind
+    the wall, or, with both ends in front, the crossings of the lines to its two ends (between
+    which every other crossing lies) fall to one side of the wall's base segment or above or
+    below its height range (with 1e-9 to spare: the exact test follows). Branch-free: it runs
+    on every candidate pair."""
+    n0, n1, n2, offset, px, py, ux, uy, inv, lo, hi = wall
+    d_a = n0 * a[w, 0] + n1 * a[w, 1] + n2 * a[w, 2] - offset
+    d_b = n0 * b[w, 0] + n1 * b[w, 1] + n2 * b[w, 2] - offset
     # the image → each end meets the wall plane (used only when both ends are in front)
     t_a, t_b = d_m / (d_m + max(d_a, 1e-6)), d_m / (d_m + max(d_b, 1e-6))
-    s_a = ((gx + t_a * (a[w, 0] - gx) - p[i, 0]) * ux
-           + (gy + t_a * (a[w, 1] - gy) - p[i, 1]) * uy) * inv
-    s_b = ((gx + t_b * (b[w, 0] - gx) - p[i, 0]) * ux
-           + (gy + t_b * (b[w, 1] - gy) - p[i, 1]) * uy) * inv
+    s_a = ((gx + t_a * (a[w, 0] - gx) - px) * ux + (gy + t_a * (a[w, 1] - gy) - py) * uy) * inv
+    s_b = ((gx + t_b * (b[w, 0] - gx) - px) * ux + (gy + t_b * (b[w, 1] - gy) - py) * uy) * inv
     z_a, z_b = gz + t_a * (a[w, 2] - gz), gz + t_b * (b[w, 2] - gz)
     bounded = ((max(s_a, s_b) >= -1e-9) & (min(s_a, s_b) <= 1.0 + 1e-9)
-               & (max(z_a, z_b) >= z0[i] - 1e-9) & (min(z_a, z_b) <= z1[i] + 1e-9))
+               & (max(z_a, z_b) >= lo - 1e-9) & (min(z_a, z_b) <= hi + 1e-9))
     # one end behind the wall: no bound from the ends
     return (max(d_a, d_b) > 1e-6) & ((min(d_a, d_b) <= 1e-6) | bounded)
 
@@ -167,9 +180,9 @@ def _wall_edge_kernel(tx, rx, offsets, seen, sight_off, sight, lit, lit_wedge, n
                     m = _push(dw_wedges[ndx], wedge_stamp, tag, cand, m)
             for ldx in range(n_sl_wedges if lit[i] else 0):
                 m = _push(seen_edges[ldx], wedge_stamp, tag, cand, m)
+            wall = _wall_terms(i, nrm, off, p, q, z0, z1)
             for c in range(m):  # the cheap bound first, then the exact solution
-                hit[c] = _may_cross_wall(img[0], img[1], img[2], d_m, i, cand[c], nrm, off, p,
-                                         q, z0, z1, a, b)
+                hit[c] = _may_cross_wall(img[0], img[1], img[2], d_m, wall, cand[c], a, b)
             for c in range(m):
                 if not hit[c]:
                     continue
@@ -192,8 +205,8 @@ def _wall_edge_kernel(tx, rx, offsets, seen, sight_off, sight, lit, lit_wedge, n
                 i = cand[c]
                 # short-circuit: behind the wall, the bound's divisions may meet a zero
                 hit[c] = lit[i] and tx_side[i] > 0.0 and _may_cross_wall(
-                    tx_img[i, 0], tx_img[i, 1], tx_img[i, 2], tx_side[i], i, w, nrm, off, p, q,
-                    z0, z1, a, b)
+                    tx_img[i, 0], tx_img[i, 1], tx_img[i, 2], tx_side[i],
+                    _wall_terms(i, nrm, off, p, q, z0, z1), w, a, b)
             for c in range(m):
                 if not hit[c]:
                     continue
@@ -255,41 +268,18 @@ def walls_seen_from_wedges(scene: Scene, quads: WallQuads, wedges: Wedges,
     points, edge = wedges.points_along(spacing_m)
     fan = fibonacci_sphere(n_rays)
     stamp = np.full(len(quads), -1, np.int64)
-    quad_of = np.append(quads.of_triangle, -1)  # a miss (−1) reads the −1 appended
     found = []
     step = max(1, _VIEW_BATCH_RAYS // n_rays)
     for lo in range(0, len(edge), step):
         w = edge[lo:lo + step]
         front = (wedges.n0[w] @ fan.T > 0) | (wedges.nn[w] @ fan.T > 0)  # [points, rays]
-        rays, row = _view_rays(np.ascontiguousarray(points[lo:lo + step]), fan, front,
-                               scene.origin_m)
-        quad = quad_of[cast_first_hits(scene, rays)[0]]
+        rays, row = fan_rays(np.ascontiguousarray(points[lo:lo + step]), fan, front,
+                             scene.origin_m)
+        quad = first_hit_quads(scene, quads, rays)
         found.append(_distinct_pairs(quad, w[row], stamp))
     wall, wedge = (np.concatenate(x) for x in zip(*found, strict=True))
     order = np.lexsort((wedge, wall))
     return wall[order], wedge[order]
-
-
-@numba.njit(cache=True, nogil=True)
-def _view_rays(points, fan, front, origin):  # pragma: no cover (compiled)
-    """Rays [R, 6] (float32, origins relative to ``origin``) from each point [P, 3] along each
-    fan direction [F, 3] where ``front`` [P, F] holds, point by point, and their point [R]."""
-    n_rays = 0
-    for i in range(front.shape[0]):
-        for f in range(front.shape[1]):
-            n_rays += front[i, f]
-    rays = np.empty((n_rays, 6), np.float32)
-    row = np.empty(n_rays, np.int64)
-    m = 0
-    for i in range(front.shape[0]):
-        for f in range(front.shape[1]):
-            if front[i, f]:
-                for c in range(3):
-                    rays[m, c] = points[i, c] - origin[c]
-                    rays[m, 3 + c] = fan[f, c]
-                row[m] = i
-                m += 1
-    return rays, row
 
 
 @numba.njit(cache=True, nogil=True)
@@ -343,21 +333,59 @@ def near_walls_and_wedges(planes: Planes, wedges: Wedges, radius_m: float,
 
 
 def lit_relations(planes: Planes, wedges: Wedges, lit: np.ndarray,
-                  lit_wedges: np.ndarray | None = None, near: tuple | None = None
-                  ) -> tuple[np.ndarray, np.ndarray, tuple]:
+                  lit_wedges: np.ndarray | None = None, near: tuple | None = None,
+                  tx_m: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, tuple]:
     """What :func:`wall_edge_paths` needs of one transmitter, whatever the receivers: masks of
     the walls [Q] and wedges [W] it lights (``lit``, and :func:`lit_wedges_of` with
     ``lit_wedges``), and the ``near`` pairs (:func:`near_walls_and_wedges`; default: those
     within ``lte.wall_edge_radius_m``) narrowed to those ever tried: per wall its lit edges
-    (DW), per edge its lit walls (WD)."""
+    (DW), per edge its lit walls (WD); with the transmitter ``tx_m`` [3], only the WD walls its
+    image can reach the edge through (:func:`walls_crossable`)."""
     lit_mask = np.zeros(len(planes.offset), bool)
     lit_mask[np.asarray(lit, np.int64)] = True
     lit_wedge = np.zeros(len(wedges), bool)
     lit_wedge[lit_wedges_of(wedges, lit, lit_wedges)] = True
     near = (near_walls_and_wedges(planes, wedges, ChannelSettings.wall_edge_radius_m)
             if near is None else near)
-    return lit_mask, lit_wedge, (*_csr_subset(*near[:2], lit_wedge),
-                                 *_csr_subset(*near[2:], lit_mask))
+    wd = _csr_subset(*near[2:], lit_mask)
+    if tx_m is not None:
+        wd = walls_crossable(tx_m, planes, wedges, wd, lit_mask)
+    return lit_mask, lit_wedge, (*_csr_subset(*near[:2], lit_wedge), *wd)
+
+
+def walls_crossable(tx_m: np.ndarray, planes: Planes, wedges: Wedges,
+                    walls_of_wedges: tuple[np.ndarray, np.ndarray], lit_mask: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """The WD candidates of a CSR wedge → walls (offsets [W + 1], wall ids) that
+    :func:`_wall_edge_kernel` can keep whatever the receiver: the wall lit (``lit_mask`` [Q])
+    with the transmitter [3] in front of it, and a line from its image there to the edge able to
+    cross the finite wall (:func:`_may_cross_wall`). The kernel tests these per receiver
+    seeing the edge; here once per transmitter (on the 10k procedural city 7.5 % of its near
+    pairs pass, 2026-12-25)."""
+    return _crossable(np.asarray(tx_m, float), *walls_of_wedges, lit_mask, planes.normal,
+                      planes.offset, planes.p, planes.q, planes.z0, planes.z1, wedges.a_m,
+                      wedges.b_m)
+
+
+@numba.njit(cache=True, nogil=True)
+def _crossable(tx, offsets, ids, lit, nrm, off, p, q, z0, z1, a, b
+               ):  # pragma: no cover (compiled)
+    """:func:`walls_crossable`: the kernel's WD test, pair by pair."""
+    out_offsets = np.zeros(len(offsets), np.int64)
+    out_ids = np.empty(len(ids), np.int64)
+    m = 0
+    for w in range(len(offsets) - 1):
+        for j in range(offsets[w], offsets[w + 1]):
+            i = ids[j]
+            d_tx = _side(nrm, off, i, tx)
+            if lit[i] and d_tx > 0.0 and _may_cross_wall(
+                    tx[0] - 2.0 * d_tx * nrm[i, 0], tx[1] - 2.0 * d_tx * nrm[i, 1],
+                    tx[2] - 2.0 * d_tx * nrm[i, 2], d_tx,
+                    _wall_terms(i, nrm, off, p, q, z0, z1), w, a, b):
+                out_ids[m] = i
+                m += 1
+        out_offsets[w + 1] = m
+    return out_offsets, out_ids[:m].copy()
 
 
 def wall_edge_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, planes: Planes, seen,
@@ -414,7 +442,7 @@ def wall_edge_paths(tx_m: np.ndarray, rx_m: np.ndarray, wedges: Wedges, planes: 
     tx, rx = np.asarray(tx_m, float), np.asarray(rx_m, float).reshape(-1, 3)
     offsets, seen_ids = seen
     walls = (planes.normal, planes.offset, planes.p, planes.q, planes.z0, planes.z1)
-    lit_mask, lit_wedge, near = (lit_relations(planes, wedges, lit, lit_wedges, near)
+    lit_mask, lit_wedge, near = (lit_relations(planes, wedges, lit, lit_wedges, near, tx)
                                  if relations is None else relations)
     if mirrored is None:
         mirrored = (*empty_rows(len(seen_ids)), *empty_rows(len(wedges)))

@@ -109,11 +109,32 @@ def _first_hit_triangles(scene: Scene, origins: np.ndarray, directions: np.ndarr
     return _first_hits(scene, origins, directions)[0]
 
 
-def _first_hit_quads(scene: Scene, quads: WallQuads, origins: np.ndarray,
-                     directions: np.ndarray) -> np.ndarray:
-    """The wall quad each ray [R] hits first (−1: none, or not a wall): a miss (−1) reads the
-    −1 appended to the triangle → quad map."""
-    return np.append(quads.of_triangle, -1)[_first_hit_triangles(scene, origins, directions)]
+def first_hit_quads(scene: Scene, quads: WallQuads, rays: np.ndarray) -> np.ndarray:
+    """The wall quad each ray [R, 6] (built: :func:`cast_first_hits`) hits first (−1: none, or
+    not a wall): a miss (−1) reads the −1 appended to the triangle → quad map."""
+    return np.append(quads.of_triangle, -1)[cast_first_hits(scene, rays)[0]]
+
+
+@numba.njit(cache=True, nogil=True)
+def fan_rays(points, fan, front, origin):  # pragma: no cover (compiled)
+    """Rays [R, 6] (float32, origins relative to ``origin``) from each point [P, 3] along each
+    fan direction [F, 3] where ``front`` [P, F] holds, point by point, and their point [R]."""
+    n_rays = 0
+    for i in range(front.shape[0]):
+        for f in range(front.shape[1]):
+            n_rays += front[i, f]
+    rays = np.empty((n_rays, 6), np.float32)
+    row = np.empty(n_rays, np.int64)
+    m = 0
+    for i in range(front.shape[0]):
+        for f in range(front.shape[1]):
+            if front[i, f]:
+                for c in range(3):
+                    rays[m, c] = points[i, c] - origin[c]
+                    rays[m, 3 + c] = fan[f, c]
+                row[m] = i
+                m += 1
+    return rays, row
 
 
 def walls_seen_from_points(scene: Scene, quads: WallQuads, points_m: np.ndarray,
@@ -150,7 +171,9 @@ def walls_seen_from_points(scene: Scene, quads: WallQuads, points_m: np.ndarray,
                        (np.arange(n_azimuths) + 0.5) * 360.0 / n_azimuths, indexing="ij")
     fan = unit_from_azel(a.ravel(), e.ravel())  # elevation-major
     m = len(fan)
-    q = _first_hit_quads(scene, quads, np.repeat(points_m, m, 0), np.tile(fan, (len(points_m), 1)))
+    points_m = np.ascontiguousarray(points_m, dtype=float)
+    rays, _ = fan_rays(points_m, fan, np.ones((len(points_m), m), bool), scene.origin_m)
+    q = first_hit_quads(scene, quads, rays)
     return _distinct_per_row(q.reshape(len(points_m), m))
 
 
