@@ -30,6 +30,7 @@ from stages.lte import (
     walls_seen_from_points,
 )
 from stages.lte.diffraction import diffraction_paths, lit_reach, receiver_boxes
+from stages.lte.mirrors import walls_mirroring_edges
 from stages.lte.reference import wedge_scattered_field
 from stages.lte.rooftop import NU_COMPANION, rooftop_groups
 from stages.lte.settings import ChannelSettings
@@ -37,7 +38,14 @@ from stages.lte.solver import validation_points
 from stages.lte.specular import Planes
 from stages.lte.utd import box_gain_clears, diffract_field, gain_bounds
 from stages.lte.vogler import vogler_loss_db
-from stages.lte.wall_edge import _csr_subset, near_walls_and_wedges, walls_seen_from_wedges
+from stages.lte.wall_edge import (
+    _csr_subset,
+    lit_relations,
+    near_walls_and_wedges,
+    wall_edge_paths,
+    walls_crossable,
+    walls_seen_from_wedges,
+)
 from stages.lte.wedges import VALIDATION_OFFSET_M
 from stages.materials import fresnel_coefficients, relative_permittivity
 from stages.scene import scene_from_footprints
@@ -731,6 +739,39 @@ def test_near_view_and_mirror_rules_add_to_the_seen_and_lit_paths(radius_m, view
     for few, many in zip(alone, more, strict=True):
         assert set(few) <= set(many)
     assert sum(map(len, more)) > sum(map(len, alone)) > 0
+
+
+def test_wd_pairs_narrowed_per_transmitter_leave_the_wall_edge_paths_unchanged():
+    """The WD candidates dropped once per transmitter (:func:`walls_crossable`, near and mirror
+    pairs) are those the kernel drops receiver by receiver: down a street with a mast in a
+    side street (the near, view and mirror rules on), the WD/DW paths from the narrowed and the
+    full relations are the same, in the same order, and the narrowing drops most pairs."""
+    boxes = [shapely.box(-25, -300, -10, 300), shapely.box(10, -300, 25, -20),
+             shapely.box(10, 0, 25, 300), shapely.box(-60, -60, -40, -40)]
+    scene = scene_from_footprints(boxes, [20.0, 24.0, 30.0, 28.0])
+    geometry = SceneGeometry(scene, ChannelSettings(wall_edge_radius_m=80.0, mirror_grid=6))
+    g = geometry
+    tx = np.array([40.0, -10.0, 3.0])
+    rx = np.array([[0.0, y, 1.5] for y in np.linspace(-150.0, 150.0, 31)])
+    lit, lit_wedges = lit_from(scene, geometry, tx, 20_000)
+    seen = walls_seen(scene, g.quads, rx)
+    lit_mask = np.zeros(len(g.planes.offset), bool)
+    lit_mask[lit] = True
+    wd_full = walls_mirroring_edges(scene, g.quads, g.wedges, tx, lit, 6)
+    wd_narrow = walls_crossable(tx, g.planes, g.wedges, wd_full, lit_mask)
+    full = lit_relations(g.planes, g.wedges, lit, lit_wedges, g.near)
+    narrow = lit_relations(g.planes, g.wedges, lit, lit_wedges, g.near, tx)
+    dw = (np.zeros(len(seen[1]) + 1, np.int64), np.zeros(0, np.int64))
+    out = [wall_edge_paths(tx, rx, g.wedges, g.planes, seen, lit, lit_wedges, g.near,
+                           (*dw, *wd), relations=rel)
+           for rel, wd in ((full, wd_full), (narrow, wd_narrow))]
+    assert len(out[0][0]) > 100  # WD paths, most by the near and mirror rules
+    for a, b in zip(*out, strict=True):
+        np.testing.assert_array_equal(a.node, b.node)
+        np.testing.assert_array_equal(a.wedge, b.wedge)
+        np.testing.assert_array_equal(a.points_m, b.points_m)
+    assert len(narrow[2][3]) < 0.5 * len(full[2][3])
+    assert len(wd_narrow[1]) < len(wd_full[1])
 
 
 def _wedge_set(w):

@@ -204,3 +204,35 @@ def test_the_sight_filter_drops_only_diffracted_candidates_that_are_blocked(terr
         pts = validation_points(path, geometry.wedges)
         assert not legs_clear(scene, list(pts[:, :-1].transpose(1, 0, 2)),
                               list(pts[:, 1:].transpose(1, 0, 2)))[0]
+
+
+def test_the_middle_first_search_finds_every_edge_some_aim_point_shows():
+    """An edge is in sight when a segment to any of its aim points is clear: testing each
+    pair's middle point first, the others only where it is hidden, finds the same edges as
+    testing every point (a random block of 16 buildings, 25 viewpoints in its streets)."""
+    from scipy.spatial import cKDTree
+
+    from stages.lte.sight import EDGE_SIGHT_END_M
+    from stages.lte.walls import legs_clear
+
+    rng = np.random.default_rng(5)
+    boxes = [shapely.box(x, y, x + rng.uniform(10, 25), y + rng.uniform(10, 25))
+             for x in range(-120, 120, 60) for y in range(-120, 120, 60)]
+    scene, geometry = _city(boxes, list(rng.uniform(8, 40, len(boxes))))
+    w = geometry.wedges
+    points = np.column_stack([rng.uniform(-130, 130, 25), rng.choice([-95, -35, 25, 85], 25),
+                              np.full(25, 1.5)])
+    offsets, ids = wedges_in_sight(scene, w, points, 150.0, 4.0)
+    aim, first = w.aim_points(4.0, EDGE_SIGHT_END_M)
+    want = set()
+    near = cKDTree(points[:, :2]).query_ball_point(w.plan_mid_m, 150.0)
+    for e, rows in enumerate(near):
+        for r in rows:
+            rel = points[r] - w.a_m[e]
+            if rel @ w.n0[e] <= 0 and rel @ w.nn[e] <= 0:
+                continue
+            targets = np.arange(first[e], first[e + 1])
+            if legs_clear(scene, [points], [aim], np.full(len(targets), r), targets).any():
+                want.add((r, e))
+    got = {(r, int(e)) for r in range(len(points)) for e in ids[offsets[r]:offsets[r + 1]]}
+    assert got == want and len(want) > 50
