@@ -272,7 +272,7 @@ def walls_seen_from_wedges(scene: Scene, quads: WallQuads, wedges: Wedges,
     step = max(1, _VIEW_BATCH_RAYS // n_rays)
     for lo in range(0, len(edge), step):
         w = edge[lo:lo + step]
-        front = (wedges.n0[w] @ fan.T > 0) | (wedges.nn[w] @ fan.T > 0)  # [points, rays]
+        front = _in_front_of_a_face(wedges.n0, wedges.nn, w, fan)  # [points, rays]
         rays, row = fan_rays(np.ascontiguousarray(points[lo:lo + step]), fan, front,
                              scene.origin_m)
         quad = first_hit_quads(scene, quads, rays)
@@ -280,6 +280,20 @@ def walls_seen_from_wedges(scene: Scene, quads: WallQuads, wedges: Wedges,
     wall, wedge = (np.concatenate(x) for x in zip(*found, strict=True))
     order = np.lexsort((wedge, wall))
     return wall[order], wedge[order]
+
+
+@numba.njit(cache=True, nogil=True)
+def _in_front_of_a_face(n0, nn, wedge, fan):  # pragma: no cover (compiled)
+    """[P, F]: whether each fan direction [F, 3] leaves the exterior of each point's wedge
+    ``wedge`` [P] (in front of its 0-face or n-face, normals ``n0``, ``nn`` [E, 3])."""
+    out = np.empty((len(wedge), len(fan)), np.bool_)
+    for i in range(len(wedge)):
+        w = wedge[i]
+        for f in range(len(fan)):
+            out[i, f] = ((n0[w, 0] * fan[f, 0] + n0[w, 1] * fan[f, 1] + n0[w, 2] * fan[f, 2] > 0.0)
+                         | (nn[w, 0] * fan[f, 0] + nn[w, 1] * fan[f, 1] + nn[w, 2] * fan[f, 2]
+                            > 0.0))
+    return out
 
 
 @numba.njit(cache=True, nogil=True)

@@ -51,18 +51,45 @@ def inside_solid(scene: Scene, points_m: np.ndarray) -> np.ndarray:
     -------
     ndarray of bool [M]
     """
-    import open3d as o3d
-
     points_m = np.asarray(points_m, dtype=float).reshape(-1, 3)
     rays = np.zeros((len(points_m), 6), np.float32)
     rays[:, :3] = scene.local(points_m)
     rays[:, 5] = 1.0
+    return _first_face_from_behind(scene, rays)
+
+
+def _first_face_from_behind(scene: Scene, rays: np.ndarray) -> np.ndarray:
+    """:func:`inside_solid` of upward rays [M, 6] built already (float32, relative to
+    ``scene.origin_m``)."""
+    import open3d as o3d
+
     hit = scene.raycasting.cast_rays(o3d.core.Tensor.from_numpy(rays))
     tri = hit["primitive_ids"].numpy().astype(np.int64)
     met = np.isfinite(hit["t_hit"].numpy())
-    out = np.zeros(len(points_m), bool)
+    out = np.zeros(len(rays), bool)
     out[met] = scene.normal[tri[met], 2] > 0.0
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _probe_rays(a, e, length, per_edge, offsets, probe_m, origin):  # pragma: no cover
+    """Upward rays [K · S, 6] (float32, relative to ``origin``) from the probes of
+    :meth:`Wedges.exposed`: for each of the K offset directions [K, E, 3], piece by piece of
+    every edge (``per_edge`` [E] equal pieces), the piece centre moved ``probe_m`` along it."""
+    n_pieces = 0
+    for i in range(len(per_edge)):
+        n_pieces += per_edge[i]
+    rays = np.zeros((offsets.shape[0] * n_pieces, 6), np.float32)
+    for k in range(offsets.shape[0]):
+        r = k * n_pieces
+        for i in range(len(per_edge)):
+            for piece in range(per_edge[i]):
+                s = (piece + 0.5) / per_edge[i] * length[i]
+                for c in range(3):
+                    rays[r, c] = (a[i, c] + s * e[i, c]) + probe_m * offsets[k, i, c] - origin[c]
+                rays[r, 5] = 1.0
+                r += 1
+    return rays
 
 
 @dataclass(frozen=True)
@@ -225,13 +252,11 @@ class Wedges:
         """
         length = self.length_m
         edge, piece, per_edge = self._pieces(step_m)
-        at = self.a_m[edge] + ((piece + 0.5) / per_edge[edge] * length[edge])[:, None] \
-            * self.e[edge]
         every = np.arange(len(self))  # the directions per edge, then per piece
         off_n_face = self.direction(every, np.pi * self.n) + self.nn  # along it, away, and out
-        probes = [at + probe_m * (self.t0 + self.n0)[edge], at + probe_m * off_n_face[edge],
-                  at + probe_m * self.bisector(every)[edge]]
-        open_air = ~np.any([inside_solid(scene, p) for p in probes], axis=0)
+        offsets = np.stack([self.t0 + self.n0, off_n_face, self.bisector(every)])  # [3, E, 3]
+        rays = _probe_rays(self.a_m, self.e, length, per_edge, offsets, probe_m, scene.origin_m)
+        open_air = ~_first_face_from_behind(scene, rays).reshape(3, -1).any(axis=0)
         if open_air.all():
             return self
         # runs of open pieces: a run starts where an open piece follows a covered one or an
