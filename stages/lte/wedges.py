@@ -72,23 +72,22 @@ def _first_face_from_behind(scene: Scene, rays: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(cache=True, nogil=True)
-def _probe_rays(a, e, length, per_edge, offsets, probe_m, origin):  # pragma: no cover
-    """Upward rays [K · S, 6] (float32, relative to ``origin``) from the probes of
-    :meth:`Wedges.exposed`: for each of the K offset directions [K, E, 3], piece by piece of
-    every edge (``per_edge`` [E] equal pieces), the piece centre moved ``probe_m`` along it."""
+def _probe_rays(a, e, length, per_edge, offset, probe_m, origin):  # pragma: no cover
+    """Upward rays [S, 6] (float32, relative to ``origin``) from the probes of
+    :meth:`Wedges.exposed` along one offset direction per edge [E, 3], piece by piece of every
+    edge (``per_edge`` [E] equal pieces): each piece centre moved ``probe_m`` along it."""
     n_pieces = 0
     for i in range(len(per_edge)):
         n_pieces += per_edge[i]
-    rays = np.zeros((offsets.shape[0] * n_pieces, 6), np.float32)
-    for k in range(offsets.shape[0]):
-        r = k * n_pieces
-        for i in range(len(per_edge)):
-            for piece in range(per_edge[i]):
-                s = (piece + 0.5) / per_edge[i] * length[i]
-                for c in range(3):
-                    rays[r, c] = (a[i, c] + s * e[i, c]) + probe_m * offsets[k, i, c] - origin[c]
-                rays[r, 5] = 1.0
-                r += 1
+    rays = np.zeros((n_pieces, 6), np.float32)
+    r = 0
+    for i in range(len(per_edge)):
+        for piece in range(per_edge[i]):
+            s = (piece + 0.5) / per_edge[i] * length[i]
+            for c in range(3):
+                rays[r, c] = (a[i, c] + s * e[i, c]) + probe_m * offset[i, c] - origin[c]
+            rays[r, 5] = 1.0
+            r += 1
     return rays
 
 
@@ -252,11 +251,12 @@ class Wedges:
         """
         length = self.length_m
         edge, piece, per_edge = self._pieces(step_m)
-        every = np.arange(len(self))  # the directions per edge, then per piece
+        every = np.arange(len(self))  # the directions per edge (the rays take them per piece)
         off_n_face = self.direction(every, np.pi * self.n) + self.nn  # along it, away, and out
-        offsets = np.stack([self.t0 + self.n0, off_n_face, self.bisector(every)])  # [3, E, 3]
-        rays = _probe_rays(self.a_m, self.e, length, per_edge, offsets, probe_m, scene.origin_m)
-        open_air = ~_first_face_from_behind(scene, rays).reshape(3, -1).any(axis=0)
+        open_air = np.ones(len(edge), bool)
+        for offset in (self.t0 + self.n0, off_n_face, self.bisector(every)):  # one cast each
+            open_air &= ~_first_face_from_behind(scene, _probe_rays(
+                self.a_m, self.e, length, per_edge, offset, probe_m, scene.origin_m))
         if open_air.all():
             return self
         # runs of open pieces: a run starts where an open piece follows a covered one or an
